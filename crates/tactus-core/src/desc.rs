@@ -1,0 +1,152 @@
+//! Plain descriptions of a world and its bodies: what a scene file (or a program) says.
+//!
+//! `build::build(&SceneDesc)` turns these into a [`crate::Model`] (what does not change while stepping)
+//! and a [`crate::State`] (what does). Descriptions hold SI units, are `Clone` and carry no particles.
+
+use glam::{Quat, Vec3};
+
+use crate::sampling::Shape;
+
+/// The state of matter a body is simulated in. The paper's "state", hidden inside the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MatterState {
+    /// Weakly compressible SPH fluid: pressure (eq. 2) and viscosity (eq. 3).
+    Fluid,
+    /// Corotated SPH elasticity (eq. 4-6) plus internal viscous damping.
+    Deformable,
+    /// Particle-sampled rigid body, integrated with rigid body dynamics (eq. 8-9).
+    Rigid,
+    /// Immovable rigid particle set: ground, tank walls.
+    Static,
+}
+
+impl MatterState {
+    pub const ALL: [MatterState; 4] = [Self::Fluid, Self::Deformable, Self::Rigid, Self::Static];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fluid => "fluid",
+            Self::Deformable => "deformable",
+            Self::Rigid => "rigid",
+            Self::Static => "static",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// Index used in outputs (`state` field of particle frames): fluid 0, deformable 1, rigid 2, static 3.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+/// Material constants of one body, SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialDesc {
+    /// Rest density ρ0 in kg/m³.
+    pub density: f32,
+    /// Dynamic viscosity μ in Pa·s (eq. 3). For deformable bodies it damps internal motion; for rigid and
+    /// static bodies it enters the interaction viscosity with other bodies (a friction-like drag).
+    pub viscosity: f32,
+    /// Young's modulus E in Pa (deformable only).
+    pub young_modulus: f32,
+    /// Poisson ratio ν, in [0, 0.5) (deformable only).
+    pub poisson_ratio: f32,
+}
+
+impl Default for MaterialDesc {
+    fn default() -> Self {
+        Self { density: 1000.0, viscosity: 0.0, young_modulus: 1.0e5, poisson_ratio: 0.3 }
+    }
+}
+
+/// How a shape is filled with particles.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct FillDesc {
+    /// `None`: solid. `Some(t)`: a hollow shell, keeping only lattice points within distance `t` of the
+    /// surface (inside the shape). Containers, organs.
+    pub shell_thickness: Option<f32>,
+    /// With a shell: leave the top open (no particles above the shape's interior in +y of its local frame).
+    pub open_top: bool,
+}
+
+/// One body of the world.
+#[derive(Clone, Debug)]
+pub struct BodyDesc {
+    pub name: String,
+    pub state: MatterState,
+    pub shape: Shape,
+    pub fill: FillDesc,
+    /// World position of the shape's local origin, in m.
+    pub position: Vec3,
+    /// World orientation of the shape's local frame.
+    pub rotation: Quat,
+    /// Initial linear velocity, m/s.
+    pub velocity: Vec3,
+    /// Initial angular velocity (rigid bodies; for others it sets v = ω × r about the body's centroid), rad/s.
+    pub angular_velocity: Vec3,
+    pub material: MaterialDesc,
+    /// Display colour, linear RGB in [0, 1].
+    pub color: [f32; 3],
+}
+
+/// Solver constants of a world. `None` fields are derived at build time (see `build`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverDesc {
+    /// Support radius h of the kernel, m. Default 2 × spacing.
+    pub support_radius: Option<f32>,
+    /// Numerical speed of sound c, m/s; sets the equation of state stiffness B = ρ c².
+    /// Default 10 × sqrt(2 |g| H), H the height of the bounding box of all non-static particles,
+    /// so that the density error stays near (v/c)² ≈ 1%.
+    pub speed_of_sound: Option<f32>,
+    /// Courant number for the time step limits dt ≤ cfl · spacing / c. Default 0.4.
+    pub cfl: f32,
+    /// Divergence bound on particle speed, m/s. Default: the speed of sound.
+    pub max_speed: Option<f32>,
+}
+
+impl Default for SolverDesc {
+    fn default() -> Self {
+        Self { support_radius: None, speed_of_sound: None, cfl: 0.4, max_speed: None }
+    }
+}
+
+/// The world: gravity, resolution, time stepping and bounds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldDesc {
+    /// Gravity, m/s². Default (0, -9.81, 0).
+    pub gravity: Vec3,
+    /// Particle spacing (lattice step of the sampling), m.
+    pub spacing: f32,
+    /// Fixed time step, s. `None`: 0.9 × the largest stable one.
+    pub dt: Option<f32>,
+    /// Simulated duration of a run, s.
+    pub duration: f32,
+    /// Domain bounds; a particle leaving them stops the run with an error naming its body.
+    pub domain_min: Vec3,
+    pub domain_max: Vec3,
+    pub solver: SolverDesc,
+}
+
+impl Default for WorldDesc {
+    fn default() -> Self {
+        Self {
+            gravity: Vec3::new(0.0, -9.81, 0.0),
+            spacing: 0.02,
+            dt: None,
+            duration: 1.0,
+            domain_min: Vec3::splat(-10.0),
+            domain_max: Vec3::splat(10.0),
+            solver: SolverDesc::default(),
+        }
+    }
+}
+
+/// A whole world description.
+#[derive(Clone, Debug, Default)]
+pub struct SceneDesc {
+    pub world: WorldDesc,
+    pub bodies: Vec<BodyDesc>,
+}

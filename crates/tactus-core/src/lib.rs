@@ -1,0 +1,30 @@
+//! tactus-core: one SPH world for fluid, deformable and rigid media (paper section 3).
+//!
+//! Pure computation: no files, no clocks, no threads of its own beyond rayon.
+
+pub mod desc;
+pub mod sampling;
+
+pub use desc::*;
+pub use sampling::{Shape, TriMesh};
+
+/// Why a description could not be turned into a world. `body` is the index into `SceneDesc::bodies`
+/// (None for world-level problems); `field` is the dotted field name as in a scene file
+/// (`world.dt`, `material.young_modulus`, `shape.radius`, ...), so a scene loader can point at the line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuildError {
+    pub body: Option<usize>,
+    pub field: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.body {
+            Some(b) => write!(f, "body #{b}, field `{}`: {}", self.field, self.message),
+            None => write!(f, "field `{}`: {}", self.field, self.message),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}

@@ -1,0 +1,2 @@
+//! TOML scene files -> tactus-core descriptions. (Being written.)
+pub mod mesh;

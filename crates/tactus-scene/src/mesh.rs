@@ -1,0 +1,1 @@
+//! Triangle mesh files (OBJ, STL) to `TriMesh`. (Being written.)

@@ -2,10 +2,25 @@
 //!
 //! Pure computation: no files, no clocks, no threads of its own beyond rayon.
 
+pub mod build;
 pub mod desc;
+pub mod elastic;
+pub mod fluid;
+pub mod interaction;
+pub mod kernel;
+pub mod math;
+pub mod model;
+pub mod neighbors;
+pub mod rigid;
 pub mod sampling;
+pub mod state;
+pub mod step;
 
+pub use build::build;
 pub use desc::*;
+pub use model::Model;
+pub use state::{RigidState, State};
+pub use step::{step, ExternalWrench, Inputs, StepError};
 pub use sampling::{Shape, TriMesh};
 
 /// Why a description could not be turned into a world. `body` is the index into `SceneDesc::bodies`

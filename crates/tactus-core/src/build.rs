@@ -1,0 +1,384 @@
+//! Descriptions -> (Model, State): sample every body, derive solver constants, check the time step.
+
+use glam::{DMat3, DQuat, DVec3, Mat3, Quat, Vec3};
+
+use crate::desc::{BodyDesc, MatterState, SceneDesc, WorldDesc};
+use crate::kernel::Kernel;
+use crate::math::outer;
+use crate::model::{Body, Bond, Model, RigidBody, TimeStepLimits};
+use crate::neighbors::NeighborGrid;
+use crate::sampling;
+use crate::state::{RigidState, State};
+use crate::BuildError;
+
+fn world_err(field: &str, message: String) -> BuildError {
+    BuildError { body: None, field: field.to_string(), message }
+}
+
+fn body_err(b: usize, field: &str, message: String) -> BuildError {
+    BuildError { body: Some(b), field: field.to_string(), message }
+}
+
+fn positive(v: f32) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
+    if !w.gravity.is_finite() {
+        return Err(world_err("world.gravity", format!("must be three finite numbers (m/s²), got {}", w.gravity)));
+    }
+    if !positive(w.spacing) {
+        return Err(world_err("world.spacing", format!("must be a positive length in m, got {}", w.spacing)));
+    }
+    if let Some(dt) = w.dt {
+        if !positive(dt) {
+            return Err(world_err("world.dt", format!("must be a positive time in s, got {dt}")));
+        }
+    }
+    if !(w.duration.is_finite() && w.duration >= 0.0) {
+        return Err(world_err("world.duration", format!("must be a non-negative time in s, got {}", w.duration)));
+    }
+    if !(w.domain_min.is_finite() && w.domain_max.is_finite() && w.domain_min.cmplt(w.domain_max).all()) {
+        return Err(world_err(
+            "world.domain",
+            format!("min must be below max on every axis, got min {} max {}", w.domain_min, w.domain_max),
+        ));
+    }
+    let s = &w.solver;
+    if let Some(h) = s.support_radius {
+        if !(h.is_finite() && h >= w.spacing && h <= 4.0 * w.spacing) {
+            return Err(world_err(
+                "world.solver.support_radius",
+                format!("must be between 1 and 4 times the spacing ({} m), got {h}", w.spacing),
+            ));
+        }
+    }
+    if let Some(c) = s.speed_of_sound {
+        if !positive(c) {
+            return Err(world_err("world.solver.speed_of_sound", format!("must be a positive speed in m/s, got {c}")));
+        }
+    }
+    if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= 1.0) {
+        return Err(world_err("world.solver.cfl", format!("must be in (0, 1], got {}", s.cfl)));
+    }
+    if let Some(v) = s.max_speed {
+        if !positive(v) {
+            return Err(world_err("world.solver.max_speed", format!("must be a positive speed in m/s, got {v}")));
+        }
+    }
+    Ok(())
+}
+
+fn check_body(b: usize, d: &BodyDesc, seen: &[String]) -> Result<(), BuildError> {
+    if d.name.trim().is_empty() {
+        return Err(body_err(b, "name", "must be a non-empty string".into()));
+    }
+    if seen.contains(&d.name) {
+        return Err(body_err(b, "name", format!("\"{}\" is used by another body; names must be unique", d.name)));
+    }
+    let m = &d.material;
+    if !positive(m.density) {
+        return Err(body_err(b, "material.density", format!("must be a positive density in kg/m³, got {}", m.density)));
+    }
+    if !(m.viscosity.is_finite() && m.viscosity >= 0.0) {
+        return Err(body_err(b, "material.viscosity", format!("must be a non-negative viscosity in Pa·s, got {}", m.viscosity)));
+    }
+    if d.state == MatterState::Deformable {
+        if !positive(m.young_modulus) {
+            return Err(body_err(b, "material.young_modulus", format!("must be a positive modulus in Pa, got {}", m.young_modulus)));
+        }
+        if !(m.poisson_ratio.is_finite() && (0.0..0.5).contains(&m.poisson_ratio)) {
+            return Err(body_err(b, "material.poisson_ratio", format!("must be in [0, 0.5), got {}", m.poisson_ratio)));
+        }
+    }
+    for (v, f) in [(d.position, "position"), (d.velocity, "velocity"), (d.angular_velocity, "angular_velocity")] {
+        if !v.is_finite() {
+            return Err(body_err(b, f, format!("must be three finite numbers, got {v}")));
+        }
+    }
+    if !d.rotation.is_finite() || (d.rotation.length() - 1.0).abs() > 1e-3 {
+        return Err(body_err(b, "rotation", format!("must be a finite rotation, got {:?}", d.rotation)));
+    }
+    if d.color.iter().any(|c| !(c.is_finite() && (0.0..=1.0).contains(c))) {
+        return Err(body_err(b, "color", format!("components must be in [0, 1], got {:?}", d.color)));
+    }
+    Ok(())
+}
+
+/// Lamé parameters (λ, μ) from Young's modulus and Poisson ratio.
+pub fn lame(young: f32, poisson: f32) -> (f32, f32) {
+    let lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
+    let mu = young / (2.0 * (1.0 + poisson));
+    (lambda, mu)
+}
+
+/// Sample every body, derive solver constants, check the time step, and make the world.
+///
+/// Defaults: support radius h = 2 × spacing; speed of sound c = max(10 sqrt(2|g|H), 10 v₀, 1 m/s) with H the
+/// height of the bounding box of all non-static particles and v₀ the fastest initial speed, so that the
+/// density error (v/c)² stays near 1%; dt = the largest stable step; max speed = c.
+pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
+    let w = &desc.world;
+    check_world(w)?;
+    if desc.bodies.is_empty() {
+        return Err(world_err("body", "a scene needs at least one [[body]]".into()));
+    }
+    let s = w.spacing;
+    let h = w.solver.support_radius.unwrap_or(2.0 * s);
+    let kernel = Kernel::new(h);
+    let rest_volume = s * s * s;
+
+    // Sample bodies into one particle set, bodies contiguous.
+    let mut names: Vec<String> = Vec::new();
+    let mut bodies = Vec::with_capacity(desc.bodies.len());
+    let mut position: Vec<Vec3> = Vec::new();
+    let mut velocity: Vec<Vec3> = Vec::new();
+    for (b, d) in desc.bodies.iter().enumerate() {
+        check_body(b, d, &names)?;
+        names.push(d.name.clone());
+        let local = sampling::sample(&d.shape, &d.fill, s).map_err(|e| body_err(b, "shape", e.0))?;
+        let start = position.len();
+        let world_pts: Vec<Vec3> = local.iter().map(|&p| d.position + d.rotation * p).collect();
+        let centroid = world_pts.iter().fold(Vec3::ZERO, |a, &p| a + p) / world_pts.len().max(1) as f32;
+        for p in world_pts {
+            if !(p.cmpge(w.domain_min).all() && p.cmple(w.domain_max).all()) {
+                return Err(body_err(
+                    b,
+                    "position",
+                    format!("body \"{}\" has particles outside the world domain (at {p}); move it or enlarge world.domain", d.name),
+                ));
+            }
+            position.push(p);
+            let v = if d.state == MatterState::Static { Vec3::ZERO } else { d.velocity + d.angular_velocity.cross(p - centroid) };
+            velocity.push(v);
+        }
+        let lame = if d.state == MatterState::Deformable { lame(d.material.young_modulus, d.material.poisson_ratio) } else { (0.0, 0.0) };
+        bodies.push(Body {
+            name: d.name.clone(),
+            state: d.state,
+            material: d.material,
+            color: d.color,
+            particles: start..position.len(),
+            rigid: None,
+            lame,
+        });
+    }
+    let n = position.len();
+
+    // Per-particle constants.
+    let mut particle_body = vec![0u32; n];
+    let mut mass = vec![0f32; n];
+    let mut rest_density = vec![0f32; n];
+    let mut viscosity = vec![0f32; n];
+    let mut particle_state = vec![0u8; n];
+    for (b, body) in bodies.iter().enumerate() {
+        for i in body.particles.clone() {
+            particle_body[i] = b as u32;
+            mass[i] = body.material.density * rest_volume;
+            rest_density[i] = body.material.density;
+            viscosity[i] = body.material.viscosity;
+            particle_state[i] = body.state.code();
+        }
+    }
+
+    // Rigid bodies: mass properties from the particles; body frame = world frame at t = 0.
+    let mut rigids = Vec::new();
+    let mut rigid_states = Vec::new();
+    let mut rigid_offset = vec![Vec3::ZERO; n];
+    for (b, body) in bodies.iter_mut().enumerate() {
+        if body.state != MatterState::Rigid {
+            continue;
+        }
+        let range = body.particles.clone();
+        let m_total: f64 = range.clone().map(|i| mass[i] as f64).sum();
+        let com = range.clone().map(|i| position[i].as_dvec3() * mass[i] as f64).fold(DVec3::ZERO, |a, v| a + v) / m_total;
+        // Each particle is a small cube of side s: its own inertia m s²/6 about its centre.
+        let mut inertia = DMat3::ZERO;
+        for i in range.clone() {
+            let r = position[i].as_dvec3() - com;
+            let m = mass[i] as f64;
+            inertia += (DMat3::from_diagonal(DVec3::splat(r.length_squared() + (s as f64).powi(2) / 6.0))
+                - DMat3::from_cols(r * r.x, r * r.y, r * r.z))
+                * m;
+            rigid_offset[i] = (position[i].as_dvec3() - com).as_vec3();
+        }
+        let d = &desc.bodies[b];
+        let omega = d.angular_velocity.as_dvec3();
+        body.rigid = Some(rigids.len());
+        rigids.push(RigidBody { body: b, mass: m_total, inertia, inv_inertia: inertia.inverse() });
+        let v = d.velocity.as_dvec3();
+        rigid_states.push(RigidState {
+            position: com,
+            orientation: DQuat::IDENTITY,
+            linear_momentum: v * m_total,
+            angular_momentum: inertia * omega,
+            velocity: v,
+            angular_velocity: omega,
+        });
+        for i in range {
+            velocity[i] = (v + omega.cross(position[i].as_dvec3() - com)).as_vec3();
+        }
+    }
+
+    // Solver constants.
+    let g = w.gravity.length();
+    let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+    let mut v0 = 0.0f32;
+    for i in 0..n {
+        if bodies[particle_body[i] as usize].state != MatterState::Static {
+            lo = lo.min(position[i].y);
+            hi = hi.max(position[i].y);
+            v0 = v0.max(velocity[i].length());
+        }
+    }
+    let height = if lo <= hi { hi - lo + s } else { 0.0 };
+    let c = w.solver.speed_of_sound.unwrap_or_else(|| (10.0 * (2.0 * g * height).sqrt()).max(10.0 * v0).max(1.0));
+    let rho_ref = bodies
+        .iter()
+        .filter(|b| b.state == MatterState::Fluid)
+        .map(|b| b.material.density)
+        .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
+        .unwrap_or(1000.0);
+    let cfl = w.solver.cfl;
+    let mut limits = TimeStepLimits { sound: cfl * s / c, elastic: None, viscous: None };
+    for body in &bodies {
+        let rho = body.material.density;
+        if body.state == MatterState::Deformable {
+            let (l, m) = body.lame;
+            let cp = ((l + 2.0 * m) / rho).sqrt();
+            let dt = cfl * s / cp;
+            if limits.elastic.as_ref().is_none_or(|(e, _)| dt < *e) {
+                limits.elastic = Some((dt, body.name.clone()));
+            }
+        }
+        if body.material.viscosity > 0.0 && body.state != MatterState::Static {
+            let dt = h * h * rho / (30.0 * body.material.viscosity);
+            if limits.viscous.as_ref().is_none_or(|(v, _)| dt < *v) {
+                limits.viscous = Some((dt, body.name.clone()));
+            }
+        }
+    }
+    let stable = limits.largest_stable();
+    let dt = match w.dt {
+        Some(dt) if dt > stable * (1.0 + 1e-6) => {
+            return Err(world_err(
+                "world.dt",
+                format!(
+                    "{dt} s exceeds the largest stable time step {stable:.6e} s, set by {} (spacing {s} m, speed of sound {c} m/s, cfl {cfl}); use dt ≤ {stable:.6e}",
+                    limits.limited_by()
+                ),
+            ))
+        }
+        Some(dt) => dt,
+        None => stable,
+    };
+
+    let (bond_start, bonds) = elastic_bonds(&bodies, &position, &kernel, rest_volume);
+    let own_number_density = own_number_density(&bodies, &position, &kernel);
+
+    let model = Model {
+        rigids,
+        kernel,
+        spacing: s,
+        dt,
+        gravity: w.gravity,
+        domain_min: w.domain_min,
+        domain_max: w.domain_max,
+        speed_of_sound: c,
+        stiffness: rho_ref * c * c,
+        rest_number_density: kernel.lattice_sum(s),
+        max_speed: w.solver.max_speed.unwrap_or(c),
+        limits,
+        particle_body,
+        mass,
+        rest_density,
+        rest_volume,
+        viscosity,
+        particle_state,
+        own_number_density,
+        rest_position: position.clone(),
+        rigid_offset,
+        bond_start,
+        bonds,
+        bodies,
+    };
+    let nb = model.bodies.len();
+    let state = State {
+        time: 0.0,
+        step: 0,
+        force: vec![Vec3::ZERO; n],
+        number_density: vec![model.rest_number_density; n],
+        density: model.rest_density.clone(),
+        pressure: vec![0.0; n],
+        rotation: vec![Quat::IDENTITY; n],
+        stress: vec![Mat3::ZERO; n],
+        rigids: rigid_states,
+        body_force: vec![DVec3::ZERO; nb],
+        body_torque: vec![DVec3::ZERO; nb],
+        grid: NeighborGrid::new(),
+        forces_ready: false,
+        position,
+        velocity,
+    };
+    Ok((model, state))
+}
+
+/// Reference neighbours of every deformable particle at rest, with corrected kernel gradients (eq. 4).
+fn elastic_bonds(bodies: &[Body], rest: &[Vec3], kernel: &Kernel, volume: f32) -> (Vec<u32>, Vec<Bond>) {
+    let n = rest.len();
+    let mut per: Vec<Vec<Bond>> = vec![Vec::new(); n];
+    let mut grid = NeighborGrid::new();
+    for body in bodies.iter().filter(|b| b.state == MatterState::Deformable) {
+        let r = body.particles.clone();
+        let pts = &rest[r.clone()];
+        grid.update(pts, kernel.h);
+        for (li, i) in r.clone().enumerate() {
+            let mut m = Mat3::ZERO;
+            let nb = grid.neighbors(li);
+            for &lj in nb {
+                let j = r.start + lj as usize;
+                let x0_ji = rest[j] - rest[i];
+                m += outer(x0_ji, kernel.gradient(rest[i] - rest[j]) * volume);
+            }
+            // Kernel gradient correction L_i = M_i^{-T}; identity where M_i is degenerate (too few neighbours).
+            let l = if m.determinant().abs() > 1e-3 { m.inverse().transpose() } else { Mat3::IDENTITY };
+            per[i] = nb
+                .iter()
+                .map(|&lj| {
+                    let j = r.start + lj as usize;
+                    Bond { j: j as u32, rest: rest[j] - rest[i], g_ij: l * (kernel.gradient(rest[i] - rest[j]) * volume), g_ji: Vec3::ZERO }
+                })
+                .collect();
+        }
+    }
+    for i in 0..n {
+        for k in 0..per[i].len() {
+            let j = per[i][k].j as usize;
+            let g = per[j].iter().find(|b| b.j as usize == i).map(|b| b.g_ij).expect("rest neighbourhoods are symmetric");
+            per[i][k].g_ji = g;
+        }
+    }
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0u32);
+    let mut bonds = Vec::new();
+    for p in per {
+        bonds.extend_from_slice(&p);
+        start.push(bonds.len() as u32);
+    }
+    (start, bonds)
+}
+
+/// Number density of each solid particle from its own body at rest (see `fluid::compute_density`).
+fn own_number_density(bodies: &[Body], rest: &[Vec3], kernel: &Kernel) -> Vec<f32> {
+    let mut own = vec![0.0f32; rest.len()];
+    let mut grid = NeighborGrid::new();
+    for body in bodies.iter().filter(|b| b.state != MatterState::Fluid) {
+        let r = body.particles.clone();
+        let pts = &rest[r.clone()];
+        grid.update(pts, kernel.h);
+        for (li, i) in r.enumerate() {
+            own[i] = kernel.w(0.0) + grid.neighbors(li).iter().map(|&lj| kernel.w((pts[li] - pts[lj as usize]).length())).sum::<f32>();
+        }
+    }
+    own
+}

@@ -1,0 +1,82 @@
+//! Density (eq. 1), equation of state, and the pressure (eq. 2) and viscosity (eq. 3) pair forces.
+//!
+//! Density is a summation over the neighbours of all bodies with the number density δ_i = Σ_j W_ij
+//! (self included): ρ_i = ρ0_i δ_i / δ0, δ0 the value on the rest lattice, so that every medium is at
+//! rest density when sampled and media of different densities meet without a density jump
+//! (Solenthaler and Pajarola 2008). The particle volume is V_i = 1/δ_i.
+//!
+//! Solid particles (deformable, rigid, static) take their own body's contribution at rest, fixed at
+//! creation, plus the live contribution of other bodies: δ_i = δ_i^own⁰ + Σ_{j ∉ body(i)} W_ij. Their
+//! pressure then responds only to contact, and the pressure forces stay the gradient of one energy: with
+//! the live own-body sum, a jelly's internal vibration would modulate its contact pressure without a
+//! reaction and pump energy into the contact. Static particles ignore other static bodies.
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::desc::MatterState;
+use crate::model::Model;
+use crate::state::State;
+
+const FLUID: u8 = MatterState::Fluid as u8;
+const STATIC: u8 = MatterState::Static as u8;
+
+/// Stage 2 (density): δ, ρ and the clamped linear equation of state P = max(0, B (δ/δ0 − 1)).
+pub fn compute_density(model: &Model, state: &mut State) {
+    let k = &model.kernel;
+    let w0 = k.w(0.0);
+    let inv_d0 = 1.0 / model.rest_number_density;
+    let b = model.stiffness;
+    let grid = &state.grid;
+    let pos = &state.position;
+    let (rest_density, own, body, kind) = (&model.rest_density, &model.own_number_density, &model.particle_body, &model.particle_state);
+    state
+        .number_density
+        .par_iter_mut()
+        .zip(state.density.par_iter_mut())
+        .zip(state.pressure.par_iter_mut())
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(i, ((delta, rho), p))| {
+            let xi = pos[i];
+            let sum = if kind[i] == FLUID {
+                let mut sum = w0;
+                for &j in grid.neighbors(i) {
+                    sum += k.w_r2((xi - pos[j as usize]).length_squared());
+                }
+                sum
+            } else {
+                let (bi, fixed) = (body[i], kind[i] == STATIC);
+                let mut sum = own[i];
+                for &j in grid.neighbors(i) {
+                    let j = j as usize;
+                    if body[j] != bi && !(fixed && kind[j] == STATIC) {
+                        sum += k.w_r2((xi - pos[j]).length_squared());
+                    }
+                }
+                sum
+            };
+            *delta = sum;
+            let ratio = sum * inv_d0;
+            *rho = rest_density[i] * ratio;
+            *p = (b * (ratio - 1.0)).max(0.0);
+        });
+}
+
+/// Pressure force on i from j (eq. 2 for one pair), in its variationally consistent number-density form
+/// −(P_i V_i² + P_j V_j²) ∇W(x_i − x_j) with V = 1/δ. Exactly antisymmetric in (i, j), and conservative
+/// for an equation of state P(δ) with δ by summation.
+///
+/// The paper's −V_i V_j (P_i + P_j)/2 ∇W has the same pair structure but, since Σ_j V_j ∇W ≈ 0 inside a
+/// fluid, it approximates only −½ V_i ∇P (half the pressure gradient) and does not derive from an energy;
+/// with it, a tank at rest compresses twice as much and a soft body in contact keeps ringing.
+#[inline(always)]
+pub fn pressure_pair(vi: f32, vj: f32, pi: f32, pj: f32, grad: Vec3) -> Vec3 {
+    grad * -(pi * (vi * vi) + pj * (vj * vj))
+}
+
+/// Viscosity force on i from j (eq. 3 for one pair): μ V_i V_j (v_j − v_i) ∇²W(r).
+/// Exactly antisymmetric in (i, j).
+#[inline(always)]
+pub fn viscosity_pair(mu: f32, vi: f32, vj: f32, dv_ji: Vec3, lap: f32) -> Vec3 {
+    dv_ji * (mu * (vi * vj) * lap)
+}

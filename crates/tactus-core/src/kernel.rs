@@ -1,0 +1,186 @@
+//! Smoothing kernels of support radius h (paper eq. 1-3).
+//!
+//! W and ∇W: the cubic B-spline (Monaghan) written with compact support h, normalised in 3-D.
+//! ∇²W for viscosity (eq. 3): the Müller et al. (2003) viscosity kernel Laplacian 45/(π h⁶)(h − r),
+//! which is positive on the whole support so viscosity always damps relative motion.
+
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// Kernel constants precomputed for one support radius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kernel {
+    /// Support radius h: W(r) = 0 for r ≥ h.
+    pub h: f32,
+    h2: f32,
+    inv_h: f32,
+    sigma: f32,
+    lap: f32,
+}
+
+impl Kernel {
+    pub fn new(h: f32) -> Self {
+        assert!(h > 0.0 && h.is_finite(), "support radius must be positive and finite");
+        Self {
+            h,
+            h2: h * h,
+            inv_h: 1.0 / h,
+            sigma: 8.0 / (PI * h * h * h),
+            lap: 45.0 / (PI * h.powi(6)),
+        }
+    }
+
+    /// W(r), r = |x_i − x_j|.
+    #[inline(always)]
+    pub fn w(&self, r: f32) -> f32 {
+        let q = r * self.inv_h;
+        if q <= 0.5 {
+            self.sigma * (6.0 * q * q * (q - 1.0) + 1.0)
+        } else if q < 1.0 {
+            let t = 1.0 - q;
+            self.sigma * 2.0 * t * t * t
+        } else {
+            0.0
+        }
+    }
+
+    /// W from a squared distance (avoids the square root where only r² is at hand).
+    #[inline(always)]
+    pub fn w_r2(&self, r2: f32) -> f32 {
+        if r2 >= self.h2 {
+            0.0
+        } else {
+            self.w(r2.sqrt())
+        }
+    }
+
+    /// dW/dr divided by r, so that ∇W(d) = d · grad_scale(r). Zero at r = 0 and outside the support.
+    #[inline(always)]
+    pub fn grad_scale(&self, r: f32) -> f32 {
+        if r <= 1e-12 || r >= self.h {
+            return 0.0;
+        }
+        let q = r * self.inv_h;
+        let dwdq = if q <= 0.5 { 18.0 * q * q - 12.0 * q } else { -6.0 * (1.0 - q) * (1.0 - q) };
+        self.sigma * self.inv_h * dwdq / r
+    }
+
+    /// ∇W(d) with d = x_i − x_j. Antisymmetric: gradient(−d) = −gradient(d) exactly.
+    #[inline(always)]
+    pub fn gradient(&self, d: Vec3) -> Vec3 {
+        d * self.grad_scale(d.length())
+    }
+
+    /// ∇²W(r) of the viscosity kernel (eq. 3).
+    #[inline(always)]
+    pub fn laplacian(&self, r: f32) -> f32 {
+        if r >= self.h {
+            0.0
+        } else {
+            self.lap * (self.h - r)
+        }
+    }
+
+    /// Σ_j W(x_i − x_j) over a cubic lattice of step `spacing`, self included: the rest number density δ0.
+    pub fn lattice_sum(&self, spacing: f32) -> f32 {
+        let n = (self.h / spacing).ceil() as i32 + 1;
+        let mut sum = 0.0f64;
+        for i in -n..=n {
+            for j in -n..=n {
+                for k in -n..=n {
+                    let d = Vec3::new(i as f32, j as f32, k as f32) * spacing;
+                    sum += self.w(d.length()) as f64;
+                }
+            }
+        }
+        sum as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_sum_is_one_within_one_percent() {
+        for s in [0.01f32, 0.02, 0.05] {
+            let k = Kernel::new(2.0 * s);
+            let sum = k.lattice_sum(s) * s * s * s;
+            assert!((sum - 1.0).abs() < 0.01, "spacing {s}: Σ V W = {sum}");
+        }
+    }
+
+    #[test]
+    fn integral_of_w_is_one() {
+        // Radial quadrature of 4π ∫ W r² dr.
+        let k = Kernel::new(0.04);
+        let n = 20_000;
+        let dr = k.h / n as f32;
+        let integral: f64 = (0..n)
+            .map(|i| {
+                let r = (i as f32 + 0.5) * dr;
+                4.0 * std::f64::consts::PI * (k.w(r) * r * r * dr) as f64
+            })
+            .sum();
+        assert!((integral - 1.0).abs() < 1e-4, "∫W = {integral}");
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let k = Kernel::new(0.04);
+        let mut seed = 12345u32;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            (seed as f32 / u32::MAX as f32) * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let d = Vec3::new(rnd(), rnd(), rnd()) * 0.035;
+            let r = d.length();
+            if r < 0.002 || (r - 0.02).abs() < 1e-3 || r > 0.039 {
+                continue;
+            }
+            let g = k.gradient(d);
+            let e = 1e-5f64;
+            let wd = |v: [f64; 3]| {
+                // f64 evaluation of the same polynomial for a clean finite difference.
+                let r = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let q = r / k.h as f64;
+                let s = 8.0 / (std::f64::consts::PI * (k.h as f64).powi(3));
+                if q <= 0.5 {
+                    s * (6.0 * q * q * (q - 1.0) + 1.0)
+                } else if q < 1.0 {
+                    s * 2.0 * (1.0 - q).powi(3)
+                } else {
+                    0.0
+                }
+            };
+            let p = [d.x as f64, d.y as f64, d.z as f64];
+            for a in 0..3 {
+                let mut hi = p;
+                let mut lo = p;
+                hi[a] += e;
+                lo[a] -= e;
+                let fd = (wd(hi) - wd(lo)) / (2.0 * e);
+                let ga = g[a] as f64;
+                assert!((fd - ga).abs() <= 1e-3 * fd.abs().max(1.0), "axis {a} at {d}: fd {fd} vs {ga}");
+            }
+        }
+    }
+
+    #[test]
+    fn symmetry_and_support() {
+        let k = Kernel::new(0.04);
+        let d = Vec3::new(0.011, -0.007, 0.013);
+        assert_eq!(k.w(d.length()), k.w((-d).length()));
+        assert_eq!(k.gradient(-d), -k.gradient(d));
+        assert_eq!(k.w(0.04), 0.0);
+        assert_eq!(k.gradient(Vec3::new(0.05, 0.0, 0.0)), Vec3::ZERO);
+        assert!(k.laplacian(0.0) > 0.0 && k.laplacian(0.039) > 0.0 && k.laplacian(0.04) == 0.0);
+        // The gradient points from j towards i times a negative slope: attraction direction for positive d.
+        assert!(k.gradient(Vec3::X * 0.01).x < 0.0);
+        // W is continuous at q = 0.5.
+        assert!((k.w(0.02 - 1e-6) - k.w(0.02 + 1e-6)).abs() < 1e-2 * k.w(0.02));
+    }
+}

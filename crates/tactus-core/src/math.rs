@@ -1,0 +1,49 @@
+//! Small linear-algebra helpers the paper's formulas need.
+
+use glam::{Mat3, Quat, Vec3};
+
+/// Rotation part of `a` by the iterative method of Müller, Bender, Chentanez and Macklin (2016),
+/// warm-started from `q` (the previous step's rotation). Robust for inverted and degenerate matrices:
+/// it always returns a unit quaternion.
+pub fn extract_rotation(a: &Mat3, mut q: Quat, iterations: usize) -> Quat {
+    for _ in 0..iterations {
+        let r = Mat3::from_quat(q);
+        let num = r.x_axis.cross(a.x_axis) + r.y_axis.cross(a.y_axis) + r.z_axis.cross(a.z_axis);
+        let den = (r.x_axis.dot(a.x_axis) + r.y_axis.dot(a.y_axis) + r.z_axis.dot(a.z_axis)).abs() + 1.0e-9;
+        let omega = num / den;
+        let w = omega.length();
+        if !w.is_finite() || w < 1.0e-9 {
+            break;
+        }
+        q = (Quat::from_axis_angle(omega / w, w) * q).normalize();
+    }
+    q
+}
+
+/// Outer product a ⊗ b = a bᵀ.
+#[inline(always)]
+pub fn outer(a: Vec3, b: Vec3) -> Mat3 {
+    Mat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polar_of_rotated_stretch_gives_the_rotation() {
+        let rot = Quat::from_euler(glam::EulerRot::XYZ, 0.7, -1.2, 2.1);
+        let stretch = Mat3::from_cols(Vec3::new(1.2, 0.1, 0.0), Vec3::new(0.1, 0.9, 0.05), Vec3::new(0.0, 0.05, 1.1));
+        let a = Mat3::from_quat(rot) * stretch;
+        let q = extract_rotation(&a, Quat::IDENTITY, 100);
+        assert!(q.dot(rot).abs() > 1.0 - 1e-5, "{q:?} vs {rot:?}");
+    }
+
+    #[test]
+    fn degenerate_input_stays_unit() {
+        let q = extract_rotation(&Mat3::ZERO, Quat::IDENTITY, 10);
+        assert!((q.length() - 1.0).abs() < 1e-6);
+        let q = extract_rotation(&Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0)), Quat::IDENTITY, 20);
+        assert!(q.is_finite() && (q.length() - 1.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,179 @@
+//! What does not change while stepping: bodies, materials, per-particle constants, rest shapes and the
+//! elastic reference bonds (Model/State split as in MuJoCo's mjModel/mjData).
+
+use glam::{DMat3, DVec3, Vec3};
+use std::ops::Range;
+
+use crate::desc::{MaterialDesc, MatterState};
+use crate::kernel::Kernel;
+
+/// One body: a contiguous range of particles in one state of matter.
+#[derive(Clone, Debug)]
+pub struct Body {
+    pub name: String,
+    pub state: MatterState,
+    pub material: MaterialDesc,
+    pub color: [f32; 3],
+    /// Its particles: `particles.start..particles.end` in every per-particle array.
+    pub particles: Range<usize>,
+    /// Index into `Model::rigids` / `State::rigids` for rigid bodies.
+    pub rigid: Option<usize>,
+    /// Lamé parameters (λ, μ) in Pa, deformable bodies only.
+    pub lame: (f32, f32),
+}
+
+/// Mass properties of one rigid (non-static) body, in its body frame (which is the world frame at t = 0).
+#[derive(Clone, Debug)]
+pub struct RigidBody {
+    pub body: usize,
+    /// Total mass, kg.
+    pub mass: f64,
+    /// Inertia tensor about the centre of mass in the body frame, kg·m², and its inverse.
+    pub inertia: DMat3,
+    pub inv_inertia: DMat3,
+}
+
+/// A reference neighbour j of a deformable particle i, fixed at creation (eq. 4-6).
+///
+/// `g_ij` is the corrected kernel gradient weight V_j L_i ∇W(x⁰_i − x⁰_j), with L_i the kernel gradient
+/// correction that makes Σ_j x⁰_ji ⊗ g_ij = I (exact displacement gradients for linear fields, also at the
+/// body's surface); `g_ji` is the same weight seen from j, kept here so the symmetrized force of eq. 6 is
+/// a gather over i's bonds.
+#[derive(Clone, Copy, Debug)]
+pub struct Bond {
+    pub j: u32,
+    /// x⁰_j − x⁰_i.
+    pub rest: Vec3,
+    pub g_ij: Vec3,
+    pub g_ji: Vec3,
+}
+
+/// Largest stable time steps for this model, with what limits them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeStepLimits {
+    /// cfl · spacing / c: the speed of sound of the equation of state (all contacts use it).
+    pub sound: f32,
+    /// cfl · spacing / c_p for the stiffest deformable body, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed
+    /// (≥ sqrt(E/ρ)).
+    pub elastic: Option<(f32, String)>,
+    /// h² ρ / (30 μ) for the most viscous body (explicit diffusion limit of eq. 3).
+    pub viscous: Option<(f32, String)>,
+}
+
+impl TimeStepLimits {
+    pub fn largest_stable(&self) -> f32 {
+        let mut dt = self.sound;
+        if let Some((e, _)) = &self.elastic {
+            dt = dt.min(*e);
+        }
+        if let Some((v, _)) = &self.viscous {
+            dt = dt.min(*v);
+        }
+        dt
+    }
+
+    /// What sets the largest stable step, in words.
+    pub fn limited_by(&self) -> String {
+        let dt = self.largest_stable();
+        if let Some((e, b)) = &self.elastic {
+            if *e == dt {
+                return format!("the elastic wave speed of body \"{b}\"");
+            }
+        }
+        if let Some((v, b)) = &self.viscous {
+            if *v == dt {
+                return format!("the viscosity of body \"{b}\"");
+            }
+        }
+        "the speed of sound".to_string()
+    }
+}
+
+/// The static part of a world.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub bodies: Vec<Body>,
+    pub rigids: Vec<RigidBody>,
+    pub kernel: Kernel,
+    pub spacing: f32,
+    pub dt: f32,
+    pub gravity: Vec3,
+    pub domain_min: Vec3,
+    pub domain_max: Vec3,
+    /// Numerical speed of sound c, m/s.
+    pub speed_of_sound: f32,
+    /// Equation of state stiffness B = ρ_ref c², Pa, shared by all media so contact pressure depends only
+    /// on compression (ρ_ref: the densest fluid, or 1000 kg/m³ without fluid).
+    pub stiffness: f32,
+    /// Rest number density δ0 = Σ_j W on the sampling lattice, 1/m³.
+    pub rest_number_density: f32,
+    /// Divergence bound on speed, m/s.
+    pub max_speed: f32,
+    pub limits: TimeStepLimits,
+
+    // Per particle (index = particle).
+    pub particle_body: Vec<u32>,
+    /// Mass m = ρ0 · spacing³, kg.
+    pub mass: Vec<f32>,
+    /// Rest density ρ0 of the particle's body, kg/m³.
+    pub rest_density: Vec<f32>,
+    /// Rest volume V⁰ = spacing³, m³ (eq. 4-5).
+    pub rest_volume: f32,
+    /// Viscosity μ of the particle's body, Pa·s.
+    pub viscosity: Vec<f32>,
+    /// Solid particles: their own body's number density at rest (self included), 1/m³; 0 for fluid.
+    pub own_number_density: Vec<f32>,
+    /// State code per particle (`MatterState::code`).
+    pub particle_state: Vec<u8>,
+    /// Rest positions x⁰ (deformable reference shape; initial positions for all).
+    pub rest_position: Vec<Vec3>,
+    /// Rigid particles: offset from the centre of mass in the body frame, m.
+    pub rigid_offset: Vec<Vec3>,
+
+    /// Elastic reference bonds in CSR form: particle i owns `bonds[bond_start[i]..bond_start[i+1]]`.
+    pub bond_start: Vec<u32>,
+    pub bonds: Vec<Bond>,
+}
+
+impl Model {
+    pub fn particle_count(&self) -> usize {
+        self.particle_body.len()
+    }
+
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// Particles per state of matter, in `MatterState::ALL` order.
+    pub fn particles_per_state(&self) -> [usize; 4] {
+        let mut n = [0; 4];
+        for b in &self.bodies {
+            n[b.state.code() as usize] += b.particles.len();
+        }
+        n
+    }
+
+    #[inline(always)]
+    pub fn bonds_of(&self, i: usize) -> &[Bond] {
+        &self.bonds[self.bond_start[i] as usize..self.bond_start[i + 1] as usize]
+    }
+
+    pub fn state_of(&self, i: usize) -> MatterState {
+        MatterState::ALL[self.particle_state[i] as usize]
+    }
+
+    /// Total mass of a body, kg.
+    pub fn body_mass(&self, b: usize) -> f64 {
+        self.bodies[b].particles.clone().map(|i| self.mass[i] as f64).sum()
+    }
+}
+
+/// Centre of mass of a rigid body as a double vector (helper for tests and outputs).
+pub fn centre(positions: &[Vec3], masses: &[f32]) -> DVec3 {
+    let (mut m, mut c) = (0.0f64, DVec3::ZERO);
+    for (p, &w) in positions.iter().zip(masses) {
+        m += w as f64;
+        c += p.as_dvec3() * w as f64;
+    }
+    c / m
+}

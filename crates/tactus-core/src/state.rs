@@ -1,0 +1,61 @@
+//! What changes while stepping: particle positions, velocities, densities, pressures (structure of arrays,
+//! f32), rigid poses and momenta (f64), and the step's scratch buffers (kept to avoid allocation per step).
+
+use glam::{DQuat, DVec3, Mat3, Quat, Vec3};
+
+use crate::neighbors::NeighborGrid;
+
+/// Pose and momenta of one rigid body (f64: sums over a body and the haptic loop need it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidState {
+    /// Centre of mass in the world, m.
+    pub position: DVec3,
+    /// Body frame to world frame.
+    pub orientation: DQuat,
+    /// Linear momentum p = M v, kg·m/s.
+    pub linear_momentum: DVec3,
+    /// Angular momentum about the centre of mass in the world frame, kg·m²/s.
+    pub angular_momentum: DVec3,
+    /// Linear and angular velocity (derived from the momenta), m/s and rad/s.
+    pub velocity: DVec3,
+    pub angular_velocity: DVec3,
+}
+
+/// The dynamic part of a world.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub time: f64,
+    pub step: u64,
+    pub position: Vec<Vec3>,
+    pub velocity: Vec<Vec3>,
+    /// Sum of SPH forces on each particle at the current positions (no gravity, no external wrench), N.
+    pub force: Vec<Vec3>,
+    /// Number density δ = Σ_j W, 1/m³.
+    pub number_density: Vec<f32>,
+    /// Density ρ = ρ0 δ / δ0 (eq. 1 with the lattice-normalised kernel), kg/m³.
+    pub density: Vec<f32>,
+    /// Pressure from the equation of state, clamped at zero, Pa.
+    pub pressure: Vec<f32>,
+    /// Corotation R_i of deformable particles (identity elsewhere), warm start for the next step.
+    pub rotation: Vec<Quat>,
+    /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.
+    pub(crate) stress: Vec<Mat3>,
+    pub rigids: Vec<RigidState>,
+    /// Interaction force and torque on each body from all other bodies (the probe signal; eq. 8-9 without
+    /// device terms). Torque about the body's centre of mass (rigid) or centroid of its particles.
+    pub body_force: Vec<DVec3>,
+    pub body_torque: Vec<DVec3>,
+    pub(crate) grid: NeighborGrid,
+    pub(crate) forces_ready: bool,
+}
+
+impl State {
+    pub fn particle_count(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Neighbour lists as of the last force evaluation.
+    pub fn neighbors(&self) -> &NeighborGrid {
+        &self.grid
+    }
+}

@@ -1,0 +1,178 @@
+//! One time step: the four stages of section 3.2 inside a kick-drift-kick leapfrog.
+//!
+//! 1. half kick: v += ½dt a for fluid and deformable particles, momenta += ½dt wrench for rigid bodies;
+//! 2. drift: x += dt v; rigid poses move with their half-step velocities and place their particles;
+//! 3. at the new positions: neighbour search, corotation R_i (stage 1), density and elastic stress
+//!    (stage 2), internal and interaction forces (stage 3), the rigid force and torque sums (eq. 8-9);
+//! 4. half kick with the new forces (stage 4 completes).
+//!
+//! Kick-drift-kick is the synchronised form of leapfrog: symplectic, second order, one force evaluation per
+//! step, and exact for constant acceleration (free fall), with velocities and positions at the same time.
+
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+use crate::desc::MatterState;
+use crate::model::Model;
+use crate::state::State;
+use crate::{elastic, fluid, interaction, rigid};
+
+/// An external wrench on a rigid body (the device side of the haptic coupling, eq. 8-9), about its centre
+/// of mass, world frame, N and N·m. Held constant over the step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExternalWrench {
+    pub body: usize,
+    pub force: DVec3,
+    pub torque: DVec3,
+}
+
+/// What the outside world feeds into a step.
+#[derive(Clone, Debug, Default)]
+pub struct Inputs {
+    pub wrenches: Vec<ExternalWrench>,
+}
+
+/// Why stepping stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    /// The simulation diverged: a non-finite value, a runaway speed or a particle out of the domain.
+    Diverged { body: String, step: u64, time: f64, particle: Option<usize>, reason: String },
+    /// An input named a body that cannot take it.
+    BadInput(String),
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StepError::Diverged { body, step, time, particle, reason } => {
+                write!(f, "simulation diverged at step {step} (t = {time:.6} s) in body \"{body}\"")?;
+                if let Some(p) = particle {
+                    write!(f, ", particle {p}")?;
+                }
+                write!(f, ": {reason}. Reduce world.dt, raise world.solver.speed_of_sound, or soften the materials")
+            }
+            StepError::BadInput(m) => write!(f, "bad step input: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for StepError {}
+
+/// Stage 1-3 at the current positions: neighbours, corotation, density, stress, forces, body sums.
+pub fn compute_forces(model: &Model, state: &mut State) {
+    state.grid.update(&state.position, model.kernel.h);
+    elastic::compute_stress(model, state);
+    fluid::compute_density(model, state);
+    interaction::compute_forces(model, state);
+    rigid::body_wrenches(model, state);
+    state.forces_ready = true;
+}
+
+fn external_for(inputs: &Inputs, body: usize) -> (DVec3, DVec3) {
+    inputs
+        .wrenches
+        .iter()
+        .filter(|w| w.body == body)
+        .fold((DVec3::ZERO, DVec3::ZERO), |(f, t), w| (f + w.force, t + w.torque))
+}
+
+/// Half kick of everything with the current forces.
+fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
+    let g = model.gravity;
+    let (kind, mass, force) = (&model.particle_state, &model.mass, &state.force);
+    state.velocity.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
+        let s = kind[i];
+        if s == MatterState::Fluid as u8 || s == MatterState::Deformable as u8 {
+            *v += (force[i] / mass[i] + g) * half_dt;
+        }
+    });
+    let gravity = g.as_dvec3();
+    for (k, rb) in model.rigids.iter().enumerate() {
+        let (fe, te) = external_for(inputs, rb.body);
+        let f = state.body_force[rb.body] + gravity * rb.mass + fe;
+        let t = state.body_torque[rb.body] + te;
+        rigid::kick(&mut state.rigids[k], f, t, half_dt as f64);
+        rigid::update_velocities(rb, &mut state.rigids[k]);
+        rigid::place_particles(model, rb, &state.rigids[k], &mut state.position, &mut state.velocity);
+    }
+}
+
+/// Advance the world by one fixed time step `model.dt`.
+pub fn step(model: &Model, state: &mut State, inputs: &Inputs) -> Result<(), StepError> {
+    for w in &inputs.wrenches {
+        let ok = model.bodies.get(w.body).is_some_and(|b| b.state == MatterState::Rigid);
+        if !ok {
+            return Err(StepError::BadInput(format!("external wrench on body #{} which is not a rigid body", w.body)));
+        }
+        if !(w.force.is_finite() && w.torque.is_finite()) {
+            return Err(StepError::BadInput(format!("non-finite external wrench on body #{}", w.body)));
+        }
+    }
+    if !state.forces_ready {
+        compute_forces(model, state);
+    }
+    let dt = model.dt;
+    kick(model, state, inputs, 0.5 * dt);
+    // Drift.
+    let kind = &model.particle_state;
+    state.position.par_iter_mut().zip(state.velocity.par_iter()).enumerate().with_min_len(1024).for_each(|(i, (x, v))| {
+        let s = kind[i];
+        if s == MatterState::Fluid as u8 || s == MatterState::Deformable as u8 {
+            *x += *v * dt;
+        }
+    });
+    for (k, rb) in model.rigids.iter().enumerate() {
+        rigid::drift(rb, &mut state.rigids[k], dt as f64);
+        rigid::place_particles(model, rb, &state.rigids[k], &mut state.position, &mut state.velocity);
+    }
+    compute_forces(model, state);
+    kick(model, state, inputs, 0.5 * dt);
+    state.step += 1;
+    state.time += dt as f64;
+    check_divergence(model, state)
+}
+
+/// Stop with the body and step when a value is non-finite, a speed exceeds `max_speed`, or a particle
+/// leaves the domain.
+pub fn check_divergence(model: &Model, state: &State) -> Result<(), StepError> {
+    let (lo, hi, vmax2) = (model.domain_min, model.domain_max, model.max_speed * model.max_speed);
+    let bad = |x: Vec3, v: Vec3| -> Option<String> {
+        if !x.is_finite() || !v.is_finite() {
+            return Some("non-finite position or velocity".into());
+        }
+        if v.length_squared() > vmax2 {
+            return Some(format!("speed {:.3} m/s exceeds the bound {:.3} m/s", v.length(), model.max_speed));
+        }
+        if !(x.cmpge(lo).all() && x.cmple(hi).all()) {
+            return Some(format!("particle left the domain at {x}"));
+        }
+        None
+    };
+    let first = state
+        .position
+        .par_iter()
+        .zip(state.velocity.par_iter())
+        .position_first(|(&x, &v)| bad(x, v).is_some());
+    let diverged = |b: usize, particle: Option<usize>, reason: String| StepError::Diverged {
+        body: model.bodies[b].name.clone(),
+        step: state.step,
+        time: state.time,
+        particle,
+        reason,
+    };
+    if let Some(i) = first {
+        let reason = bad(state.position[i], state.velocity[i]).unwrap_or_default();
+        return Err(diverged(model.particle_body[i] as usize, Some(i), reason));
+    }
+    for (k, rb) in model.rigids.iter().enumerate() {
+        let rs = &state.rigids[k];
+        let finite = rs.position.is_finite()
+            && rs.orientation.is_finite()
+            && rs.linear_momentum.is_finite()
+            && rs.angular_momentum.is_finite();
+        if !finite {
+            return Err(diverged(rb.body, None, "non-finite rigid body state".into()));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,69 @@
+//! Scene helpers shared by the physics tests.
+#![allow(dead_code)]
+
+use glam::{Quat, Vec3};
+use tactus_core::*;
+
+pub fn world(spacing: f32) -> WorldDesc {
+    WorldDesc { spacing, domain_min: Vec3::splat(-3.0), domain_max: Vec3::splat(3.0), ..Default::default() }
+}
+
+pub fn body(name: &str, state: MatterState, shape: Shape, position: Vec3) -> BodyDesc {
+    BodyDesc {
+        name: name.into(),
+        state,
+        shape,
+        fill: FillDesc::default(),
+        position,
+        rotation: Quat::IDENTITY,
+        velocity: Vec3::ZERO,
+        angular_velocity: Vec3::ZERO,
+        material: MaterialDesc::default(),
+        color: [0.5, 0.5, 0.5],
+    }
+}
+
+pub fn cuboid(size: Vec3) -> Shape {
+    Shape::Box { half_extents: size * 0.5 }
+}
+
+/// A static ground slab of the given thickness whose top face is at y = 0.
+pub fn ground(spacing: f32, width: f32, layers: u32) -> BodyDesc {
+    let t = spacing * layers as f32;
+    body("ground", MatterState::Static, cuboid(Vec3::new(width, t, width)), Vec3::new(0.0, -t * 0.5, 0.0))
+}
+
+/// An open-top tank (static box shell) with inner size `inner` and walls `layers` particles thick whose
+/// inner floor is at y = 0.
+pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
+    let t = spacing * layers as f32;
+    let outer = inner + Vec3::new(2.0 * t, t, 2.0 * t);
+    let mut b = body("tank", MatterState::Static, cuboid(outer), Vec3::new(0.0, (inner.y - t) * 0.5, 0.0));
+    b.fill = FillDesc { shell_thickness: Some(t * 0.999), open_top: true };
+    b
+}
+
+pub fn run(model: &Model, state: &mut State, seconds: f64) {
+    let steps = (seconds / model.dt as f64).round() as u64;
+    let inputs = Inputs::default();
+    for _ in 0..steps {
+        step(model, state, &inputs).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+pub fn total_momentum(model: &Model, state: &State) -> glam::DVec3 {
+    let mut p = glam::DVec3::ZERO;
+    for (b, body) in model.bodies.iter().enumerate() {
+        match body.state {
+            MatterState::Fluid | MatterState::Deformable => {
+                for i in body.particles.clone() {
+                    p += state.velocity[i].as_dvec3() * model.mass[i] as f64;
+                }
+            }
+            MatterState::Rigid => p += state.rigids[body.rigid.unwrap()].linear_momentum,
+            MatterState::Static => {}
+        }
+        let _ = b;
+    }
+    p
+}

@@ -1,0 +1,223 @@
+//! Physics checks of the unified SPH world: analytic solutions, conservation laws, invariances.
+
+mod common;
+use common::*;
+use glam::{Quat, Vec3};
+use tactus_core::*;
+
+/// A tank of water at rest: the density error stays below 1% and the pressure grows linearly with depth
+/// with the hydrostatic slope ρ g.
+#[test]
+fn tank_at_rest_is_hydrostatic() {
+    let s = 0.02;
+    let depth = 0.3;
+    let inner = Vec3::new(0.2, 0.4, 0.2);
+    let mut water = body("water", MatterState::Fluid, cuboid(Vec3::new(0.2, depth, 0.2)), Vec3::new(0.0, depth * 0.5, 0.0));
+    water.material.viscosity = 2.0;
+    let desc = SceneDesc { world: world(s), bodies: vec![water, tank(s, inner, 3)] };
+    let (model, mut state) = build(&desc).unwrap();
+    run(&model, &mut state, 1.5);
+    let fluid = model.bodies[0].particles.clone();
+    let rho0 = 1000.0f32;
+    let max_compression = fluid.clone().map(|i| state.density[i] / rho0 - 1.0).fold(f32::MIN, f32::max);
+    assert!(max_compression < 0.01, "max density error {:.3}%", max_compression * 100.0);
+    let speed = fluid.clone().map(|i| state.velocity[i].length()).fold(0.0, f32::max);
+    assert!(speed < 0.05, "not at rest: max speed {speed} m/s");
+
+    // Linear regression of pressure against height over particles away from the free surface.
+    let top = fluid.clone().map(|i| state.position[i].y).fold(f32::MIN, f32::max);
+    let pts: Vec<(f64, f64)> = fluid
+        .clone()
+        .filter(|&i| state.position[i].y < top - 2.0 * s)
+        .map(|i| (state.position[i].y as f64, state.pressure[i] as f64))
+        .collect();
+    let n = pts.len() as f64;
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let slope = -sxy / sxx;
+    let expected = rho0 as f64 * 9.81;
+    assert!((slope - expected).abs() < 0.1 * expected, "dP/d(depth) = {slope:.1} Pa/m, expected {expected:.1}");
+    // Layer by layer, the mean pressure lies on that line within 10% of the bottom pressure.
+    let line = |y: f64| my - slope * (y - mx);
+    let bottom = line(0.0);
+    for layer in 0..12 {
+        let (lo, hi) = (layer as f64 * 0.02, (layer + 1) as f64 * 0.02);
+        let sel: Vec<&(f64, f64)> = pts.iter().filter(|p| p.0 >= lo && p.0 < hi).collect();
+        if sel.len() < 20 {
+            continue;
+        }
+        let mean_p = sel.iter().map(|p| p.1).sum::<f64>() / sel.len() as f64;
+        let mean_y = sel.iter().map(|p| p.0).sum::<f64>() / sel.len() as f64;
+        assert!((mean_p - line(mean_y)).abs() < 0.1 * bottom, "layer at y = {mean_y:.3}: P = {mean_p:.1} Pa, line {:.1}", line(mean_y));
+    }
+    // The pressure vanishes at the free surface: the line crosses zero within two spacings of the top.
+    let zero = mx + my / slope;
+    assert!((zero - top as f64).abs() < 2.0 * s as f64, "P = 0 at y = {zero:.3}, surface at {top:.3}");
+}
+
+/// A rigid body in free fall follows y0 − ½ g t².
+#[test]
+fn rigid_free_fall_matches_analytic() {
+    let s = 0.02;
+    let ball = body("ball", MatterState::Rigid, Shape::Sphere { radius: 0.06 }, Vec3::new(0.0, 2.0, 0.0));
+    let mut w = world(s);
+    w.domain_min = Vec3::new(-1.0, -2.0, -1.0);
+    w.domain_max = Vec3::new(1.0, 2.5, 1.0);
+    w.dt = Some(8.0e-4);
+    w.solver.speed_of_sound = Some(10.0);
+    w.solver.max_speed = Some(100.0);
+    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![ball] }).unwrap();
+    let y0 = state.rigids[0].position.y;
+    let steps = 800;
+    for _ in 0..steps {
+        step(&model, &mut state, &Inputs::default()).unwrap();
+    }
+    let t = steps as f64 * model.dt as f64;
+    let fall = y0 - state.rigids[0].position.y;
+    let expected = 0.5 * 9.81f32 as f64 * t * t;
+    assert!(((fall - expected) / expected).abs() < 1e-4, "fell {fall} m, expected {expected} m");
+    let v = state.rigids[0].velocity.y;
+    assert!(((v + 9.81f32 as f64 * t) / (9.81 * t)).abs() < 1e-4, "velocity {v}");
+}
+
+/// A free rigid body spinning about a non-principal axis keeps its angular momentum (and its energy).
+#[test]
+fn spinning_rigid_body_keeps_angular_momentum() {
+    let s = 0.02;
+    let mut brick = body("brick", MatterState::Rigid, cuboid(Vec3::new(0.3, 0.1, 0.18)), Vec3::ZERO);
+    brick.angular_velocity = Vec3::new(3.0, 5.0, -2.0);
+    let mut w = world(s);
+    w.gravity = Vec3::ZERO;
+    w.dt = Some(5.0e-4);
+    w.solver.speed_of_sound = Some(15.0);
+    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![brick] }).unwrap();
+    let l0 = state.rigids[0].angular_momentum;
+    let energy = |st: &State| 0.5 * st.rigids[0].angular_velocity.dot(st.rigids[0].angular_momentum);
+    let e0 = energy(&state);
+    run(&model, &mut state, 2.0);
+    let l = state.rigids[0].angular_momentum;
+    assert!((l - l0).length() <= 1e-12 * l0.length(), "L changed from {l0} to {l}");
+    let e = energy(&state);
+    assert!(((e - e0) / e0).abs() < 1e-3, "rotational energy drifted {e0} -> {e}");
+    // The body really rotated, and its particles follow the pose.
+    assert!(state.rigids[0].orientation.angle_between(glam::DQuat::IDENTITY) > 0.5);
+    let i = model.bodies[0].particles.start;
+    let expect = state.rigids[0].position + state.rigids[0].orientation * model.rigid_offset[i].as_dvec3();
+    assert!((expect - state.position[i].as_dvec3()).length() < 1e-5);
+}
+
+fn jelly(young: f32) -> BodyDesc {
+    let mut b = body("jelly", MatterState::Deformable, cuboid(Vec3::new(0.2, 0.12, 0.16)), Vec3::new(0.0, 0.5, 0.0));
+    b.material = MaterialDesc { density: 1000.0, viscosity: 0.0, young_modulus: young, poisson_ratio: 0.3 };
+    b
+}
+
+fn max_force(state: &State, range: std::ops::Range<usize>) -> f32 {
+    range.map(|i| state.force[i].length()).fold(0.0, f32::max)
+}
+
+/// A deformable block rotated rigidly by 90° (and translated) feels no elastic force; the same block
+/// stretched by 1% does.
+#[test]
+fn rotated_rest_shape_feels_no_elastic_force() {
+    let mut w = world(0.02);
+    w.gravity = Vec3::ZERO;
+    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![jelly(5.0e4)] }).unwrap();
+    let range = model.bodies[0].particles.clone();
+    let c = Vec3::new(0.0, 0.5, 0.0);
+    let stretch = |state: &mut State, f: &dyn Fn(Vec3) -> Vec3| {
+        for i in range.clone() {
+            state.position[i] = f(model.rest_position[i] - c) + c;
+        }
+        step::compute_forces(&model, state);
+    };
+    stretch(&mut state, &|r| r * Vec3::new(1.01, 1.0, 1.0));
+    let stretched = max_force(&state, range.clone());
+    assert!(stretched > 1e-3, "a stretched block must feel elastic forces ({stretched})");
+    for q in [Quat::from_rotation_z(std::f32::consts::FRAC_PI_2), Quat::from_euler(glam::EulerRot::XYZ, 0.4, -2.0, 1.1)] {
+        stretch(&mut state, &|r| q * r + Vec3::new(0.1, -0.2, 0.3));
+        let rotated = max_force(&state, range.clone());
+        assert!(rotated < 1e-3 * stretched, "rotated rest shape: force {rotated} vs stretched {stretched}");
+    }
+}
+
+/// A uniaxially stretched bar pulls back with the force E·A·strain on its end faces (linear regime).
+#[test]
+fn uniaxial_stretch_gives_youngs_modulus() {
+    let mut w = world(0.02);
+    w.gravity = Vec3::ZERO;
+    let young = 1.0e5;
+    let mut bar = body("bar", MatterState::Deformable, cuboid(Vec3::new(0.4, 0.1, 0.1)), Vec3::ZERO);
+    bar.material = MaterialDesc { density: 1000.0, viscosity: 0.0, young_modulus: young, poisson_ratio: 0.0 };
+    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![bar] }).unwrap();
+    let strain = 0.002f32;
+    let range = model.bodies[0].particles.clone();
+    for i in range.clone() {
+        state.position[i] = model.rest_position[i] * Vec3::new(1.0 + strain, 1.0, 1.0);
+    }
+    step::compute_forces(&model, &mut state);
+    // Net force on the right half = −(E A ε): the left half pulls it back.
+    let fx: f64 = range.filter(|&i| model.rest_position[i].x > 0.0).map(|i| state.force[i].x as f64).sum();
+    let expected = -(young * 0.1 * 0.1 * strain) as f64;
+    assert!(((fx - expected) / expected).abs() < 0.05, "force {fx} N, expected {expected} N");
+}
+
+/// A jelly block dropped on the ground neither explodes nor drifts, and comes back near its rest shape.
+#[test]
+fn dropped_deformable_block_returns_to_rest_shape() {
+    let s = 0.02;
+    let mut b = jelly(5.0e4);
+    b.position = Vec3::new(0.0, 0.06 + 0.05, 0.0);
+    b.material.viscosity = 3.0;
+    let desc = SceneDesc { world: world(s), bodies: vec![b, ground(s, 0.6, 3)] };
+    let (model, mut state) = build(&desc).unwrap();
+    run(&model, &mut state, 2.0);
+    let r = model.bodies[0].particles.clone();
+    let n = r.len() as f32;
+    let com = r.clone().map(|i| state.position[i]).sum::<Vec3>() / n;
+    let com0 = r.clone().map(|i| model.rest_position[i]).sum::<Vec3>() / n;
+    assert!((com.x - com0.x).abs() < 0.005 && (com.z - com0.z).abs() < 0.005, "drifted: {com0} -> {com}");
+    assert!(com.y > 0.04 && com.y < 0.08, "should rest on the ground: centre at y = {}", com.y);
+    let vmax = r.clone().map(|i| state.velocity[i].length()).fold(0.0, f32::max);
+    assert!(vmax < 0.05, "still moving at {vmax} m/s");
+    // Shape error after removing the best rigid motion (rotation from the moment matrix).
+    let mut a = glam::Mat3::ZERO;
+    for i in r.clone() {
+        a += tactus_core::math::outer(state.position[i] - com, model.rest_position[i] - com0);
+    }
+    let q = tactus_core::math::extract_rotation(&a, Quat::IDENTITY, 50);
+    let rms = (r.clone().map(|i| (state.position[i] - com - q * (model.rest_position[i] - com0)).length_squared()).sum::<f32>() / n).sqrt();
+    assert!(rms < 0.25 * s, "shape error {rms} m RMS after 2 s");
+}
+
+/// Without gravity or static bodies, fluid, deformable and rigid bodies colliding conserve total momentum.
+#[test]
+fn isolated_scene_conserves_momentum() {
+    let s = 0.02;
+    let mut w = world(s);
+    w.gravity = Vec3::ZERO;
+    w.solver.speed_of_sound = Some(20.0);
+    let mut fluid = body("blob", MatterState::Fluid, cuboid(Vec3::splat(0.12)), Vec3::new(-0.1, 0.0, 0.0));
+    fluid.velocity = Vec3::new(1.0, 0.0, 0.0);
+    fluid.material.viscosity = 0.5;
+    let mut jel = jelly(3.0e4);
+    jel.position = Vec3::new(0.1, 0.02, 0.0);
+    jel.velocity = Vec3::new(-0.5, 0.1, 0.0);
+    jel.material.viscosity = 1.0;
+    let mut ball = body("ball", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.0, 0.14, 0.02));
+    ball.velocity = Vec3::new(0.0, -1.0, 0.0);
+    ball.angular_velocity = Vec3::new(0.0, 0.0, 4.0);
+    ball.material.density = 700.0;
+    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![fluid, jel, ball] }).unwrap();
+    let p0 = total_momentum(&model, &state);
+    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.mass[i]) as f64).sum();
+    let mut peak = 0.0f64;
+    for _ in 0..15 {
+        run(&model, &mut state, 0.01);
+        peak = state.body_force.iter().map(|f| f.length()).fold(peak, f64::max);
+    }
+    assert!(peak > 10.0, "bodies never really collided (peak interaction force {peak} N)");
+    let p = total_momentum(&model, &state);
+    assert!((p - p0).length() < 1e-5 * scale, "momentum {p0} -> {p} (scale {scale})");
+}

@@ -102,6 +102,11 @@ impl NeighborGrid {
     /// Rebuild all neighbour lists for `positions` and support `radius`. Non-finite positions are treated
     /// as having no neighbours (the stepper reports them as divergence).
     pub fn update(&mut self, positions: &[Vec3], radius: f32) {
+        self.update_filtered(positions, radius, |_, _| true);
+    }
+
+    /// As `update`, keeping only the pairs (i, j) for which `keep(i, j)` holds (it is asked for i's list).
+    pub fn update_filtered(&mut self, positions: &[Vec3], radius: f32, keep: impl Fn(usize, usize) -> bool + Sync) {
         let n = positions.len();
         let (lo, hi) = positions
             .par_iter()
@@ -154,7 +159,7 @@ impl NeighborGrid {
             let counts = SharedMut(this.counts.as_ptr() as *mut u32);
             (0..n).into_par_iter().with_min_len(256).for_each(|i| {
                 let mut c = 0u32;
-                this.for_each_candidate(positions[i], i, |_| c += 1);
+                this.for_each_candidate(positions[i], i, |j| c += keep(i, j as usize) as u32);
                 // SAFETY: each i is written by exactly one task.
                 unsafe { *counts.ptr().add(i) = c };
             });
@@ -172,9 +177,11 @@ impl NeighborGrid {
             (0..n).into_par_iter().with_min_len(256).for_each(|i| {
                 let mut at = this.offsets[i] as usize;
                 this.for_each_candidate(positions[i], i, |j| {
-                    // SAFETY: particle i owns list[offsets[i]..offsets[i+1]], disjoint across tasks.
-                    unsafe { *list.ptr().add(at) = j };
-                    at += 1;
+                    if keep(i, j as usize) {
+                        // SAFETY: particle i owns list[offsets[i]..offsets[i+1]], disjoint across tasks.
+                        unsafe { *list.ptr().add(at) = j };
+                        at += 1;
+                    }
                 });
             });
         }
@@ -315,6 +322,21 @@ mod tests {
         g.update(&compact, 0.04);
         assert!(!g.frame.hashed);
         check(&compact, 0.04);
+    }
+
+    #[test]
+    fn filtered_lists_keep_exactly_the_accepted_pairs() {
+        let mut rng = Rng(5);
+        let pts: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.3).collect();
+        let keep = |i: usize, j: usize| (i + j) % 3 != 0;
+        let mut g = NeighborGrid::new();
+        g.update_filtered(&pts, 0.04, keep);
+        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
+            let mut got = g.neighbors(i).to_vec();
+            got.sort();
+            let want: Vec<u32> = e.iter().copied().filter(|&j| keep(i, j as usize)).collect();
+            assert_eq!(got, want);
+        }
     }
 
     #[test]

@@ -60,7 +60,14 @@ impl std::error::Error for StepError {}
 
 /// Stage 1-3 at the current positions: neighbours, corotation, density, stress, forces, body sums.
 pub fn compute_forces(model: &Model, state: &mut State) {
-    state.grid.update(&state.position, model.kernel.h);
+    // Pairs that no pass uses are left out of the lists: two particles of one rigid or static body, and
+    // two static particles.
+    let (body, kind) = (&model.particle_body, &model.particle_state);
+    state.grid.update_filtered(&state.position, model.kernel.h, |i, j| {
+        let (si, sj) = (kind[i], kind[j]);
+        let solid_i = si == MatterState::Rigid as u8 || si == MatterState::Static as u8;
+        !((solid_i && body[i] == body[j]) || (si == MatterState::Static as u8 && sj == MatterState::Static as u8))
+    });
     elastic::compute_stress(model, state);
     fluid::compute_density(model, state);
     interaction::compute_forces(model, state);

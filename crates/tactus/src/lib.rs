@@ -1,1 +1,6 @@
+//! The `tactus` command line as a library: commands and output writers, so tests can call them.
+
 pub mod output;
+pub mod render_cmd;
+pub mod run;
+pub mod validate;

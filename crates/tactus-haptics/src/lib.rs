@@ -1,0 +1,27 @@
+//! tactus-haptics: 6-DoF haptic rendering with an SPH proxy (paper section 4.1).
+//!
+//! A rigid body of the scene is the proxy. A 6-DoF virtual coupling ([`coupling`]) joins it to a
+//! device ([`device::Device`]: the simulated user [`sim`], the network device [`udp`], or a vendor SDK
+//! loaded at run time, [`vendors`]). A haptic loop at 1 kHz ([`haptic_loop`]) computes the coupling from
+//! the newest proxy state, filters it for safety ([`safety`]), watches its passivity ([`passivity`]) and
+//! sends the opposite wrench to the device; the simulation applies the same coupling to the proxy each
+//! step. The two threads exchange the newest samples through wait-free slots ([`slots`]). Formulas,
+//! defaults, units and frames: docs/haptics.md.
+
+pub mod coupling;
+pub mod device;
+#[path = "loop.rs"]
+pub mod haptic_loop;
+pub mod passivity;
+pub mod report;
+pub mod safety;
+pub mod sim;
+pub mod slots;
+pub mod udp;
+pub mod vendors;
+
+pub use coupling::{CouplingGains, Workspace};
+pub use device::{Device, DeviceError, DeviceLimits, DeviceSpec, DeviceState, Pose, Twist, Wrench};
+pub use haptic_loop::{install_ctrlc_handler, interrupted, HapticConfig, HapticCore, HapticError, HapticReport, HapticSession, Mode};
+pub use report::{write_csv, HapticStats, LogRow};
+pub use safety::SafetyConfig;

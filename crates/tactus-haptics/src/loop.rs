@@ -1,0 +1,609 @@
+//! The haptic loop (admittance mode, multi-rate, as in the paper's section 4.1) and the
+//! [`HapticSession`] the simulation thread uses.
+//!
+//! Each haptic tick ([`HapticCore::tick`]): read the device, map it to the world, publish it for the
+//! simulation; compute the coupling wrench on the proxy from the newest proxy state; passivity
+//! controller; the user feels its opposite, which goes through the safety filter to the device; the
+//! passivity observer integrates the power at the coupling port with the wrench sent.
+//!
+//! Each simulation step ([`HapticSession::step`]): the same coupling from the newest device state and the
+//! current proxy state (saturated to the device's limits) is applied to the proxy as an external
+//! wrench (eq. 8-9), with the proxy's weight compensated unless configured otherwise; after the step the
+//! proxy state is published.
+//!
+//! The two sides exchange only the newest samples through [`crate::slots`] (wait-free triple buffers):
+//! no lock is held across a step and the haptic thread never waits on the simulation.
+//!
+//! Two modes: [`Mode::RealTime`] runs the core in its own thread on the wall clock at `rate_hz`;
+//! [`Mode::Lockstep`] ticks it from the simulation thread on simulated time (deterministic: tests and
+//! headless runs of the simulated user).
+
+use glam::DVec3;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Once};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use tactus_core::{ExternalWrench, Inputs, MatterState, Model, State, StepError};
+
+use crate::coupling::{coupling_wrench, principal_moments, CouplingGains, Workspace};
+use crate::device::{Device, DeviceError, DeviceLimits, Pose, Twist, Wrench};
+use crate::passivity::PassivityObserver;
+use crate::report::{HapticStats, LogRow};
+use crate::safety::{SafetyConfig, SafetyFilter};
+use crate::slots::{slot, SlotReader, SlotWriter};
+
+/// How the haptic loop is clocked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    RealTime,
+    Lockstep,
+}
+
+/// Haptic settings of a run. Build with [`HapticConfig::new`] and adjust.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HapticConfig {
+    /// Name of the proxy body (a rigid body of the scene).
+    pub proxy: String,
+    /// Haptic loop rate, Hz. Default 1000.
+    pub rate_hz: f64,
+    pub safety: SafetyConfig,
+    /// Device space -> world scale (default 1).
+    pub workspace_scale: f64,
+    /// Device space -> world offset, m. None: chosen at the first device reading so that the device's
+    /// first position maps onto the proxy's initial centre of mass.
+    pub workspace_offset: Option<DVec3>,
+    /// Override the device's limits.
+    pub limits: Option<DeviceLimits>,
+    /// Override the default coupling gains.
+    pub gains: Option<CouplingGains>,
+    /// Enable the passivity controller (the observer always runs). Default false.
+    pub passivity_controller: bool,
+    /// Apply −m g to the proxy so the user does not carry its weight. Default true.
+    pub gravity_compensation: bool,
+    /// Keep one [`LogRow`] per tick for haptics.csv. Default true.
+    pub log: bool,
+}
+
+impl HapticConfig {
+    pub fn new(proxy: &str) -> Self {
+        Self {
+            proxy: proxy.to_string(),
+            rate_hz: 1000.0,
+            safety: SafetyConfig::default(),
+            workspace_scale: 1.0,
+            workspace_offset: None,
+            limits: None,
+            gains: None,
+            passivity_controller: false,
+            gravity_compensation: true,
+            log: true,
+        }
+    }
+}
+
+/// Why a session could not start.
+#[derive(Clone, Debug, PartialEq)]
+pub enum HapticError {
+    Config(String),
+    Device(DeviceError),
+}
+
+impl std::fmt::Display for HapticError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            HapticError::Config(m) => write!(f, "haptics: {m}"),
+            HapticError::Device(e) => write!(f, "haptics: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for HapticError {}
+
+impl From<DeviceError> for HapticError {
+    fn from(e: DeviceError) -> Self {
+        HapticError::Device(e)
+    }
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+static CTRLC: Once = Once::new();
+
+/// Installs a Ctrl-C handler (once per process) after which every haptic loop sends zero wrench and
+/// [`interrupted`] is true; the simulation loop should then end its session.
+pub fn install_ctrlc_handler() -> Result<(), String> {
+    let mut result = Ok(());
+    CTRLC.call_once(|| {
+        result = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)).map_err(|e| e.to_string());
+    });
+    result
+}
+
+/// Whether Ctrl-C was pressed (after [`install_ctrlc_handler`]).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// The proxy as published by the simulation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ProxySample {
+    /// Haptic clock at publication, s.
+    pub clock: f64,
+    pub sim_time: f64,
+    pub pose: Pose,
+    pub twist: Twist,
+}
+
+/// The device as published by the haptic loop, mapped to the world.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DeviceSample {
+    pub clock: f64,
+    /// False when the device could not be read this tick (the simulation then couples nothing).
+    pub valid: bool,
+    pub pose: Pose,
+    pub twist: Twist,
+    pub buttons: u32,
+    /// Wrench sent this tick (device frame) and the observer's energy.
+    pub sent: Wrench,
+    pub energy: f64,
+}
+
+/// One haptic loop: device, coupling, safety, passivity, log.
+pub struct HapticCore {
+    device: Box<dyn Device>,
+    gains: CouplingGains,
+    workspace: Workspace,
+    auto_offset: Option<DVec3>,
+    safety: SafetyFilter,
+    passivity: PassivityObserver,
+    proxy_in: SlotReader<ProxySample>,
+    device_out: SlotWriter<DeviceSample>,
+    nominal: f64,
+    first_tick: Option<f64>,
+    last_tick: Option<f64>,
+    periods: Vec<f64>,
+    log: Option<Vec<LogRow>>,
+    ticks: u64,
+    device_errors: u64,
+    first_error: Option<String>,
+    max_force: f64,
+    max_torque: f64,
+    closed: bool,
+}
+
+impl HapticCore {
+    /// One tick at haptic clock `now` (s).
+    pub fn tick(&mut self, now: f64) {
+        let dt = match self.last_tick {
+            Some(t) => {
+                let p = now - t;
+                self.periods.push(p);
+                p
+            }
+            None => {
+                self.first_tick = Some(now);
+                self.nominal
+            }
+        };
+        self.last_tick = Some(now);
+        self.ticks += 1;
+        if self.closed {
+            return;
+        }
+        let (seq, proxy) = self.proxy_in.read();
+        let sim_age = (seq > 0).then(|| now - proxy.clock);
+        let state = match self.device.read(now) {
+            Ok(s) if s.is_finite() => Ok(s),
+            Ok(_) => Err(DeviceError::Device { device: self.device.name().into(), message: "non-finite pose or twist".into() }),
+            Err(e) => Err(e),
+        };
+        let state = match state {
+            Ok(s) => s,
+            Err(e) => {
+                self.error(e);
+                let sent = self.safety.zero();
+                if let Err(e) = self.device.write(&sent) {
+                    self.error(e);
+                }
+                self.device_out.publish(DeviceSample { clock: now, valid: false, energy: self.passivity.energy(), ..Default::default() });
+                self.log_row(now, Pose::IDENTITY, proxy.pose, sent, dt);
+                return;
+            }
+        };
+        if self.workspace.offset.is_nan() {
+            // Auto offset: the first device position lands on the proxy's initial centre of mass.
+            let target = self.auto_offset.unwrap_or(DVec3::ZERO);
+            self.workspace.offset = target - state.pose.position * self.workspace.scale;
+        }
+        let pose = self.workspace.pose_to_world(&state.pose);
+        let twist = self.workspace.twist_to_world(&state.twist);
+        let rel = Twist { linear: twist.linear - proxy.twist.linear, angular: twist.angular - proxy.twist.angular };
+        let mut on_proxy = if seq > 0 { coupling_wrench(&self.gains, (&pose, &twist), (&proxy.pose, &proxy.twist)) } else { Wrench::ZERO };
+        self.passivity.control(&mut on_proxy, &rel, dt);
+        let sent = if interrupted() { self.safety.zero() } else { self.safety.filter(-on_proxy, dt, sim_age) };
+        self.passivity.observe(&-sent, &rel, dt);
+        if let Err(e) = self.device.write(&sent) {
+            self.error(e);
+            self.safety.zero();
+        }
+        self.max_force = self.max_force.max(sent.force.length());
+        self.max_torque = self.max_torque.max(sent.torque.length());
+        self.device_out.publish(DeviceSample {
+            clock: now,
+            valid: true,
+            pose,
+            twist,
+            buttons: state.buttons,
+            sent,
+            energy: self.passivity.energy(),
+        });
+        self.log_row(now, pose, proxy.pose, sent, dt);
+    }
+
+    fn log_row(&mut self, time: f64, device: Pose, proxy: Pose, wrench: Wrench, period: f64) {
+        let energy = self.passivity.energy();
+        if let Some(log) = &mut self.log {
+            log.push(LogRow { time, device, proxy, wrench, energy, period });
+        }
+    }
+
+    fn error(&mut self, e: DeviceError) {
+        self.device_errors += 1;
+        if self.first_error.is_none() {
+            self.first_error = Some(e.to_string());
+        }
+    }
+
+    /// Zero wrench and close the device (idempotent).
+    pub fn shutdown(&mut self) {
+        if self.closed {
+            return;
+        }
+        self.safety.zero();
+        if let Err(e) = self.device.write(&Wrench::ZERO) {
+            self.error(e);
+        }
+        if let Err(e) = self.device.close() {
+            self.error(e);
+        }
+        self.closed = true;
+    }
+
+    pub fn safety(&self) -> &SafetyFilter {
+        &self.safety
+    }
+
+    pub fn passivity(&self) -> &PassivityObserver {
+        &self.passivity
+    }
+
+    pub fn device(&self) -> &dyn Device {
+        self.device.as_ref()
+    }
+}
+
+impl Drop for HapticCore {
+    /// A core that goes away (a panic, an early return) leaves the device with zero wrench.
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// What a finished session hands back.
+pub struct HapticReport {
+    pub stats: HapticStats,
+    pub log: Vec<LogRow>,
+}
+
+enum Runner {
+    Lockstep { core: Box<HapticCore>, next_tick: f64, pause: f64 },
+    Thread { handle: Option<JoinHandle<Box<HapticCore>>>, stop: Arc<AtomicBool>, epoch: Instant },
+    Finished,
+}
+
+/// The simulation thread's end of the haptic exchange.
+pub struct HapticSession {
+    proxy_body: usize,
+    proxy_rigid: usize,
+    proxy_name: String,
+    mass: f64,
+    gravity: DVec3,
+    gravity_compensation: bool,
+    gains: CouplingGains,
+    limits: DeviceLimits,
+    rate_hz: f64,
+    device_name: String,
+    passivity_controller: bool,
+    proxy_out: SlotWriter<ProxySample>,
+    device_in: SlotReader<DeviceSample>,
+    runner: Runner,
+    steps: u64,
+    workspace_scale: f64,
+}
+
+impl HapticSession {
+    /// Starts the haptic exchange for `model`'s proxy with `device` (already open).
+    pub fn new(model: &Model, state: &State, config: &HapticConfig, device: Box<dyn Device>, mode: Mode) -> Result<Self, HapticError> {
+        let bad = |m: String| HapticError::Config(m);
+        let b = model.body_index(&config.proxy).ok_or_else(|| {
+            let names: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
+            bad(format!("no body is named {:?} to be the proxy; bodies: {}", config.proxy, names.join(", ")))
+        })?;
+        let body = &model.bodies[b];
+        let k = match (body.state, body.rigid) {
+            (MatterState::Rigid, Some(k)) => k,
+            _ => return Err(bad(format!("the proxy {:?} must be a rigid body, but it is {}", config.proxy, body.state.name()))),
+        };
+        if !(config.rate_hz.is_finite() && config.rate_hz >= 10.0 && config.rate_hz <= 100_000.0) {
+            return Err(bad(format!("rate_hz must be in [10, 100000] Hz, got {}", config.rate_hz)));
+        }
+        if !(config.workspace_scale.is_finite() && config.workspace_scale > 0.0) {
+            return Err(bad(format!("workspace scale must be a positive number, got {}", config.workspace_scale)));
+        }
+        let s = &config.safety;
+        if !(s.watchdog_s.is_finite() && s.watchdog_s > 0.0 && s.ramp_s.is_finite() && s.ramp_s >= 0.0) {
+            return Err(bad(format!("watchdog must be > 0 s and ramp ≥ 0 s, got {} s and {} s", s.watchdog_s, s.ramp_s)));
+        }
+        let limits = config.limits.unwrap_or_else(|| device.limits());
+        if !limits.is_valid() {
+            return Err(bad(format!("device limits must be positive numbers, got {limits:?}")));
+        }
+        let rb = &model.rigids[k];
+        let inertia_min = principal_moments(&rb.inertia)[0].max(1e-12);
+        let haptic_dt = 1.0 / config.rate_hz;
+        let gains = config.gains.unwrap_or_else(|| {
+            CouplingGains::defaults(&limits, rb.mass, inertia_min, model.dt as f64, haptic_dt, config.workspace_scale)
+        });
+        if !gains.is_valid() {
+            return Err(bad(format!("coupling gains must be numbers ≥ 0, got {gains:?}")));
+        }
+        let rs = &state.rigids[k];
+        let initial = ProxySample { clock: 0.0, sim_time: state.time, pose: Pose { position: rs.position, orientation: rs.orientation }, twist: Twist { linear: rs.velocity, angular: rs.angular_velocity } };
+        let (mut proxy_out, proxy_in) = slot(initial);
+        let (device_out, device_in) = slot(DeviceSample::default());
+        let workspace = Workspace { scale: config.workspace_scale, offset: config.workspace_offset.unwrap_or(DVec3::NAN) };
+        let device_name = device.name().to_string();
+        let core = Box::new(HapticCore {
+            device,
+            gains,
+            workspace,
+            auto_offset: Some(rs.position),
+            safety: SafetyFilter::new(limits, config.safety),
+            passivity: PassivityObserver::new(config.passivity_controller, 10.0 * gains.b_t.max(1e-3), 10.0 * gains.b_r.max(1e-6)),
+            proxy_in,
+            device_out,
+            nominal: haptic_dt,
+            first_tick: None,
+            last_tick: None,
+            periods: Vec::with_capacity(1 << 16),
+            log: config.log.then(|| Vec::with_capacity(1 << 16)),
+            ticks: 0,
+            device_errors: 0,
+            first_error: None,
+            max_force: 0.0,
+            max_torque: 0.0,
+            closed: false,
+        });
+        let runner = match mode {
+            Mode::Lockstep => {
+                proxy_out.publish(initial);
+                Runner::Lockstep { core, next_tick: state.time, pause: 0.0 }
+            }
+            Mode::RealTime => {
+                let stop = Arc::new(AtomicBool::new(false));
+                let epoch = Instant::now();
+                proxy_out.publish(initial);
+                let handle = spawn_haptic_thread(core, stop.clone(), epoch, haptic_dt)
+                    .map_err(|e| bad(format!("cannot start the haptic thread: {e}")))?;
+                Runner::Thread { handle: Some(handle), stop, epoch }
+            }
+        };
+        Ok(Self {
+            proxy_body: b,
+            proxy_rigid: k,
+            proxy_name: config.proxy.clone(),
+            mass: rb.mass,
+            gravity: model.gravity.as_dvec3(),
+            gravity_compensation: config.gravity_compensation,
+            gains,
+            limits,
+            rate_hz: config.rate_hz,
+            device_name,
+            passivity_controller: config.passivity_controller,
+            proxy_out,
+            device_in,
+            runner,
+            steps: 0,
+            workspace_scale: config.workspace_scale,
+        })
+    }
+
+    pub fn gains(&self) -> CouplingGains {
+        self.gains
+    }
+
+    pub fn limits(&self) -> DeviceLimits {
+        self.limits
+    }
+
+    pub fn proxy_body(&self) -> usize {
+        self.proxy_body
+    }
+
+    /// The haptic clock now, s (simulated time plus pauses in lockstep, wall clock since start otherwise).
+    pub fn clock(&self, state: &State) -> f64 {
+        match &self.runner {
+            Runner::Lockstep { pause, .. } => state.time + pause,
+            Runner::Thread { epoch, .. } => epoch.elapsed().as_secs_f64(),
+            Runner::Finished => state.time,
+        }
+    }
+
+    /// The newest device sample (world frame) with what was sent to the device.
+    pub fn device_sample(&mut self) -> DeviceSample {
+        self.device_in.read().1
+    }
+
+    /// The coupling wrench on the proxy from the newest device state and the proxy's current state,
+    /// saturated to the device limits, plus the weight compensation (eq. 8-9's device term).
+    pub fn wrench(&mut self, state: &State) -> ExternalWrench {
+        let (seq, d) = self.device_in.read();
+        let rs = &state.rigids[self.proxy_rigid];
+        let mut w = Wrench::ZERO;
+        if seq > 0 && d.valid {
+            let proxy = (Pose { position: rs.position, orientation: rs.orientation }, Twist { linear: rs.velocity, angular: rs.angular_velocity });
+            w = coupling_wrench(&self.gains, (&d.pose, &d.twist), (&proxy.0, &proxy.1));
+            if !w.is_finite() || interrupted() {
+                w = Wrench::ZERO;
+            }
+            w.force = w.force.clamp_length_max(self.limits.max_force);
+            w.torque = w.torque.clamp_length_max(self.limits.max_torque);
+        }
+        if self.gravity_compensation {
+            w.force -= self.gravity * self.mass;
+        }
+        ExternalWrench { body: self.proxy_body, force: w.force, torque: w.torque }
+    }
+
+    /// Publishes the proxy after a step (in lockstep, first runs the haptic ticks due before it).
+    pub fn publish(&mut self, state: &State) {
+        let rs = &state.rigids[self.proxy_rigid];
+        let clock = self.clock(state);
+        if let Runner::Lockstep { core, next_tick, pause } = &mut self.runner {
+            let period = 1.0 / self.rate_hz;
+            while *next_tick < state.time + *pause - 1e-12 {
+                core.tick(*next_tick);
+                *next_tick += period;
+            }
+        }
+        self.proxy_out.publish(ProxySample {
+            clock,
+            sim_time: state.time,
+            pose: Pose { position: rs.position, orientation: rs.orientation },
+            twist: Twist { linear: rs.velocity, angular: rs.angular_velocity },
+        });
+    }
+
+    /// One simulation step with the coupling applied, then publish.
+    pub fn step(&mut self, model: &Model, state: &mut State) -> Result<(), StepError> {
+        let inputs = Inputs { wrenches: vec![self.wrench(state)] };
+        tactus_core::step(model, state, &inputs)?;
+        self.steps += 1;
+        self.publish(state);
+        Ok(())
+    }
+
+    /// The simulation pauses for `seconds` (publishes nothing): in lockstep the haptic loop ticks on
+    /// alone for that long; in real time this just sleeps.
+    pub fn pause(&mut self, state: &State, seconds: f64) {
+        match &mut self.runner {
+            Runner::Lockstep { core, next_tick, pause } => {
+                *pause += seconds;
+                let period = 1.0 / self.rate_hz;
+                while *next_tick < state.time + *pause - 1e-12 {
+                    core.tick(*next_tick);
+                    *next_tick += period;
+                }
+            }
+            _ => std::thread::sleep(Duration::from_secs_f64(seconds.max(0.0))),
+        }
+    }
+
+    /// In real time, sleeps until the wall clock reaches the simulated time `sim_time` (the simulation
+    /// runs no faster than real time). Does nothing in lockstep.
+    pub fn pace(&self, sim_time: f64) {
+        if let Runner::Thread { epoch, .. } = &self.runner {
+            let ahead = sim_time - epoch.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(Duration::from_secs_f64(ahead));
+            }
+        }
+    }
+
+    /// Stops the haptic loop (zero wrench, device closed) and returns the statistics and the log.
+    pub fn finish(mut self) -> HapticReport {
+        self.finish_inner()
+    }
+
+    fn finish_inner(&mut self) -> HapticReport {
+        let (mode, core) = match std::mem::replace(&mut self.runner, Runner::Finished) {
+            Runner::Lockstep { core, .. } => ("lockstep", Some(core)),
+            Runner::Thread { mut handle, stop, .. } => {
+                stop.store(true, Ordering::SeqCst);
+                ("realtime", handle.take().and_then(|h| h.join().ok()))
+            }
+            Runner::Finished => ("finished", None),
+        };
+        let mut stats = HapticStats {
+            device: self.device_name.clone(),
+            mode: mode.into(),
+            proxy: self.proxy_name.clone(),
+            rate_hz: self.rate_hz,
+            passivity_controller: self.passivity_controller,
+            simulation_steps: self.steps,
+            gains: Some(self.gains),
+            limits: Some(self.limits),
+            ..Default::default()
+        };
+        let Some(mut core) = core else {
+            stats.first_device_error = Some("the haptic thread panicked".into());
+            stats.device_errors = 1;
+            return HapticReport { stats, log: Vec::new() };
+        };
+        core.shutdown();
+        stats.ticks = core.ticks;
+        stats.set_periods(&core.periods, core.first_tick.unwrap_or(0.0), core.last_tick.unwrap_or(0.0));
+        let c = core.safety.counters;
+        stats.watchdog_trips = c.watchdog_trips;
+        stats.nonfinite_wrenches = c.nonfinite;
+        stats.saturated_ticks = c.saturated;
+        stats.rate_limited_ticks = c.rate_limited;
+        stats.device_errors = core.device_errors;
+        stats.first_device_error = core.first_error.clone();
+        stats.passivity_energy_final_j = core.passivity.energy();
+        stats.passivity_energy_min_j = core.passivity.min_energy;
+        stats.passivity_controller_active_ticks = core.passivity.active_ticks;
+        stats.max_force_sent_n = core.max_force;
+        stats.max_torque_sent_nm = core.max_torque;
+        stats.workspace = Some(Workspace { scale: self.workspace_scale, offset: core.workspace.offset });
+        stats.device_counters = core.device.counters().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        let log = core.log.take().unwrap_or_default();
+        HapticReport { stats, log }
+    }
+}
+
+impl Drop for HapticSession {
+    fn drop(&mut self) {
+        if !matches!(self.runner, Runner::Finished) {
+            let _ = self.finish_inner();
+        }
+    }
+}
+
+/// The haptic thread: ticks on an absolute schedule (start + n·period); sleeps between ticks; when
+/// late by more than a period it skips ahead rather than bursting.
+fn spawn_haptic_thread(mut core: Box<HapticCore>, stop: Arc<AtomicBool>, epoch: Instant, period: f64) -> std::io::Result<JoinHandle<Box<HapticCore>>> {
+    std::thread::Builder::new().name("tactus-haptic".into()).spawn(move || {
+        let mut next = 0.0f64;
+        while !stop.load(Ordering::Relaxed) {
+            let now = epoch.elapsed().as_secs_f64();
+            if now < next {
+                let wait = next - now;
+                if wait > 150e-6 {
+                    std::thread::sleep(Duration::from_secs_f64(wait - 100e-6));
+                } else {
+                    std::hint::spin_loop();
+                    std::thread::yield_now();
+                }
+                continue;
+            }
+            core.tick(now);
+            next += period;
+            if now - next > period {
+                next = now + period;
+            }
+        }
+        core.shutdown();
+        core
+    })
+}

@@ -1,0 +1,117 @@
+//! Time-domain passivity observer and controller on the coupling port (Hannaford and Ryu 2002).
+//!
+//! The coupling is a two-port between the device (velocity v_d, ω_d in the world) and the proxy
+//! (v_p, ω_p). With (F, τ) the wrench it puts on the proxy and −(F, τ) on the device, the power flowing
+//! into it is P = F·(v_d − v_p) + τ·(ω_d − ω_p). The observer sums it, per tick of dt:
+//!
+//! E_t(n) = Σ F_k·(v_d − v_p)_k dt,  E_r(n) = Σ τ_k·(ω_d − ω_p)_k dt,  E = E_t + E_r.
+//!
+//! A passive coupling keeps E ≥ 0 (a spring-damper stores ½ k e² and dissipates b ė²). The discrete
+//! spring generates up to ½ k Σ (Δe)², which the damping covers when b > k T / 2 (the default gains keep
+//! b ≥ k T). The optional controller adds, when a tick would leave E_t < 0, the damping
+//! α = −E_t' / (dt |ė|²) (at most α_max) along ė, which dissipates exactly the deficit; the same for
+//! rotation.
+
+use crate::device::{Twist, Wrench};
+
+#[derive(Clone, Debug)]
+pub struct PassivityObserver {
+    /// Energy into the coupling through translation and rotation, J.
+    pub energy_t: f64,
+    pub energy_r: f64,
+    /// Smallest total energy seen, J.
+    pub min_energy: f64,
+    /// Whether the passivity controller acts.
+    pub controller: bool,
+    /// Largest damping the controller may add, N·s/m and N·m·s/rad.
+    pub alpha_max_t: f64,
+    pub alpha_max_r: f64,
+    /// Ticks in which the controller added damping.
+    pub active_ticks: u64,
+}
+
+impl PassivityObserver {
+    pub fn new(controller: bool, alpha_max_t: f64, alpha_max_r: f64) -> Self {
+        Self { energy_t: 0.0, energy_r: 0.0, min_energy: 0.0, controller, alpha_max_t, alpha_max_r, active_ticks: 0 }
+    }
+
+    pub fn energy(&self) -> f64 {
+        self.energy_t + self.energy_r
+    }
+
+    /// The controller: adds damping to `w` (wrench on the proxy, world) when this tick would make an
+    /// energy negative. Does nothing when disabled.
+    pub fn control(&mut self, w: &mut Wrench, rel: &Twist, dt: f64) {
+        if !self.controller || !(dt > 0.0) || !w.is_finite() || !rel.is_finite() {
+            return;
+        }
+        let mut active = false;
+        let v2 = rel.linear.length_squared();
+        let e = self.energy_t + w.force.dot(rel.linear) * dt;
+        if e < 0.0 && v2 > 1e-18 {
+            let alpha = (-e / (dt * v2)).min(self.alpha_max_t);
+            w.force += alpha * rel.linear;
+            active = true;
+        }
+        let w2 = rel.angular.length_squared();
+        let e = self.energy_r + w.torque.dot(rel.angular) * dt;
+        if e < 0.0 && w2 > 1e-18 {
+            let alpha = (-e / (dt * w2)).min(self.alpha_max_r);
+            w.torque += alpha * rel.angular;
+            active = true;
+        }
+        if active {
+            self.active_ticks += 1;
+        }
+    }
+
+    /// The observer: adds this tick's energy with the wrench actually applied.
+    pub fn observe(&mut self, w: &Wrench, rel: &Twist, dt: f64) {
+        if !(dt > 0.0) || !w.is_finite() || !rel.is_finite() {
+            return;
+        }
+        self.energy_t += w.force.dot(rel.linear) * dt;
+        self.energy_r += w.torque.dot(rel.angular) * dt;
+        self.min_energy = self.min_energy.min(self.energy());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// A spring-damper stretched and released along x with ZOH sampling: E ≥ 0 when b ≥ k T / 2, and
+    /// the controller restores E ≥ 0 for an undamped spring driven against its own force.
+    #[test]
+    fn damper_is_passive_and_controller_fixes_an_active_port() {
+        let dt = 1e-3;
+        let (k, b) = (1000.0, 1.0);
+        let mut obs = PassivityObserver::new(false, 100.0, 1.0);
+        // Device moves sinusoidally, proxy fixed.
+        for n in 0..2000 {
+            let t = n as f64 * dt;
+            let x = 0.01 * (10.0 * t).sin();
+            let v = 0.1 * (10.0 * t).cos();
+            let w = Wrench { force: DVec3::new(k * x + b * v, 0.0, 0.0), torque: DVec3::ZERO };
+            obs.observe(&w, &Twist { linear: DVec3::new(v, 0.0, 0.0), angular: DVec3::ZERO }, dt);
+        }
+        assert!(obs.min_energy > -1e-9, "{}", obs.min_energy);
+        // An active element: force that pushes along the motion's opposite (negative damping).
+        let mut obs = PassivityObserver::new(false, 1e6, 1e6);
+        let rel = Twist { linear: DVec3::new(0.2, 0.0, 0.0), angular: DVec3::new(0.0, 1.0, 0.0) };
+        let active = Wrench { force: DVec3::new(-3.0, 0.0, 0.0), torque: DVec3::new(0.0, -0.1, 0.0) };
+        for _ in 0..100 {
+            obs.observe(&active, &rel, dt);
+        }
+        assert!(obs.energy() < -0.05);
+        let mut pc = PassivityObserver::new(true, 1e6, 1e6);
+        for _ in 0..100 {
+            let mut w = active;
+            pc.control(&mut w, &rel, dt);
+            pc.observe(&w, &rel, dt);
+            assert!(pc.energy_t >= -1e-12 && pc.energy_r >= -1e-12);
+        }
+        assert_eq!(pc.active_ticks, 100);
+    }
+}

@@ -1,0 +1,174 @@
+//! What a run reports: `haptics.csv` (one row per haptic tick) and the loop statistics that go into
+//! summary.json under `haptics`.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+
+use crate::coupling::{CouplingGains, Workspace};
+use crate::device::{DeviceLimits, Pose, Wrench};
+
+/// One haptic tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LogRow {
+    /// Haptic clock, s.
+    pub time: f64,
+    /// Device pose mapped to the world.
+    pub device: Pose,
+    /// Proxy pose (the newest the haptic thread had).
+    pub proxy: Pose,
+    /// Wrench sent to the device (what the user feels), device frame, N and N·m.
+    pub wrench: Wrench,
+    /// Passivity observer energy, J.
+    pub energy: f64,
+    /// Time since the previous tick, s.
+    pub period: f64,
+}
+
+pub const CSV_HEADER: &str = "time,device_x,device_y,device_z,device_qx,device_qy,device_qz,device_qw,\
+proxy_x,proxy_y,proxy_z,proxy_qx,proxy_qy,proxy_qz,proxy_qw,force_x,force_y,force_z,torque_x,torque_y,torque_z,\
+energy,period";
+
+/// Writes `rows` as CSV (header [`CSV_HEADER`]; units s, m, N, N·m, J).
+pub fn write_csv(path: &Path, rows: &[LogRow]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{CSV_HEADER}")?;
+    for r in rows {
+        let (d, p) = (r.device, r.proxy);
+        let (dp, dq, pp, pq) = (d.position, d.orientation, p.position, p.orientation);
+        let (f, t) = (r.wrench.force, r.wrench.torque);
+        writeln!(
+            w,
+            "{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.7}",
+            r.time, dp.x, dp.y, dp.z, dq.x, dq.y, dq.z, dq.w, pp.x, pp.y, pp.z, pq.x, pq.y, pq.z, pq.w, f.x, f.y, f.z,
+            t.x, t.y, t.z, r.energy, r.period
+        )?;
+    }
+    w.flush()
+}
+
+/// Loop statistics of one run (summary.json `haptics`).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct HapticStats {
+    pub device: String,
+    /// `realtime` (haptic thread on the wall clock) or `lockstep` (ticked on simulated time).
+    pub mode: String,
+    pub proxy: String,
+    pub rate_hz: f64,
+    pub achieved_rate_hz: f64,
+    pub ticks: u64,
+    pub duration_s: f64,
+    pub period_p50_ms: f64,
+    pub period_p99_ms: f64,
+    pub period_max_ms: f64,
+    /// Ticks that came more than 1.5 nominal periods after the previous one.
+    pub deadline_misses: u64,
+    pub watchdog_trips: u64,
+    pub nonfinite_wrenches: u64,
+    pub saturated_ticks: u64,
+    pub rate_limited_ticks: u64,
+    pub device_errors: u64,
+    pub first_device_error: Option<String>,
+    pub passivity_energy_final_j: f64,
+    pub passivity_energy_min_j: f64,
+    pub passivity_controller: bool,
+    pub passivity_controller_active_ticks: u64,
+    pub max_force_sent_n: f64,
+    pub max_torque_sent_nm: f64,
+    pub simulation_steps: u64,
+    pub gains: Option<CouplingGains>,
+    pub limits: Option<DeviceLimits>,
+    pub workspace: Option<Workspace>,
+    pub device_counters: BTreeMap<String, u64>,
+}
+
+/// p-quantile (0..1) of `xs` by nearest rank; 0 for none.
+pub fn quantile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
+}
+
+impl HapticStats {
+    /// Fills the period statistics from the tick periods (s) and the nominal rate.
+    pub fn set_periods(&mut self, periods: &[f64], first_tick: f64, last_tick: f64) {
+        let nominal = 1.0 / self.rate_hz;
+        let mut p: Vec<f64> = periods.iter().copied().filter(|x| x.is_finite()).collect();
+        p.sort_by(|a, b| a.total_cmp(b));
+        self.period_p50_ms = quantile(&p, 0.5) * 1e3;
+        self.period_p99_ms = quantile(&p, 0.99) * 1e3;
+        self.period_max_ms = p.last().copied().unwrap_or(0.0) * 1e3;
+        self.deadline_misses = p.iter().filter(|&&x| x > 1.5 * nominal).count() as u64;
+        self.duration_s = (last_tick - first_tick).max(0.0);
+        self.achieved_rate_hz = if self.duration_s > 0.0 { (self.ticks.saturating_sub(1)) as f64 / self.duration_s } else { 0.0 };
+    }
+
+    /// Lines for the end of `tactus run`.
+    pub fn summary_lines(&self) -> Vec<String> {
+        let mut v = vec![
+            format!(
+                "haptics: device {} ({}), proxy \"{}\": {} ticks at {:.1} Hz (nominal {:.0} Hz)",
+                self.device, self.mode, self.proxy, self.ticks, self.achieved_rate_hz, self.rate_hz
+            ),
+            format!(
+                "  period p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} deadline misses; {} watchdog trips",
+                self.period_p50_ms, self.period_p99_ms, self.period_max_ms, self.deadline_misses, self.watchdog_trips
+            ),
+            format!(
+                "  max force {:.3} N, max torque {:.4} N·m; passivity energy {:.4e} J (min {:.3e} J){}",
+                self.max_force_sent_n,
+                self.max_torque_sent_nm,
+                self.passivity_energy_final_j,
+                self.passivity_energy_min_j,
+                if self.passivity_controller { format!(", controller active {} ticks", self.passivity_controller_active_ticks) } else { String::new() }
+            ),
+        ];
+        if self.device_errors > 0 {
+            v.push(format!(
+                "  {} device errors (first: {})",
+                self.device_errors,
+                self.first_device_error.as_deref().unwrap_or("-")
+            ));
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn period_statistics() {
+        let mut s = HapticStats { rate_hz: 1000.0, ticks: 101, ..Default::default() };
+        let mut periods = vec![1e-3; 98];
+        periods.push(2e-3);
+        periods.push(5e-3);
+        s.set_periods(&periods, 0.0, 0.105);
+        assert_eq!(s.period_p50_ms, 1.0);
+        assert_eq!(s.period_p99_ms, 2.0);
+        assert_eq!(s.period_max_ms, 5.0);
+        assert_eq!(s.deadline_misses, 2);
+        assert!((s.achieved_rate_hz - 100.0 / 0.105).abs() < 1e-9);
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["deadline_misses"], 2);
+        assert!(s.summary_lines()[1].contains("p99 2.000 ms"));
+    }
+
+    #[test]
+    fn csv_has_one_row_per_tick() {
+        let dir = std::env::temp_dir().join(format!("tactus-haptics-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("haptics.csv");
+        let row = LogRow { time: 0.001, device: Pose::IDENTITY, proxy: Pose::IDENTITY, wrench: Wrench::ZERO, energy: 0.5, period: 0.001 };
+        write_csv(&path, &[row, row]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[0].split(',').count(), 23);
+        assert_eq!(lines[1].split(',').count(), 23);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,88 @@
+//! Scene helpers for the closed-loop tests (after tactus-core's test helpers).
+#![allow(dead_code)]
+
+use glam::{DQuat, DVec3, Quat, Vec3};
+use tactus_core::*;
+use tactus_haptics::sim::{sim_limits, HandModel, Keyframe, SimDevice, Trajectory};
+use tactus_haptics::{HapticConfig, HapticReport, HapticSession};
+
+pub fn world(spacing: f32) -> WorldDesc {
+    WorldDesc { spacing, domain_min: Vec3::splat(-1.0), domain_max: Vec3::splat(1.0), ..Default::default() }
+}
+
+pub fn body(name: &str, state: MatterState, shape: Shape, position: Vec3) -> BodyDesc {
+    BodyDesc {
+        name: name.into(),
+        state,
+        shape,
+        fill: FillDesc::default(),
+        position,
+        rotation: Quat::IDENTITY,
+        velocity: Vec3::ZERO,
+        angular_velocity: Vec3::ZERO,
+        material: MaterialDesc::default(),
+        color: [0.5, 0.5, 0.5],
+    }
+}
+
+pub fn cuboid(size: Vec3) -> Shape {
+    Shape::Box { half_extents: size * 0.5 }
+}
+
+/// A static ground slab whose top face is at y = 0.
+pub fn ground(spacing: f32, width: f32, layers: u32) -> BodyDesc {
+    let t = spacing * layers as f32;
+    body("ground", MatterState::Static, cuboid(Vec3::new(width, t, width)), Vec3::new(0.0, -t * 0.5, 0.0))
+}
+
+/// An open-top static tank with inner size `inner`, walls `layers` thick, inner floor at y = 0.
+pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
+    let t = spacing * layers as f32;
+    let outer = inner + Vec3::new(2.0 * t, t, 2.0 * t);
+    let mut b = body("tank", MatterState::Static, cuboid(outer), Vec3::new(0.0, (inner.y - t) * 0.5, 0.0));
+    b.fill = FillDesc { shell_thickness: Some(t * 0.999), open_top: true };
+    b
+}
+
+pub fn key(time: f64, position: DVec3, orientation: DQuat) -> Keyframe {
+    Keyframe { time, position, orientation }
+}
+
+/// The simulated user following `keys` (world frame, workspace scale 1, offset 0).
+pub fn sim_device(keys: Vec<Keyframe>) -> Box<SimDevice> {
+    Box::new(SimDevice::new(Trajectory::new(keys).unwrap(), HandModel::default(), sim_limits()))
+}
+
+pub fn config(proxy: &str) -> HapticConfig {
+    HapticConfig { workspace_offset: Some(DVec3::ZERO), ..HapticConfig::new(proxy) }
+}
+
+/// Runs `seconds` of lockstep closed loop; calls `each` after every step.
+pub fn run(
+    model: &Model,
+    state: &mut State,
+    session: &mut HapticSession,
+    seconds: f64,
+    mut each: impl FnMut(&Model, &State, &mut HapticSession),
+) {
+    let steps = (seconds / model.dt as f64).round() as u64;
+    for _ in 0..steps {
+        session.step(model, state).unwrap_or_else(|e| panic!("{e}"));
+        each(model, state, session);
+    }
+}
+
+/// Every wrench sent within the limits; the passivity energy never below −tol.
+pub fn check_limits_and_passivity(report: &HapticReport, tol: f64) {
+    let l = report.stats.limits.unwrap();
+    for r in &report.log {
+        assert!(r.wrench.force.length() <= l.max_force * (1.0 + 1e-12), "force {} at t = {}", r.wrench.force, r.time);
+        assert!(r.wrench.torque.length() <= l.max_torque * (1.0 + 1e-12), "torque {} at t = {}", r.wrench.torque, r.time);
+    }
+    assert!(report.stats.passivity_energy_min_j >= -tol, "passivity energy went to {} J", report.stats.passivity_energy_min_j);
+    assert!(report.stats.max_force_sent_n <= l.max_force * (1.0 + 1e-12));
+}
+
+pub fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len().max(1) as f64
+}

@@ -1,0 +1,146 @@
+//! Screen-space renderer for tactus (paper section 4.2).
+//!
+//! It takes plain data, not the simulation's types: particle positions with a body index each
+//! ([`RenderParticles`]), a per-body style table ([`BodyTable`]: colour, kind, particle radius) and a
+//! [`Camera`]. Rigid and static bodies are drawn as opaque shaded spheres; deformable bodies and fluids go
+//! through the screen-space surface path: sphere splats into a front depth image, a bilateral filter of that
+//! depth, normals from the smoothed depth. Deformable bodies are then shaded opaque; the fluid is composed
+//! over the scene with Fresnel reflection, Beer-Lambert absorption by thickness and refraction. Occlusion
+//! between media is a depth test against one shared depth buffer.
+//!
+//! [`Renderer::new_headless`] renders into an offscreen texture and reads it back as tightly packed RGBA8
+//! rows (top row first), ready for the `image` crate.
+
+mod camera;
+mod renderer;
+
+pub use camera::Camera;
+pub use renderer::{Renderer, RendererInfo};
+
+use glam::Vec3;
+
+/// Particles to draw: one position and one body index (into [`BodyTable::bodies`]) per particle.
+#[derive(Clone, Copy, Debug)]
+pub struct RenderParticles<'a> {
+    pub positions: &'a [Vec3],
+    pub body: &'a [u32],
+}
+
+/// How a body is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyKind {
+    /// Transparent smoothed surface: thickness, absorption, refraction, Fresnel reflection.
+    Fluid,
+    /// Smoothed surface like a fluid, but opaque (no transparency pass).
+    Deformable,
+    /// Shaded spheres, opaque (rigid and static bodies).
+    Opaque,
+}
+
+/// Style of one body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyStyle {
+    /// sRGB colour in [0, 1]. For a fluid, the colour seen through [`RenderSettings::absorption_depth`]
+    /// of it.
+    pub color: [f32; 3],
+    pub kind: BodyKind,
+}
+
+/// Per-body styles, indexed by the body index of [`RenderParticles::body`], and the particle radius
+/// (half the particle spacing) shared by all particles of a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyTable {
+    pub bodies: Vec<BodyStyle>,
+    pub particle_radius: f32,
+}
+
+/// What the final image shows: the shaded frame, or one of the intermediate images (for tests and
+/// debugging).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RenderOutput {
+    Shaded,
+    /// View-space normals encoded as `n * 0.5 + 0.5` in linear RGB bytes (not sRGB): the fluid surface
+    /// where there is fluid, else the deformable surface or opaque sphere normals; background stays.
+    Normals,
+    /// Smoothed fluid front depth, grey from near (black) to far (white); black without fluid.
+    FluidDepth,
+    /// Fluid thickness, grey (white at 4 absorption depths); black without fluid.
+    FluidThickness,
+}
+
+/// Tunable parameters of the passes. Lengths are in world units (m) or multiples of the particle radius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// sRGB background colour.
+    pub background: [f32; 3],
+    /// Drawn sphere radius over the particle radius. Spheres of half the spacing leave holes between
+    /// lattice neighbours; 1.5 covers them.
+    pub splat_scale: f32,
+    /// Iterations of the separable bilateral filter (one horizontal and one vertical pass each); 0 keeps
+    /// the raw splat surface.
+    pub filter_iterations: u32,
+    /// Spatial radius of the bilateral filter, in particle radii (projected to pixels per pixel depth).
+    pub filter_radius: f32,
+    /// Cap on the filter radius in pixels (bounds the cost of close-ups).
+    pub max_filter_pixels: f32,
+    /// Depth difference at which the range weight falls to 1/e, in particle radii.
+    pub depth_falloff: f32,
+    /// Fluid thickness (world) that transmits exactly the body colour; more is darker and more saturated.
+    /// `None`: 8 particle radii.
+    pub absorption_depth: Option<f32>,
+    /// Largest refraction offset of the background lookup, in pixels at 720 rows (scaled with height).
+    pub refraction_pixels: f32,
+    /// Fresnel reflectance at normal incidence (water: 0.02).
+    pub fresnel_f0: f32,
+    /// Direction towards the light, world space.
+    pub light_dir: Vec3,
+    pub output: RenderOutput,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            background: [0.16, 0.17, 0.20],
+            splat_scale: 1.5,
+            filter_iterations: 2,
+            filter_radius: 3.0,
+            max_filter_pixels: 24.0,
+            depth_falloff: 2.0,
+            absorption_depth: None,
+            refraction_pixels: 24.0,
+            fresnel_f0: 0.02,
+            light_dir: Vec3::new(0.35, 1.0, 0.45),
+            output: RenderOutput::Shaded,
+        }
+    }
+}
+
+/// Why a frame could not be drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RenderError {
+    /// No GPU adapter at all (headless Linux: install a Vulkan driver, e.g. Mesa's lavapipe).
+    NoAdapter(String),
+    /// The adapter refused to create a device.
+    Device(String),
+    /// The inputs do not fit together.
+    InvalidInput(String),
+    /// The GPU reported an error while drawing or reading back.
+    Gpu(String),
+}
+
+impl std::fmt::Display for RenderError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RenderError::NoAdapter(why) => write!(
+                f,
+                "no GPU adapter found ({why}); on Linux without a GPU install Mesa's software Vulkan \
+                 driver: apt-get install -y mesa-vulkan-drivers"
+            ),
+            RenderError::Device(why) => write!(f, "could not open the GPU device: {why}"),
+            RenderError::InvalidInput(why) => write!(f, "invalid render input: {why}"),
+            RenderError::Gpu(why) => write!(f, "GPU error while rendering: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for RenderError {}

@@ -1,0 +1,901 @@
+//! The wgpu passes. One frame, in order:
+//!
+//! 1. **opaque**: rigid and static particles as ray-cast sphere splats into the scene colour and the shared
+//!    depth buffer;
+//! 2. **deformable surface**: deformable splats into a linear front-depth image and a colour image, depth
+//!    tested (and written) against the shared depth, so rigid bodies in front hide them;
+//! 3. **deformable smoothing** (bilateral filter) and **deformable composite**: normals from the smoothed
+//!    depth, shaded opaque into the scene colour;
+//! 4. **fluid front depth**: fluid splats against a copy of the shared depth (front-most fluid surface in
+//!    front of everything opaque);
+//! 5. **fluid thickness**: fluid splats added up (ray length inside each sphere, and optical depth per
+//!    colour channel) wherever they are in front of the opaque depth;
+//! 6. **fluid smoothing** (bilateral filter of the front depth);
+//! 7. **fluid composite** into the output: normals from the smoothed depth, Fresnel (Schlick) mix of the
+//!    reflected sky and the refracted scene behind, absorbed by thickness (Beer-Lambert).
+
+use std::sync::mpsc;
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Vec3, Vec4};
+
+use crate::{BodyKind, BodyTable, Camera, RenderError, RenderOutput, RenderParticles, RenderSettings};
+
+const COMMON_WGSL: &str = include_str!("shaders/common.wgsl");
+const SPLAT_WGSL: &str = include_str!("shaders/splat.wgsl");
+const FILTER_WGSL: &str = include_str!("shaders/filter.wgsl");
+const COMPOSITE_WGSL: &str = include_str!("shaders/composite.wgsl");
+
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+const ALBEDO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// The read-back output: sRGB-encoded RGBA8.
+const OUTPUT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Globals {
+    view: [[f32; 4]; 4],
+    proj: [[f32; 4]; 4],
+    inv_view: [[f32; 4]; 4],
+    viewport: [f32; 4],
+    proj_params: [f32; 4],
+    light_view: [f32; 4],
+    splat: [f32; 4],
+    splat_extra: [f32; 4],
+    fluid: [f32; 4],
+    background: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct FilterParams {
+    direction: [i32; 2],
+    _pad: [i32; 2],
+}
+
+/// Per-particle instance: centre and linear RGBA8 colour.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Instance {
+    center: [f32; 3],
+    color: [u8; 4],
+}
+
+/// Which adapter the renderer runs on.
+#[derive(Clone, Debug)]
+pub struct RendererInfo {
+    pub adapter_name: String,
+    pub backend: String,
+    pub device_type: String,
+    /// True for a CPU (software) adapter such as lavapipe.
+    pub software: bool,
+}
+
+/// A growable vertex buffer of instances.
+struct InstanceBuffer {
+    buffer: wgpu::Buffer,
+    capacity: usize,
+    len: u32,
+    label: &'static str,
+}
+
+impl InstanceBuffer {
+    fn new(device: &wgpu::Device, label: &'static str) -> Self {
+        let capacity = 1024;
+        Self { buffer: Self::create(device, label, capacity), capacity, len: 0, label }
+    }
+
+    fn create(device: &wgpu::Device, label: &'static str, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: (capacity * std::mem::size_of::<Instance>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn upload(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, data: &[Instance]) {
+        if data.len() > self.capacity {
+            self.capacity = data.len().next_power_of_two();
+            self.buffer = Self::create(device, self.label, self.capacity);
+        }
+        if !data.is_empty() {
+            queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(data));
+        }
+        self.len = data.len() as u32;
+    }
+}
+
+/// Textures sized to the image, and the bind groups that read them.
+struct Targets {
+    scene_color: wgpu::TextureView,
+    scene_depth_tex: wgpu::Texture,
+    scene_depth: wgpu::TextureView,
+    fluid_depth_tex: wgpu::Texture,
+    fluid_depth: wgpu::TextureView,
+    albedo: wgpu::TextureView,
+    deformable: SmoothChain,
+    fluid: SmoothChain,
+    thickness: wgpu::TextureView,
+    output_tex: wgpu::Texture,
+    output: wgpu::TextureView,
+    deformable_composite: wgpu::BindGroup,
+    fluid_composite: wgpu::BindGroup,
+}
+
+/// Raw front depth -> (horizontal) tmp -> (vertical) smooth, then smooth -> tmp -> smooth per extra
+/// iteration.
+struct SmoothChain {
+    raw_tex: wgpu::Texture,
+    raw: wgpu::TextureView,
+    tmp: wgpu::TextureView,
+    smooth_tex: wgpu::Texture,
+    smooth: wgpu::TextureView,
+    from_raw: wgpu::BindGroup,
+    from_tmp: wgpu::BindGroup,
+    from_smooth: wgpu::BindGroup,
+}
+
+struct Pipelines {
+    opaque: wgpu::RenderPipeline,
+    surface: wgpu::RenderPipeline,
+    thickness: wgpu::RenderPipeline,
+    filter: wgpu::RenderPipeline,
+    deformable_composite: wgpu::RenderPipeline,
+    fluid_composite: wgpu::RenderPipeline,
+    splat_layout: wgpu::BindGroupLayout,
+    filter_layout: wgpu::BindGroupLayout,
+    composite_layout: wgpu::BindGroupLayout,
+}
+
+/// The screen-space renderer. Create with [`Renderer::new_headless`], draw with [`Renderer::render`].
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: RendererInfo,
+    width: u32,
+    height: u32,
+    /// Parameters of the passes; change freely between frames.
+    pub settings: RenderSettings,
+    pipelines: Pipelines,
+    globals: wgpu::Buffer,
+    filter_h: wgpu::Buffer,
+    filter_v: wgpu::Buffer,
+    splat_bind: wgpu::BindGroup,
+    opaque: InstanceBuffer,
+    deformable: InstanceBuffer,
+    fluid: InstanceBuffer,
+    targets: Targets,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    scratch: [Vec<Instance>; 3],
+}
+
+impl Renderer {
+    /// A renderer drawing `width` x `height` frames into an offscreen texture. Picks the first adapter wgpu
+    /// offers (a real GPU before a software one); returns [`RenderError::NoAdapter`] when there is none.
+    pub fn new_headless(width: u32, height: u32) -> Result<Self, RenderError> {
+        if width == 0 || height == 0 {
+            return Err(RenderError::InvalidInput(format!("image size {width}x{height} must be positive")));
+        }
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let adapter_info = adapter.get_info();
+        let limits = wgpu::Limits::default().using_resolution(adapter.limits());
+        let max = limits.max_texture_dimension_2d;
+        if width > max || height > max {
+            return Err(RenderError::InvalidInput(format!(
+                "image size {width}x{height} exceeds the adapter's limit of {max} pixels"
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("tactus-render"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits,
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        let info = RendererInfo {
+            adapter_name: adapter_info.name.clone(),
+            backend: format!("{:?}", adapter_info.backend),
+            device_type: format!("{:?}", adapter_info.device_type),
+            software: adapter_info.device_type == wgpu::DeviceType::Cpu,
+        };
+
+        let pipelines = Pipelines::new(&device);
+        let globals = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals"),
+            size: std::mem::size_of::<Globals>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let filter_buffer = |label, direction: [i32; 2]| {
+            let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: std::mem::size_of::<FilterParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            queue.write_buffer(&buffer, 0, bytemuck::bytes_of(&FilterParams { direction, _pad: [0; 2] }));
+            buffer
+        };
+        let filter_h = filter_buffer("filter horizontal", [1, 0]);
+        let filter_v = filter_buffer("filter vertical", [0, 1]);
+        let splat_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("splat"),
+            layout: &pipelines.splat_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() }],
+        });
+        let targets = Targets::new(&device, &pipelines, &globals, &filter_h, &filter_v, width, height);
+        let (readback, padded_row) = create_readback(&device, width, height);
+        Ok(Self {
+            opaque: InstanceBuffer::new(&device, "opaque instances"),
+            deformable: InstanceBuffer::new(&device, "deformable instances"),
+            fluid: InstanceBuffer::new(&device, "fluid instances"),
+            device,
+            queue,
+            info,
+            width,
+            height,
+            settings: RenderSettings::default(),
+            pipelines,
+            globals,
+            filter_h,
+            filter_v,
+            splat_bind,
+            targets,
+            readback,
+            padded_row,
+            scratch: [Vec::new(), Vec::new(), Vec::new()],
+        })
+    }
+
+    pub fn info(&self) -> &RendererInfo {
+        &self.info
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Changes the image size (reallocates the targets).
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<(), RenderError> {
+        if width == 0 || height == 0 {
+            return Err(RenderError::InvalidInput(format!("image size {width}x{height} must be positive")));
+        }
+        if (width, height) == (self.width, self.height) {
+            return Ok(());
+        }
+        let max = self.device.limits().max_texture_dimension_2d;
+        if width > max || height > max {
+            return Err(RenderError::InvalidInput(format!(
+                "image size {width}x{height} exceeds the adapter's limit of {max} pixels"
+            )));
+        }
+        self.targets =
+            Targets::new(&self.device, &self.pipelines, &self.globals, &self.filter_h, &self.filter_v, width, height);
+        let (readback, padded_row) = create_readback(&self.device, width, height);
+        self.readback = readback;
+        self.padded_row = padded_row;
+        self.width = width;
+        self.height = height;
+        Ok(())
+    }
+
+    /// Draws one frame and returns it as `width * height * 4` RGBA8 bytes (sRGB), rows top to bottom.
+    pub fn render(
+        &mut self,
+        particles: &RenderParticles,
+        bodies: &BodyTable,
+        camera: &Camera,
+    ) -> Result<Vec<u8>, RenderError> {
+        self.prepare(particles, bodies, camera)?;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.encode_passes(&mut encoder);
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.targets.output_tex,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 },
+        );
+        self.queue.submit([encoder.finish()]);
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Gpu(error.to_string()));
+        }
+        self.read_back()
+    }
+
+    /// Validates the input, sorts particles by kind into instance buffers and writes the uniforms.
+    fn prepare(&mut self, particles: &RenderParticles, bodies: &BodyTable, camera: &Camera) -> Result<(), RenderError> {
+        if particles.positions.len() != particles.body.len() {
+            return Err(RenderError::InvalidInput(format!(
+                "{} positions but {} body indices",
+                particles.positions.len(),
+                particles.body.len()
+            )));
+        }
+        let radius = bodies.particle_radius;
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(RenderError::InvalidInput(format!("particle radius {radius} must be positive")));
+        }
+        check_camera(camera)?;
+        let colors: Vec<[u8; 4]> = bodies
+            .bodies
+            .iter()
+            .map(|s| {
+                let c = srgb_to_linear(s.color);
+                [to_byte(c[0]), to_byte(c[1]), to_byte(c[2]), 255]
+            })
+            .collect();
+        for list in &mut self.scratch {
+            list.clear();
+        }
+        for (i, (&p, &b)) in particles.positions.iter().zip(particles.body).enumerate() {
+            let style = bodies.bodies.get(b as usize).ok_or_else(|| {
+                RenderError::InvalidInput(format!(
+                    "particle {i} belongs to body {b}, but the body table has {} entries",
+                    bodies.bodies.len()
+                ))
+            })?;
+            if !p.is_finite() {
+                continue;
+            }
+            let list = match style.kind {
+                BodyKind::Opaque => 0,
+                BodyKind::Deformable => 1,
+                BodyKind::Fluid => 2,
+            };
+            self.scratch[list].push(Instance { center: p.to_array(), color: colors[b as usize] });
+        }
+        self.opaque.upload(&self.device, &self.queue, &self.scratch[0]);
+        self.deformable.upload(&self.device, &self.queue, &self.scratch[1]);
+        self.fluid.upload(&self.device, &self.queue, &self.scratch[2]);
+
+        let s = &self.settings;
+        let aspect = self.width as f32 / self.height as f32;
+        let view = camera.view();
+        let proj = camera.projection(aspect);
+        let light_view = view.transform_vector3(s.light_dir.normalize_or(Vec3::Y)).normalize_or(Vec3::Z);
+        let drawn = radius * s.splat_scale.max(0.1);
+        let absorption_depth = s.absorption_depth.unwrap_or(8.0 * radius).max(1e-6);
+        let output = match s.output {
+            RenderOutput::Shaded => 0.0,
+            RenderOutput::Normals => 1.0,
+            RenderOutput::FluidDepth => 2.0,
+            RenderOutput::FluidThickness => 3.0,
+        };
+        let bg = srgb_to_linear(s.background);
+        let globals = Globals {
+            view: view.to_cols_array_2d(),
+            proj: proj.to_cols_array_2d(),
+            inv_view: view.inverse().to_cols_array_2d(),
+            viewport: [self.width as f32, self.height as f32, 1.0 / self.width as f32, 1.0 / self.height as f32],
+            proj_params: [proj.x_axis.x, proj.y_axis.y, camera.near, camera.far],
+            light_view: light_view.extend(0.0).to_array(),
+            splat: [
+                drawn,
+                s.filter_radius.max(0.0) * radius,
+                s.depth_falloff.max(1e-3) * radius,
+                s.max_filter_pixels.max(0.0),
+            ],
+            // particle volume (2r)^3 over the drawn sphere's volume
+            splat_extra: [8.0 * radius.powi(3) / (4.0 / 3.0 * std::f32::consts::PI * drawn.powi(3)), 0.0, 0.0, 0.0],
+            fluid: [absorption_depth, s.refraction_pixels * self.height as f32 / 720.0, s.fresnel_f0, output],
+            background: Vec4::new(bg[0], bg[1], bg[2], 1.0).to_array(),
+        };
+        self.queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+        Ok(())
+    }
+
+    fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder) {
+        let t = &self.targets;
+        let p = &self.pipelines;
+        let bg = srgb_to_linear(self.settings.background);
+        let clear_zero = wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store };
+        let load = wgpu::Operations { load: wgpu::LoadOp::<wgpu::Color>::Load, store: wgpu::StoreOp::Store };
+        let load_depth = wgpu::Operations { load: wgpu::LoadOp::<f32>::Load, store: wgpu::StoreOp::Store };
+        let color = |view, ops| Some(wgpu::RenderPassColorAttachment { view, depth_slice: None, resolve_target: None, ops });
+        let depth = |view, ops| {
+            Some(wgpu::RenderPassDepthStencilAttachment { view, depth_ops: Some(ops), stencil_ops: None })
+        };
+
+        // 1. Opaque spheres.
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("opaque"),
+                color_attachments: &[color(
+                    &t.scene_color,
+                    wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0] as f64,
+                            g: bg[1] as f64,
+                            b: bg[2] as f64,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                )],
+                depth_stencil_attachment: depth(
+                    &t.scene_depth,
+                    wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store },
+                ),
+                ..Default::default()
+            });
+            self.draw_splats(&mut pass, &p.opaque, &self.opaque);
+        }
+
+        // 2-3. Deformable: front depth against the opaque depth, smoothing, opaque shading.
+        if self.deformable.len > 0 {
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("deformable surface"),
+                    color_attachments: &[color(&t.deformable.raw, clear_zero), color(&t.albedo, clear_zero)],
+                    depth_stencil_attachment: depth(&t.scene_depth, load_depth),
+                    ..Default::default()
+                });
+                self.draw_splats(&mut pass, &p.surface, &self.deformable);
+            }
+            self.smooth(encoder, &t.deformable);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("deformable composite"),
+                color_attachments: &[color(&t.scene_color, load)],
+                ..Default::default()
+            });
+            pass.set_pipeline(&p.deformable_composite);
+            pass.set_bind_group(0, &t.deformable_composite, &[]);
+            pass.draw(0..3, 0..1);
+        }
+
+        // 4. Fluid front depth, tested against a copy of the opaque (and deformable) depth.
+        let size = wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 };
+        if self.fluid.len > 0 {
+            encoder.copy_texture_to_texture(
+                whole(&t.scene_depth_tex),
+                whole(&t.fluid_depth_tex),
+                size,
+            );
+        }
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("fluid front depth"),
+                // The albedo image is free again after the deformable composite: scratch for the colour
+                // output of the surface shader.
+                color_attachments: &[color(&t.fluid.raw, clear_zero), color(&t.albedo, clear_zero)],
+                depth_stencil_attachment: depth(
+                    &t.fluid_depth,
+                    if self.fluid.len > 0 {
+                        load_depth
+                    } else {
+                        wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }
+                    },
+                ),
+                ..Default::default()
+            });
+            self.draw_splats(&mut pass, &p.surface, &self.fluid);
+        }
+        if self.fluid.len > 0 {
+            // 5. Thickness.
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("fluid thickness"),
+                    color_attachments: &[color(&t.thickness, clear_zero)],
+                    depth_stencil_attachment: depth(&t.scene_depth, load_depth),
+                    ..Default::default()
+                });
+                self.draw_splats(&mut pass, &p.thickness, &self.fluid);
+            }
+            // 6. Smoothing.
+            self.smooth(encoder, &t.fluid);
+        }
+
+        // 7. Composite into the output.
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("fluid composite"),
+            color_attachments: &[color(&t.output, clear_zero)],
+            ..Default::default()
+        });
+        pass.set_pipeline(&p.fluid_composite);
+        pass.set_bind_group(0, &t.fluid_composite, &[]);
+        pass.draw(0..3, 0..1);
+    }
+
+    fn draw_splats(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, instances: &InstanceBuffer) {
+        if instances.len == 0 {
+            return;
+        }
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.splat_bind, &[]);
+        pass.set_vertex_buffer(0, instances.buffer.slice(..));
+        pass.draw(0..4, 0..instances.len);
+    }
+
+    /// Bilateral filter: `settings.filter_iterations` times a horizontal and a vertical pass, raw -> smooth.
+    fn smooth(&self, encoder: &mut wgpu::CommandEncoder, chain: &SmoothChain) {
+        let iterations = self.settings.filter_iterations;
+        if iterations == 0 {
+            encoder.copy_texture_to_texture(
+                whole(&chain.raw_tex),
+                whole(&chain.smooth_tex),
+                wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 },
+            );
+            return;
+        }
+        for i in 0..iterations {
+            let first = if i == 0 { &chain.from_raw } else { &chain.from_smooth };
+            self.filter_pass(encoder, first, &chain.tmp);
+            self.filter_pass(encoder, &chain.from_tmp, &chain.smooth);
+        }
+    }
+
+    fn filter_pass(&self, encoder: &mut wgpu::CommandEncoder, source: &wgpu::BindGroup, target: &wgpu::TextureView) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("bilateral filter"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
+            })],
+            ..Default::default()
+        });
+        pass.set_pipeline(&self.pipelines.filter);
+        pass.set_bind_group(0, source, &[]);
+        pass.draw(0..3, 0..1);
+    }
+
+    fn read_back(&self) -> Result<Vec<u8>, RenderError> {
+        let (tx, rx) = mpsc::channel();
+        self.readback.map_async(wgpu::MapMode::Read, .., move |result| {
+            let _ = tx.send(result);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| RenderError::Gpu(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Gpu(e.to_string()))?
+            .map_err(|e| RenderError::Gpu(format!("mapping the read-back buffer: {e}")))?;
+        let row = (self.width * 4) as usize;
+        let mut pixels = Vec::with_capacity(row * self.height as usize);
+        {
+            let mapped = self.readback.get_mapped_range(..).map_err(|e| RenderError::Gpu(e.to_string()))?;
+            for y in 0..self.height as usize {
+                let start = y * self.padded_row as usize;
+                pixels.extend_from_slice(&mapped[start..start + row]);
+            }
+        }
+        self.readback.unmap();
+        Ok(pixels)
+    }
+}
+
+fn whole(texture: &wgpu::Texture) -> wgpu::TexelCopyTextureInfo<'_> {
+    wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All }
+}
+
+fn check_camera(camera: &Camera) -> Result<(), RenderError> {
+    let finite = camera.eye.is_finite() && camera.target.is_finite() && camera.up.is_finite();
+    let dir = camera.target - camera.eye;
+    if !finite || dir.length() < 1e-9 || dir.cross(camera.up).length() < 1e-9 * dir.length() * camera.up.length() {
+        return Err(RenderError::InvalidInput(format!(
+            "camera eye {} target {} up {}: needs distinct eye and target and an up not along the view",
+            camera.eye, camera.target, camera.up
+        )));
+    }
+    if !(camera.fov_y > 0.0 && camera.fov_y < std::f32::consts::PI) {
+        return Err(RenderError::InvalidInput(format!("camera fov_y {} must be in (0, pi)", camera.fov_y)));
+    }
+    if !(camera.near > 0.0 && camera.far > camera.near) {
+        return Err(RenderError::InvalidInput(format!(
+            "camera near {} and far {} need 0 < near < far",
+            camera.near, camera.far
+        )));
+    }
+    Ok(())
+}
+
+fn srgb_to_linear(c: [f32; 3]) -> [f32; 3] {
+    c.map(|v| {
+        let v = v.clamp(0.0, 1.0);
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    })
+}
+
+fn to_byte(v: f32) -> u8 {
+    (v.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+fn create_readback(device: &wgpu::Device, width: u32, height: u32) -> (wgpu::Buffer, u32) {
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let padded_row = (width * 4).div_ceil(align) * align;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("read-back"),
+        size: padded_row as u64 * height as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    (buffer, padded_row)
+}
+
+fn texture(
+    device: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+    width: u32,
+    height: u32,
+) -> (wgpu::Texture, wgpu::TextureView) {
+    let tex = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    });
+    let view = tex.create_view(&wgpu::TextureViewDescriptor::default());
+    (tex, view)
+}
+
+impl Targets {
+    fn new(
+        device: &wgpu::Device,
+        pipelines: &Pipelines,
+        globals: &wgpu::Buffer,
+        filter_h: &wgpu::Buffer,
+        filter_v: &wgpu::Buffer,
+        width: u32,
+        height: u32,
+    ) -> Self {
+        use wgpu::TextureUsages as U;
+        let sampled = U::RENDER_ATTACHMENT | U::TEXTURE_BINDING;
+        let copyable = sampled | U::COPY_SRC | U::COPY_DST;
+        let (_, scene_color) = texture(device, "scene colour", HDR_FORMAT, sampled, width, height);
+        let (scene_depth_tex, scene_depth) =
+            texture(device, "scene depth", DEPTH_FORMAT, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
+        let (fluid_depth_tex, fluid_depth) =
+            texture(device, "fluid depth test", DEPTH_FORMAT, U::RENDER_ATTACHMENT | U::COPY_DST, width, height);
+        let (_, albedo) = texture(device, "surface albedo", ALBEDO_FORMAT, sampled, width, height);
+        let (_, thickness) = texture(device, "fluid thickness", HDR_FORMAT, sampled, width, height);
+        let (output_tex, output) = texture(device, "output", OUTPUT_FORMAT, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
+
+        let chain = |name: &str| {
+            let (raw_tex, raw) = texture(device, &format!("{name} raw depth"), LINEAR_DEPTH_FORMAT, copyable, width, height);
+            let (_, tmp) = texture(device, &format!("{name} filter tmp"), LINEAR_DEPTH_FORMAT, sampled, width, height);
+            let (smooth_tex, smooth) =
+                texture(device, &format!("{name} smooth depth"), LINEAR_DEPTH_FORMAT, copyable, width, height);
+            let bind = |src: &wgpu::TextureView, params: &wgpu::Buffer| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("filter"),
+                    layout: &pipelines.filter_layout,
+                    entries: &[
+                        wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 1, resource: params.as_entire_binding() },
+                        wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(src) },
+                    ],
+                })
+            };
+            SmoothChain {
+                from_raw: bind(&raw, filter_h),
+                from_tmp: bind(&tmp, filter_v),
+                from_smooth: bind(&smooth, filter_h),
+                raw_tex,
+                raw,
+                tmp,
+                smooth_tex,
+                smooth,
+            }
+        };
+        let deformable = chain("deformable");
+        let fluid = chain("fluid");
+        let composite = |a: &wgpu::TextureView, b: &wgpu::TextureView, c: &wgpu::TextureView| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("composite"),
+                layout: &pipelines.composite_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(a) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(b) },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(c) },
+                ],
+            })
+        };
+        let deformable_composite = composite(&deformable.smooth, &albedo, &albedo);
+        let fluid_composite = composite(&scene_color, &fluid.smooth, &thickness);
+        Self {
+            scene_color,
+            scene_depth_tex,
+            scene_depth,
+            fluid_depth_tex,
+            fluid_depth,
+            albedo,
+            deformable,
+            fluid,
+            thickness,
+            output_tex,
+            output,
+            deformable_composite,
+            fluid_composite,
+        }
+    }
+}
+
+impl Pipelines {
+    fn new(device: &wgpu::Device) -> Self {
+        let module = |label, body: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(format!("{COMMON_WGSL}\n{body}").into()),
+            })
+        };
+        let splat = module("splat.wgsl", SPLAT_WGSL);
+        let filter = module("filter.wgsl", FILTER_WGSL);
+        let composite = module("composite.wgsl", COMPOSITE_WGSL);
+
+        let uniform = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let tex = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let layout = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
+        };
+        let splat_layout = layout("splat", &[uniform(0)]);
+        let filter_layout = layout("filter", &[uniform(0), uniform(1), tex(2)]);
+        let composite_layout = layout("composite", &[uniform(0), tex(1), tex(2), tex(3)]);
+        let pipeline_layout = |bgl: &wgpu::BindGroupLayout| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: None,
+                bind_group_layouts: &[Some(bgl)],
+                immediate_size: 0,
+            })
+        };
+        let splat_pl = pipeline_layout(&splat_layout);
+        let filter_pl = pipeline_layout(&filter_layout);
+        let composite_pl = pipeline_layout(&composite_layout);
+
+        let instance_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Instance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Unorm8x4],
+        };
+        let depth_state = |write: bool| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: wgpu::StencilState::default(),
+            bias: wgpu::DepthBiasState::default(),
+        };
+        let target = |format, blend: Option<wgpu::BlendState>| {
+            Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })
+        };
+        let splat_pipeline = |label, entry, targets: &[Option<wgpu::ColorTargetState>], depth_write| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&splat_pl),
+                vertex: wgpu::VertexState {
+                    module: &splat,
+                    entry_point: Some("vs_splat"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(instance_layout.clone())],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleStrip,
+                    ..Default::default()
+                },
+                depth_stencil: Some(depth_state(depth_write)),
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &splat,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    targets,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let additive = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
+        let opaque = splat_pipeline("opaque spheres", "fs_opaque", &[target(HDR_FORMAT, None)], true);
+        let surface = splat_pipeline(
+            "surface depth",
+            "fs_surface",
+            &[target(LINEAR_DEPTH_FORMAT, None), target(ALBEDO_FORMAT, None)],
+            true,
+        );
+        let thickness = splat_pipeline("fluid thickness", "fs_thickness", &[target(HDR_FORMAT, Some(additive))], false);
+
+        let fullscreen = |label, layout: &wgpu::PipelineLayout, module: &wgpu::ShaderModule, entry, format| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module,
+                    entry_point: Some("vs_fullscreen"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    targets: &[target(format, None)],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let filter_pipeline = fullscreen("bilateral filter", &filter_pl, &filter, "fs_bilateral", LINEAR_DEPTH_FORMAT);
+        let deformable_composite =
+            fullscreen("deformable composite", &composite_pl, &composite, "fs_deformable", HDR_FORMAT);
+        let fluid_composite = fullscreen("fluid composite", &composite_pl, &composite, "fs_fluid", OUTPUT_FORMAT);
+
+        Self {
+            opaque,
+            surface,
+            thickness,
+            filter: filter_pipeline,
+            deformable_composite,
+            fluid_composite,
+            splat_layout,
+            filter_layout,
+            composite_layout,
+        }
+    }
+}

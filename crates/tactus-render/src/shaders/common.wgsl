@@ -1,0 +1,89 @@
+// Shared by every pass: the frame's uniforms and screen-space helpers.
+// Depth conventions: "linear depth" is the distance along the view axis (-z in view space), > 0 on a
+// surface; 0 marks "no surface here" in the R32Float depth targets.
+
+struct Globals {
+    view: mat4x4<f32>,
+    proj: mat4x4<f32>,
+    inv_view: mat4x4<f32>,
+    // width, height, 1/width, 1/height (pixels)
+    viewport: vec4<f32>,
+    // proj[0][0], proj[1][1], near, far
+    proj_params: vec4<f32>,
+    // direction towards the light in view space (xyz)
+    light_view: vec4<f32>,
+    // drawn sphere radius, filter radius (world), depth falloff of the range weight (world), max filter radius (px)
+    splat: vec4<f32>,
+    // x: particle volume / drawn sphere volume (turns summed chords into a length of fluid)
+    splat_extra: vec4<f32>,
+    // absorption depth (world), refraction offset (px), Fresnel F0, output mode (0 shaded, 1 normals, 2 depth, 3 thickness)
+    fluid: vec4<f32>,
+    // linear background colour
+    background: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> g: Globals;
+
+const OUTPUT_SHADED: u32 = 0u;
+const OUTPUT_NORMALS: u32 = 1u;
+const OUTPUT_DEPTH: u32 = 2u;
+const OUTPUT_THICKNESS: u32 = 3u;
+
+fn output_mode() -> u32 {
+    return u32(g.fluid.w + 0.5);
+}
+
+// View-space position of pixel centre `px` at linear depth `z`.
+fn view_position(px: vec2<f32>, z: f32) -> vec3<f32> {
+    let ndc = vec2<f32>(
+        (px.x + 0.5) * g.viewport.z * 2.0 - 1.0,
+        1.0 - (px.y + 0.5) * g.viewport.w * 2.0,
+    );
+    return vec3<f32>(ndc.x * z / g.proj_params.x, ndc.y * z / g.proj_params.y, -z);
+}
+
+// Full-screen triangle.
+struct FullscreenOut {
+    @builtin(position) clip: vec4<f32>,
+};
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) vi: u32) -> FullscreenOut {
+    let x = f32((vi << 1u) & 2u);
+    let y = f32(vi & 2u);
+    var out: FullscreenOut;
+    out.clip = vec4<f32>(x * 2.0 - 1.0, 1.0 - y * 2.0, 0.0, 1.0);
+    return out;
+}
+
+fn world_dir(v: vec3<f32>) -> vec3<f32> {
+    return (g.inv_view * vec4<f32>(v, 0.0)).xyz;
+}
+
+// A simple sky for reflections: zenith blue, pale horizon, darker ground.
+fn sky(dir_world: vec3<f32>) -> vec3<f32> {
+    let y = dir_world.y;
+    let horizon = vec3<f32>(0.62, 0.68, 0.74);
+    let zenith = vec3<f32>(0.18, 0.34, 0.62);
+    let ground = vec3<f32>(0.12, 0.11, 0.10);
+    if (y >= 0.0) {
+        return mix(horizon, zenith, sqrt(clamp(y, 0.0, 1.0)));
+    }
+    return mix(horizon, ground, sqrt(clamp(-y * 4.0, 0.0, 1.0)));
+}
+
+// Lambert + ambient + Blinn-Phong for opaque surfaces (rigid, static, deformable).
+fn shade_opaque(albedo: vec3<f32>, n: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
+    let l = normalize(g.light_view.xyz);
+    let v = normalize(-p);
+    let h = normalize(l + v);
+    let diffuse = max(dot(n, l), 0.0);
+    let hemi = 0.5 + 0.5 * world_dir(n).y;
+    let ambient = mix(0.12, 0.32, hemi);
+    let spec = pow(max(dot(n, h), 0.0), 48.0) * 0.25;
+    return albedo * (ambient + 0.75 * diffuse) + vec3<f32>(spec);
+}
+
+fn encode_normal(n: vec3<f32>) -> vec3<f32> {
+    return n * 0.5 + vec3<f32>(0.5);
+}

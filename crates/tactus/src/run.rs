@@ -1,0 +1,187 @@
+//! `tactus run`: a headless simulation of a scene file with its data outputs.
+//!
+//! Writes into the output folder:
+//! - `forces.csv`: one row per probe per step: time, interaction force and torque (world frame) and the
+//!   probe's position (centre of mass for rigid bodies, centroid otherwise);
+//! - `frames/frame_NNNNN.vtu` every `output.frame_interval` simulated seconds and `frames/series.pvd`;
+//! - `summary.json`: particles per state, dt, steps, wall time, steps per second, and how the run ended.
+//! A diverging simulation stops with the body and step named; nothing non-finite is written.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde_json::json;
+use tactus_core::{step, Inputs, MatterState, Model, State};
+
+use crate::output::csv::CsvWriter;
+use crate::output::progress::RunProgress;
+use crate::output::vtk::{write_pvd, write_vtu, ParticleFrame};
+
+/// Options of a run besides the scene.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub duration: Option<f64>,
+    pub out: PathBuf,
+    pub progress: bool,
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug)]
+pub struct RunReport {
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub frames: usize,
+}
+
+pub const FORCES_HEADER: [&str; 11] = [
+    "probe", "time_s", "force_x_n", "force_y_n", "force_z_n", "torque_x_nm", "torque_y_nm", "torque_z_nm", "pos_x_m",
+    "pos_y_m", "pos_z_m",
+];
+
+/// Position reported for a probe body: centre of mass (rigid) or centroid of its particles.
+pub fn body_position(model: &Model, state: &State, b: usize) -> glam::DVec3 {
+    match model.bodies[b].rigid {
+        Some(k) => state.rigids[k].position,
+        None => {
+            let r = model.bodies[b].particles.clone();
+            let n = r.len().max(1) as f64;
+            state.position[r].iter().fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3()) / n
+        }
+    }
+}
+
+/// One particle frame of the whole world.
+pub fn write_frame(model: &Model, state: &State, path: &Path) -> std::io::Result<()> {
+    let frame = ParticleFrame {
+        time: state.time,
+        positions: &state.position,
+        velocity: &state.velocity,
+        density: &state.density,
+        pressure: &state.pressure,
+        body: &model.particle_body,
+        state: &model.particle_state,
+    };
+    write_vtu(path, &frame)
+}
+
+fn io_err(path: &Path, e: std::io::Error) -> String {
+    format!("cannot write {}: {e}", path.display())
+}
+
+/// Run a loaded scene to the end (or to divergence) and write the outputs. Returns the report, or an
+/// error message (the summary is written in both cases when the folder is writable).
+pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
+    let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
+    let probes: Vec<usize> = scene
+        .output
+        .probes
+        .iter()
+        .map(|name| model.body_index(name).ok_or_else(|| format!("probe body \"{name}\" does not exist")))
+        .collect::<Result<_, _>>()?;
+    let duration = opts.duration.unwrap_or(scene.desc.world.duration as f64);
+    if !(duration.is_finite() && duration >= 0.0) {
+        return Err(format!("--duration must be a non-negative number of seconds, got {duration}"));
+    }
+    let dt = model.dt as f64;
+    let steps = (duration / dt).round() as u64;
+    std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
+    let frames_dir = opts.out.join("frames");
+    let frame_every = if scene.output.frame_interval > 0.0 {
+        std::fs::create_dir_all(&frames_dir).map_err(|e| io_err(&frames_dir, e))?;
+        Some(((scene.output.frame_interval / dt).round() as u64).max(1))
+    } else {
+        None
+    };
+    let forces_path = opts.out.join("forces.csv");
+    let mut forces = CsvWriter::create(&forces_path, &FORCES_HEADER).map_err(|e| io_err(&forces_path, e))?;
+    let mut frames: Vec<(f64, String)> = Vec::new();
+    let mut progress = RunProgress::new(steps, dt, opts.progress);
+    let inputs = Inputs::default();
+    let start = Instant::now();
+
+    let mut outcome: Result<(), String> = Ok(());
+    let mut record = |model: &Model, state: &State, frames: &mut Vec<(f64, String)>| -> Result<(), String> {
+        for &b in &probes {
+            let (f, t, p) = (state.body_force[b], state.body_torque[b], body_position(model, state, b));
+            forces
+                .row_with_label(&model.bodies[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
+                .map_err(|e| io_err(&forces_path, e))?;
+        }
+        if let Some(k) = frame_every {
+            if state.step % k == 0 {
+                let name = format!("frame_{:05}.vtu", frames.len());
+                let path = frames_dir.join(&name);
+                write_frame(model, state, &path).map_err(|e| io_err(&path, e))?;
+                frames.push((state.time, name));
+            }
+        }
+        Ok(())
+    };
+    // Forces at t = 0 (the first step computes them anyway; this makes the t = 0 row meaningful).
+    tactus_core::step::compute_forces(&model, &mut state);
+    if let Err(e) = record(&model, &state, &mut frames) {
+        outcome = Err(e);
+    }
+    while outcome.is_ok() && state.step < steps {
+        if let Err(e) = step(&model, &mut state, &inputs) {
+            outcome = Err(e.to_string());
+            break;
+        }
+        if let Err(e) = record(&model, &state, &mut frames) {
+            outcome = Err(e);
+        }
+        progress.set(state.step);
+    }
+    progress.finish();
+    let wall = start.elapsed().as_secs_f64();
+    let flush = forces.flush().map_err(|e| io_err(&forces_path, e));
+    if frame_every.is_some() {
+        let pvd = frames_dir.join("series.pvd");
+        write_pvd(&pvd, &frames).map_err(|e| io_err(&pvd, e))?;
+    }
+    let summary = summary_json(scene, &model, &state, wall, &outcome);
+    let summary_path = opts.out.join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary).expect("summary serializes"))
+        .map_err(|e| io_err(&summary_path, e))?;
+    outcome?;
+    flush?;
+    Ok(RunReport { steps: state.step, wall_seconds: wall, frames: frames.len() })
+}
+
+/// The `summary.json` document.
+pub fn summary_json(
+    scene: &tactus_scene::Scene,
+    model: &Model,
+    state: &State,
+    wall: f64,
+    outcome: &Result<(), String>,
+) -> serde_json::Value {
+    let per_state = model.particles_per_state();
+    let mut particles = serde_json::Map::new();
+    for s in MatterState::ALL {
+        particles.insert(s.name().into(), json!(per_state[s.code() as usize]));
+    }
+    particles.insert("total".into(), json!(model.particle_count()));
+    let limits = &model.limits;
+    json!({
+        "scene": scene.path.display().to_string(),
+        "status": match outcome { Ok(()) => "ok".to_string(), Err(_) => "error".to_string() },
+        "error": outcome.as_ref().err(),
+        "particles": particles,
+        "bodies": model.bodies.iter().map(|b| json!({
+            "name": b.name, "state": b.state.name(), "particles": b.particles.len(),
+        })).collect::<Vec<_>>(),
+        "dt_s": model.dt,
+        "largest_stable_dt_s": limits.largest_stable(),
+        "dt_limited_by": limits.limited_by(),
+        "speed_of_sound_m_s": model.speed_of_sound,
+        "support_radius_m": model.kernel.h,
+        "spacing_m": model.spacing,
+        "steps": state.step,
+        "simulated_time_s": state.time,
+        "wall_time_s": wall,
+        "steps_per_second": if wall > 0.0 { state.step as f64 / wall } else { 0.0 },
+        "real_time_factor": if wall > 0.0 { state.time / wall } else { 0.0 },
+        "threads": rayon::current_num_threads(),
+    })
+}

@@ -1,0 +1,117 @@
+//! `tactus run` end to end: outputs exist, parse, and say what happened; divergence is reported by body
+//! and step and never reaches the files as NaN.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tactus() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tactus"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tactus-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SCENE: &str = r#"
+[world]
+spacing = 0.025
+duration = 0.3
+domain = { min = [-1, -0.5, -1], max = [1, 1.5, 1] }
+
+[output]
+frame_interval = 0.1
+probes = ["ball"]
+
+[[body]]
+name = "ground"
+state = "static"
+shape = { type = "box", size = [0.6, 0.075, 0.6] }
+position = [0, -0.0375, 0]
+material = { density = 1000 }
+
+[[body]]
+name = "ball"
+state = "rigid"
+shape = { type = "sphere", radius = 0.06 }
+position = [0, 0.1, 0]
+material = { density = 800 }
+"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn run_writes_forces_summary_and_frames() {
+    let dir = temp_dir("run");
+    let scene = write(&dir, "ball.toml", SCENE);
+    let out = dir.join("out");
+    let st = tactus().args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "ok");
+    let steps = summary["steps"].as_u64().unwrap();
+    let dt = summary["dt_s"].as_f64().unwrap();
+    assert!((steps as f64 * dt - 0.3).abs() < dt, "steps {steps} × dt {dt} should cover 0.3 s");
+    assert!(summary["particles"]["rigid"].as_u64().unwrap() > 50);
+    assert!(summary["particles"]["static"].as_u64().unwrap() > 1000);
+    assert!(summary["steps_per_second"].as_f64().unwrap() > 0.0);
+
+    // forces.csv: one row per step plus t = 0; the ball falls onto the ground and the ground pushes it up.
+    let csv = std::fs::read_to_string(out.join("forces.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "probe,time_s,force_x_n,force_y_n,force_z_n,torque_x_nm,torque_y_nm,torque_z_nm,pos_x_m,pos_y_m,pos_z_m");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len() as u64, steps + 1);
+    assert!(rows.iter().all(|r| r.iter().all(|v| v.is_finite())));
+    let max_up = rows.iter().map(|r| r[2]).fold(f64::MIN, f64::max);
+    let mass = 800.0 * 4.0 / 3.0 * std::f64::consts::PI * 0.06f64.powi(3);
+    assert!(max_up > mass * 9.81, "the ground must push the ball up at least with its weight: {max_up} N");
+    let y_end = rows.last().unwrap()[8];
+    assert!(y_end > 0.04 && y_end < 0.1, "the ball should rest on the ground, centre at {y_end}");
+
+    // Frames at 0, 0.1, 0.2, 0.3 s and the ParaView series.
+    let pvd = std::fs::read_to_string(out.join("frames/series.pvd")).unwrap();
+    for k in 0..4 {
+        let name = format!("frame_{k:05}.vtu");
+        assert!(out.join("frames").join(&name).exists());
+        assert!(pvd.contains(&name));
+    }
+}
+
+#[test]
+fn divergence_names_body_and_step_and_writes_no_nan() {
+    let dir = temp_dir("diverge");
+    // A ball thrown faster than the divergence bound.
+    let scene = SCENE.replace("material = { density = 800 }", "material = { density = 800 }\nvelocity = [0, -30, 0]")
+        .replace("duration = 0.3", "duration = 0.3\n[world.solver]\nspeed_of_sound = 20.0\nmax_speed = 25.0");
+    let scene = write(&dir, "bad.toml", &scene);
+    let out = dir.join("out");
+    let st = tactus().args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert!(!st.status.success());
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains("diverged at step") && err.contains("\"ball\""), "{err}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "error");
+    assert!(summary["error"].as_str().unwrap().contains("ball"));
+    let csv = std::fs::read_to_string(out.join("forces.csv")).unwrap();
+    assert!(!csv.to_lowercase().contains("nan") && !csv.contains("inf"));
+}
+
+#[test]
+fn bad_scene_reports_file_line_and_field() {
+    let dir = temp_dir("badscene");
+    let scene = write(&dir, "typo.toml", &SCENE.replace("density = 800", "densty = 800"));
+    let st = tactus().args(["run", scene.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]).output().unwrap();
+    assert!(!st.status.success());
+    let err = String::from_utf8_lossy(&st.stderr);
+    let line = SCENE.lines().position(|l| l.contains("density = 800")).unwrap() + 1;
+    assert!(err.contains(&format!("typo.toml:{line}:")), "{err}");
+    assert!(err.contains("densty") && err.contains("density"), "{err}");
+}

@@ -275,6 +275,15 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
 
     let (bond_start, bonds) = elastic_bonds(&bodies, &position, &kernel, rest_volume);
     let own_number_density = own_number_density(&bodies, &position, &kernel);
+    let static_group = bodies.len() as u32;
+    let pair_group: Vec<u32> = particle_body
+        .iter()
+        .map(|&b| match bodies[b as usize].state {
+            MatterState::Fluid | MatterState::Deformable => crate::neighbors::NO_GROUP,
+            MatterState::Rigid => b,
+            MatterState::Static => static_group,
+        })
+        .collect();
 
     let model = Model {
         rigids,
@@ -296,6 +305,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         viscosity,
         particle_state,
         own_number_density,
+        pair_group,
         rest_position: position.clone(),
         rigid_offset,
         bond_start,

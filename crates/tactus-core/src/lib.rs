@@ -20,7 +20,7 @@ pub use build::build;
 pub use desc::*;
 pub use model::Model;
 pub use state::{RigidState, State};
-pub use step::{step, ExternalWrench, Inputs, StepError};
+pub use step::{step, step_observed, ExternalWrench, Inputs, Stage, StepError};
 pub use sampling::{Shape, TriMesh};
 
 /// Why a description could not be turned into a world. `body` is the index into `SceneDesc::bodies`

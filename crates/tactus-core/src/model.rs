@@ -125,6 +125,9 @@ pub struct Model {
     pub own_number_density: Vec<f32>,
     /// State code per particle (`MatterState::code`).
     pub particle_state: Vec<u8>,
+    /// Neighbour-search pair group (`neighbors::NO_GROUP` for fluid and deformable particles; the body id
+    /// for rigid ones; one shared id for all static particles): pairs within a group are never listed.
+    pub pair_group: Vec<u32>,
     /// Rest positions x⁰ (deformable reference shape; initial positions for all).
     pub rest_position: Vec<Vec3>,
     /// Rigid particles: offset from the centre of mass in the body frame, m.

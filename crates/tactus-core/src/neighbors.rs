@@ -1,26 +1,41 @@
-//! Neighbour search on a uniform grid with cells of the support radius.
+//! Neighbour search on a uniform grid with cells of the search radius.
 //!
 //! Each update: bounding box of the particles, a cell key per particle, a counting sort of particle
 //! indices by cell (x-fastest keys, so the three cells of a row are one contiguous run), a copy of the
-//! positions in that cell order (coherent reads), then a per-particle neighbour list in CSR form built in
-//! parallel (count, prefix sum, fill). When the particles spread so far that a dense grid would be too
+//! positions in that cell order (coherent reads), then the neighbour lists, filled in one parallel pass
+//! into fixed-capacity slots per particle (the capacity grows, and the pass is redone, only if a particle
+//! has more neighbours than ever before). When the particles spread so far that a dense grid would be too
 //! large (a diverging run, a body far away), keys are hashed instead and candidates are filtered by their
 //! true cell, so the result is the same. Linear in N; buffers are reused between updates.
+//!
+//! Pair groups: particles with the same group id (not [`NO_GROUP`]) are never neighbours of each other.
+//! The stepper puts each rigid body's and all static particles in a group, since no pass uses those pairs;
+//! cells holding a single group are then skipped whole, so the inside of a rigid body or a wall costs
+//! almost nothing.
 
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Neighbour lists of every particle within the support radius (self excluded).
+/// Group id of particles that pair with everything.
+pub const NO_GROUP: u32 = u32::MAX;
+/// Marker of a cell whose particles are not all of one group.
+const MIXED: u32 = u32::MAX - 1;
+
+/// Neighbour lists of every particle within the search radius (self excluded).
 #[derive(Clone, Debug, Default)]
 pub struct NeighborGrid {
     frame: GridFrame,
     keys: Vec<u32>,
     cell_start: Vec<u32>,
+    /// Per cell: the one group all its particles share, or `MIXED` / `NO_GROUP`.
+    cell_group: Vec<u32>,
     sorted: Vec<u32>,
     sorted_pos: Vec<Vec3>,
+    scatter: Vec<u32>,
     counts: Vec<u32>,
-    offsets: Vec<u32>,
+    capacity: usize,
     list: Vec<u32>,
+    pairs: usize,
 }
 
 /// Where the grid lies and how a cell maps to a key of the cell table.
@@ -77,6 +92,7 @@ impl<T> SharedMut<T> {
 
 const HASH_TABLE_FACTOR: usize = 2;
 const MAX_DENSE_CELLS: i64 = 1 << 24;
+const INITIAL_CAPACITY: usize = 48;
 
 impl NeighborGrid {
     pub fn new() -> Self {
@@ -86,12 +102,13 @@ impl NeighborGrid {
     /// Neighbours j ≠ i of particle i with |x_i − x_j| < radius, as of the last update.
     #[inline(always)]
     pub fn neighbors(&self, i: usize) -> &[u32] {
-        &self.list[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+        let at = i * self.capacity;
+        &self.list[at..at + self.counts[i] as usize]
     }
 
     /// Total number of (ordered) neighbour pairs.
     pub fn pair_count(&self) -> usize {
-        self.list.len()
+        self.pairs
     }
 
     /// Particle indices in cell order (for cache-coherent traversals and reordering).
@@ -99,14 +116,14 @@ impl NeighborGrid {
         &self.sorted
     }
 
-    /// Rebuild all neighbour lists for `positions` and support `radius`. Non-finite positions are treated
+    /// Rebuild all neighbour lists for `positions` and search `radius`. Non-finite positions are treated
     /// as having no neighbours (the stepper reports them as divergence).
     pub fn update(&mut self, positions: &[Vec3], radius: f32) {
-        self.update_filtered(positions, radius, |_, _| true);
+        self.update_grouped(positions, radius, None);
     }
 
-    /// As `update`, keeping only the pairs (i, j) for which `keep(i, j)` holds (it is asked for i's list).
-    pub fn update_filtered(&mut self, positions: &[Vec3], radius: f32, keep: impl Fn(usize, usize) -> bool + Sync) {
+    /// As `update`, leaving out the pairs of two particles with the same group id (see the module doc).
+    pub fn update_grouped(&mut self, positions: &[Vec3], radius: f32, groups: Option<&[u32]>) {
         let n = positions.len();
         let (lo, hi) = positions
             .par_iter()
@@ -130,20 +147,30 @@ impl NeighborGrid {
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().zip(positions.par_iter()).for_each(|(k, &p)| *k = frame.key_of(p));
 
-        // Counting sort of particle indices by key.
+        // Counting sort of particle indices by key, and the group of each cell.
         self.cell_start.clear();
         self.cell_start.resize(table + 2, 0);
-        for &k in &self.keys {
+        self.cell_group.clear();
+        self.cell_group.resize(table + 1, NO_GROUP);
+        for (i, &k) in self.keys.iter().enumerate() {
             self.cell_start[k as usize + 1] += 1;
+            if let Some(g) = groups {
+                let cg = &mut self.cell_group[k as usize];
+                let gi = g[i];
+                *cg = if self.cell_start[k as usize + 1] == 1 { gi } else if *cg == gi { gi } else { MIXED };
+            }
+        }
+        if groups.is_none() {
+            self.cell_group.fill(MIXED);
         }
         for c in 1..self.cell_start.len() {
             self.cell_start[c] += self.cell_start[c - 1];
         }
         self.sorted.resize(n, 0);
-        self.counts.clear();
-        self.counts.extend_from_slice(&self.cell_start[..table + 1]);
+        self.scatter.clear();
+        self.scatter.extend_from_slice(&self.cell_start[..table + 1]);
         for (i, &k) in self.keys.iter().enumerate() {
-            let slot = &mut self.counts[k as usize];
+            let slot = &mut self.scatter[k as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
         }
@@ -151,57 +178,67 @@ impl NeighborGrid {
         let sorted = &self.sorted;
         self.sorted_pos.par_iter_mut().zip(sorted.par_iter()).for_each(|(sp, &i)| *sp = positions[i as usize]);
 
-        // Neighbour lists: count, prefix sum, fill.
-        self.counts.clear();
+        // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
         self.counts.resize(n, 0);
-        {
-            let this = &*self;
-            let counts = SharedMut(this.counts.as_ptr() as *mut u32);
-            (0..n).into_par_iter().with_min_len(256).for_each(|i| {
-                let mut c = 0u32;
-                this.for_each_candidate(positions[i], i, |j| c += keep(i, j as usize) as u32);
-                // SAFETY: each i is written by exactly one task.
-                unsafe { *counts.ptr().add(i) = c };
-            });
+        if self.capacity == 0 {
+            self.capacity = INITIAL_CAPACITY;
         }
-        self.offsets.resize(n + 1, 0);
-        self.offsets[0] = 0;
-        for i in 0..n {
-            self.offsets[i + 1] = self.offsets[i] + self.counts[i];
-        }
-        let total = self.offsets[n] as usize;
-        self.list.resize(total, 0);
-        {
+        loop {
+            let cap = self.capacity;
+            if self.list.len() < n * cap {
+                self.list.resize(n * cap, 0);
+            }
             let this = &*self;
             let list = SharedMut(this.list.as_ptr() as *mut u32);
-            (0..n).into_par_iter().with_min_len(256).for_each(|i| {
-                let mut at = this.offsets[i] as usize;
-                this.for_each_candidate(positions[i], i, |j| {
-                    if keep(i, j as usize) {
-                        // SAFETY: particle i owns list[offsets[i]..offsets[i+1]], disjoint across tasks.
-                        unsafe { *list.ptr().add(at) = j };
-                        at += 1;
-                    }
-                });
-            });
+            let counts = SharedMut(this.counts.as_ptr() as *mut u32);
+            let needed = (0..n)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|i| {
+                    let gi = groups.map_or(NO_GROUP, |g| g[i]);
+                    let mut c = 0usize;
+                    this.for_each_candidate(positions[i], i, gi, groups, |j| {
+                        if c < cap {
+                            // SAFETY: particle i owns list[i*cap .. (i+1)*cap], disjoint across tasks.
+                            unsafe { *list.ptr().add(i * cap + c) = j };
+                        }
+                        c += 1;
+                    });
+                    // SAFETY: each i is written by exactly one task.
+                    unsafe { *counts.ptr().add(i) = c.min(cap) as u32 };
+                    c
+                })
+                .max()
+                .unwrap_or(0);
+            if needed <= cap {
+                break;
+            }
+            self.capacity = needed + needed / 4 + 4;
         }
+        self.pairs = self.counts.par_iter().map(|&c| c as usize).sum();
     }
 
-    /// Calls `f(j)` for every particle j ≠ i within the radius of `p` (the position of i).
+    /// Calls `f(j)` for every particle j ≠ i within the radius of `p` (the position of i) that is not in
+    /// i's group `gi`.
     #[inline(always)]
-    fn for_each_candidate(&self, p: Vec3, i: usize, mut f: impl FnMut(u32)) {
+    fn for_each_candidate(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, mut f: impl FnMut(u32)) {
         if !p.is_finite() {
             return;
         }
         let fr = &self.frame;
         let r2 = fr.radius * fr.radius;
         let c = fr.coords(p);
+        let grouped = gi != NO_GROUP;
+        let other = |j: u32| !grouped || groups.is_none_or(|g| g[j as usize] != gi);
         if fr.hashed {
             for dz in -1..=1 {
                 for dy in -1..=1 {
                     for dx in -1..=1 {
                         let cc = [c[0] + dx, c[1] + dy, c[2] + dz];
                         let k = fr.key(cc);
+                        if grouped && self.cell_group[k] == gi {
+                            continue;
+                        }
                         let (s, e) = (self.cell_start[k] as usize, self.cell_start[k + 1] as usize);
                         for idx in s..e {
                             let q = self.sorted_pos[idx];
@@ -209,7 +246,7 @@ impl NeighborGrid {
                                 continue;
                             }
                             let j = self.sorted[idx];
-                            if j as usize != i && (q - p).length_squared() < r2 {
+                            if j as usize != i && (q - p).length_squared() < r2 && other(j) {
                                 f(j);
                             }
                         }
@@ -225,12 +262,15 @@ impl NeighborGrid {
                     // The row of three cells x-1..x+1 is one contiguous run of the sorted array.
                     let k0 = fr.key([(c[0] - 1).max(0), c[1] + dy, c[2] + dz]);
                     let k1 = fr.key([(c[0] + 1).min(fr.dims[0] - 1), c[1] + dy, c[2] + dz]);
+                    if grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
+                        continue;
+                    }
                     let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
                     for idx in s..e {
                         let q = self.sorted_pos[idx];
                         if (q - p).length_squared() < r2 {
                             let j = self.sorted[idx];
-                            if j as usize != i {
+                            if j as usize != i && other(j) {
                                 f(j);
                             }
                         }
@@ -325,12 +365,13 @@ mod tests {
     }
 
     #[test]
-    fn filtered_lists_keep_exactly_the_accepted_pairs() {
+    fn grouped_lists_leave_out_exactly_the_same_group_pairs() {
         let mut rng = Rng(5);
         let pts: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.3).collect();
-        let keep = |i: usize, j: usize| (i + j) % 3 != 0;
+        let groups: Vec<u32> = (0..pts.len()).map(|i| if i % 3 == 0 { NO_GROUP } else { (i % 2) as u32 }).collect();
+        let keep = |i: usize, j: usize| groups[i] == NO_GROUP || groups[i] != groups[j];
         let mut g = NeighborGrid::new();
-        g.update_filtered(&pts, 0.04, keep);
+        g.update_grouped(&pts, 0.04, Some(&groups));
         for (i, e) in brute(&pts, 0.04).iter().enumerate() {
             let mut got = g.neighbors(i).to_vec();
             got.sort();
@@ -346,5 +387,36 @@ mod tests {
         g.update(&pts, 0.04);
         assert_eq!(g.neighbors(0), &[2]);
         assert!(g.neighbors(1).is_empty());
+    }
+
+    #[test]
+    fn uniform_group_cells_are_skipped_but_other_groups_are_found() {
+        // Two touching lattice blocks, each one group: only pairs across the interface remain.
+        let mut pts = Vec::new();
+        let mut groups = Vec::new();
+        for i in 0..16 {
+            for j in 0..8 {
+                for k in 0..8 {
+                    pts.push(Vec3::new(i as f32, j as f32, k as f32) * 0.02);
+                    groups.push(if i < 8 { 0 } else { 1 });
+                }
+            }
+        }
+        let mut g = NeighborGrid::new();
+        g.update_grouped(&pts, 0.04, Some(&groups));
+        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
+            let mut got = g.neighbors(i).to_vec();
+            got.sort();
+            let want: Vec<u32> = e.iter().copied().filter(|&j| groups[j as usize] != groups[i]).collect();
+            assert_eq!(got, want, "particle {i}");
+        }
+    }
+
+    #[test]
+    fn capacity_grows_for_dense_clusters() {
+        // 400 particles within one radius: everyone neighbours everyone.
+        let mut rng = Rng(3);
+        let pts: Vec<Vec3> = (0..400).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.02).collect();
+        check(&pts, 0.04);
     }
 }

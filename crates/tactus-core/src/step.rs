@@ -58,20 +58,63 @@ impl std::fmt::Display for StepError {
 
 impl std::error::Error for StepError {}
 
+/// The parts of a step, in order, as reported to a [`step_observed`] observer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Stage {
+    /// First half kick (stage 4, first half).
+    Kick,
+    /// Positions and rigid poses advance by dt.
+    Drift,
+    /// Neighbour search.
+    Neighbors,
+    /// Corotation R_i and elastic stress (stages 1-2, deformable).
+    Elastic,
+    /// Density and pressure (stage 2).
+    Density,
+    /// Internal and interaction forces (stage 3).
+    Forces,
+    /// Force and torque sums per body (eq. 8-9).
+    Sums,
+    /// Second half kick and the divergence check (stage 4).
+    Integrate,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 8] =
+        [Stage::Kick, Stage::Drift, Stage::Neighbors, Stage::Elastic, Stage::Density, Stage::Forces, Stage::Sums, Stage::Integrate];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Kick => "kick",
+            Stage::Drift => "drift",
+            Stage::Neighbors => "neighbors",
+            Stage::Elastic => "elastic",
+            Stage::Density => "density",
+            Stage::Forces => "forces",
+            Stage::Sums => "sums",
+            Stage::Integrate => "integrate",
+        }
+    }
+}
+
 /// Stage 1-3 at the current positions: neighbours, corotation, density, stress, forces, body sums.
 pub fn compute_forces(model: &Model, state: &mut State) {
-    // Pairs that no pass uses are left out of the lists: two particles of one rigid or static body, and
-    // two static particles.
-    let (body, kind) = (&model.particle_body, &model.particle_state);
-    state.grid.update_filtered(&state.position, model.kernel.h, |i, j| {
-        let (si, sj) = (kind[i], kind[j]);
-        let solid_i = si == MatterState::Rigid as u8 || si == MatterState::Static as u8;
-        !((solid_i && body[i] == body[j]) || (si == MatterState::Static as u8 && sj == MatterState::Static as u8))
-    });
+    compute_forces_observed(model, state, &mut |_| {});
+}
+
+fn compute_forces_observed(model: &Model, state: &mut State, done: &mut dyn FnMut(Stage)) {
+    // Pairs that no pass uses are left out of the lists: two particles of one rigid body, and two
+    // static particles (one group each; see `Model::pair_group`).
+    state.grid.update_grouped(&state.position, model.kernel.h, Some(&model.pair_group));
+    done(Stage::Neighbors);
     elastic::compute_stress(model, state);
+    done(Stage::Elastic);
     fluid::compute_density(model, state);
+    done(Stage::Density);
     interaction::compute_forces(model, state);
+    done(Stage::Forces);
     rigid::body_wrenches(model, state);
+    done(Stage::Sums);
     state.forces_ready = true;
 }
 
@@ -106,6 +149,12 @@ fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
 
 /// Advance the world by one fixed time step `model.dt`.
 pub fn step(model: &Model, state: &mut State, inputs: &Inputs) -> Result<(), StepError> {
+    step_observed(model, state, inputs, &mut |_| {})
+}
+
+/// [`step`], calling `done(stage)` as each stage finishes (profiling: the core keeps no clock, the
+/// observer may).
+pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
     for w in &inputs.wrenches {
         let ok = model.bodies.get(w.body).is_some_and(|b| b.state == MatterState::Rigid);
         if !ok {
@@ -120,6 +169,7 @@ pub fn step(model: &Model, state: &mut State, inputs: &Inputs) -> Result<(), Ste
     }
     let dt = model.dt;
     kick(model, state, inputs, 0.5 * dt);
+    done(Stage::Kick);
     // Drift.
     let kind = &model.particle_state;
     state.position.par_iter_mut().zip(state.velocity.par_iter()).enumerate().with_min_len(1024).for_each(|(i, (x, v))| {
@@ -132,11 +182,14 @@ pub fn step(model: &Model, state: &mut State, inputs: &Inputs) -> Result<(), Ste
         rigid::drift(rb, &mut state.rigids[k], dt as f64);
         rigid::place_particles(model, rb, &state.rigids[k], &mut state.position, &mut state.velocity);
     }
-    compute_forces(model, state);
+    done(Stage::Drift);
+    compute_forces_observed(model, state, done);
     kick(model, state, inputs, 0.5 * dt);
     state.step += 1;
     state.time += dt as f64;
-    check_divergence(model, state)
+    let result = check_divergence(model, state);
+    done(Stage::Integrate);
+    result
 }
 
 /// Stop with the body and step when a value is non-finite, a speed exceeds `max_speed`, or a particle

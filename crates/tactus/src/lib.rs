@@ -1,5 +1,7 @@
 //! The `tactus` command line as a library: commands and output writers, so tests can call them.
 
+pub mod alloc;
+pub mod bench;
 pub mod output;
 pub mod render_cmd;
 pub mod run;

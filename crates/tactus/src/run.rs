@@ -86,12 +86,12 @@ pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunRe
     let steps = (duration / dt).round() as u64;
     std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
     let frames_dir = opts.out.join("frames");
-    let frame_every = if scene.output.frame_interval > 0.0 {
+    let frame_interval = scene.output.frame_interval;
+    if frame_interval > 0.0 {
         std::fs::create_dir_all(&frames_dir).map_err(|e| io_err(&frames_dir, e))?;
-        Some(((scene.output.frame_interval / dt).round() as u64).max(1))
-    } else {
-        None
-    };
+    }
+    // Frames at t = 0, Δ, 2Δ, …: the first step whose time reaches the next frame time (within dt/2).
+    let mut next_frame = 0.0f64;
     let forces_path = opts.out.join("forces.csv");
     let mut forces = CsvWriter::create(&forces_path, &FORCES_HEADER).map_err(|e| io_err(&forces_path, e))?;
     let mut frames: Vec<(f64, String)> = Vec::new();
@@ -107,8 +107,9 @@ pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunRe
                 .row_with_label(&model.bodies[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
                 .map_err(|e| io_err(&forces_path, e))?;
         }
-        if let Some(k) = frame_every {
-            if state.step % k == 0 {
+        if frame_interval > 0.0 {
+            if state.time >= next_frame - 0.5 * dt {
+                next_frame += frame_interval;
                 let name = format!("frame_{:05}.vtu", frames.len());
                 let path = frames_dir.join(&name);
                 write_frame(model, state, &path).map_err(|e| io_err(&path, e))?;
@@ -135,7 +136,7 @@ pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunRe
     progress.finish();
     let wall = start.elapsed().as_secs_f64();
     let flush = forces.flush().map_err(|e| io_err(&forces_path, e));
-    if frame_every.is_some() {
+    if frame_interval > 0.0 {
         let pvd = frames_dir.join("series.pvd");
         write_pvd(&pvd, &frames).map_err(|e| io_err(&pvd, e))?;
     }

@@ -1,0 +1,188 @@
+//! `tactus bench`: the paper's Figure 2 (section 5.1). For each medium a cuboid with a 0.50 m square base
+//! at the default spacing, its height set by the particle count, resting on a static ground (the fluid in
+//! a tank of the same base). Physics only: nothing but `step` runs inside the timed part.
+
+use std::time::Instant;
+
+use glam::{Quat, Vec3};
+use serde::Serialize;
+use tactus_core::{
+    build, step_observed, BodyDesc, FillDesc, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage,
+    WorldDesc,
+};
+
+use crate::alloc;
+
+pub const DEFAULT_COUNTS: [usize; 5] = [2_000, 5_000, 10_000, 20_000, 30_000];
+pub const BASE: f32 = 0.5;
+
+/// One benchmark case's results.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseResult {
+    pub medium: String,
+    /// Particles of the medium itself.
+    pub particles: usize,
+    /// Static particles of the ground or tank (simulated, not counted in `particles`).
+    pub static_particles: usize,
+    pub steps_per_second: f64,
+    pub ms_per_step: f64,
+    pub dt_s: f64,
+    pub real_time_factor: f64,
+    /// Median ms per step of each stage.
+    pub ms_per_stage: std::collections::BTreeMap<String, f64>,
+    pub pairs_per_step: usize,
+    pub pairs_per_second: f64,
+    /// Peak heap while building and stepping the case, divided by all particles.
+    pub peak_bytes_per_particle: f64,
+    pub threads: usize,
+    pub timed_steps: u64,
+}
+
+fn body(name: &str, state: MatterState, size: Vec3, position: Vec3, material: MaterialDesc) -> BodyDesc {
+    BodyDesc {
+        name: name.into(),
+        state,
+        shape: Shape::Box { half_extents: size * 0.5 },
+        fill: FillDesc::default(),
+        position,
+        rotation: Quat::IDENTITY,
+        velocity: Vec3::ZERO,
+        angular_velocity: Vec3::ZERO,
+        material,
+        color: tactus_scene::default_color(state),
+    }
+}
+
+/// The Figure 2 scene for `medium` with about `particles` particles at `spacing`.
+pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
+    let per_layer = (BASE / spacing).round() as usize;
+    let layers = ((particles as f64 / (per_layer * per_layer) as f64).round() as usize).max(1);
+    let height = layers as f32 * spacing;
+    let wall = 3.0 * spacing;
+    let size = Vec3::new(BASE, height, BASE);
+    let at = Vec3::new(0.0, height * 0.5, 0.0);
+    let mut bodies = Vec::new();
+    let material = match medium {
+        MatterState::Fluid => MaterialDesc { density: 1000.0, viscosity: 0.5, ..MaterialDesc::default() },
+        MatterState::Deformable => MaterialDesc { density: 1000.0, viscosity: 2.0, young_modulus: 5.0e4, poisson_ratio: 0.3 },
+        _ => MaterialDesc { density: 1000.0, viscosity: 0.0, ..MaterialDesc::default() },
+    };
+    if medium == MatterState::Fluid {
+        let inner = Vec3::new(BASE, height + 4.0 * spacing, BASE);
+        let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
+        let mut tank = body("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
+        tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
+        bodies.push(tank);
+    } else {
+        let ground = Vec3::new(BASE + 2.0 * wall, wall, BASE + 2.0 * wall);
+        bodies.push(body("ground", MatterState::Static, ground, Vec3::new(0.0, -wall * 0.5, 0.0), MaterialDesc::default()));
+    }
+    bodies.push(body("medium", medium, size, at, material));
+    SceneDesc {
+        world: WorldDesc {
+            spacing,
+            domain_min: Vec3::new(-2.0, -1.0, -2.0),
+            domain_max: Vec3::new(2.0, 3.0, 2.0),
+            // The same speed of sound for every case, so dt does not depend on the cuboid's height.
+            solver: SolverDesc { speed_of_sound: Some(15.0), ..SolverDesc::default() },
+            ..WorldDesc::default()
+        },
+        bodies,
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    if v.is_empty() {
+        0.0
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// Run one case: `warmup` steps, then `blocks` timed blocks of at least `block_seconds` wall time each.
+pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+    alloc::reset_peak();
+    let base_bytes = alloc::live_bytes();
+    let desc = scene(medium, particles, spacing);
+    let (model, mut state) = build(&desc).map_err(|e| e.to_string())?;
+    let inputs = Inputs::default();
+    let mut noop = |_: Stage| {};
+    for _ in 0..warmup {
+        step_observed(&model, &mut state, &inputs, &mut noop).map_err(|e| e.to_string())?;
+    }
+    let mut block_rates = Vec::new();
+    let mut stage_ms: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
+    let mut timed_steps = 0;
+    for _ in 0..blocks {
+        let start = Instant::now();
+        let mut n = 0u64;
+        let mut acc = [0.0f64; 8];
+        while n == 0 || start.elapsed().as_secs_f64() < block_seconds {
+            let mut last = Instant::now();
+            let mut observe = |s: Stage| {
+                let now = Instant::now();
+                acc[s as usize] += (now - last).as_secs_f64();
+                last = now;
+            };
+            step_observed(&model, &mut state, &inputs, &mut observe).map_err(|e| e.to_string())?;
+            n += 1;
+        }
+        let wall = start.elapsed().as_secs_f64();
+        block_rates.push(n as f64 / wall);
+        for (k, a) in acc.iter().enumerate() {
+            stage_ms[k].push(a * 1e3 / n as f64);
+        }
+        timed_steps += n;
+    }
+    let sps = median(&mut block_rates);
+    let n_medium = model.bodies[model.body_index("medium").unwrap()].particles.len();
+    let pairs = state.neighbors().pair_count();
+    let mut ms_per_stage = std::collections::BTreeMap::new();
+    for (k, st) in Stage::ALL.iter().enumerate() {
+        ms_per_stage.insert(st.name().to_string(), median(&mut stage_ms[k]));
+    }
+    Ok(CaseResult {
+        medium: medium.name().into(),
+        particles: n_medium,
+        static_particles: model.particle_count() - n_medium,
+        steps_per_second: sps,
+        ms_per_step: 1e3 / sps,
+        dt_s: model.dt as f64,
+        real_time_factor: sps * model.dt as f64,
+        ms_per_stage,
+        pairs_per_step: pairs,
+        pairs_per_second: pairs as f64 * sps,
+        peak_bytes_per_particle: (alloc::peak_bytes().saturating_sub(base_bytes)) as f64 / model.particle_count() as f64,
+        threads: rayon::current_num_threads(),
+        timed_steps,
+    })
+}
+
+/// Print the table of results.
+pub fn print_table(results: &[CaseResult]) {
+    println!(
+        "{:<11} {:>9} {:>7} {:>10} {:>9} {:>9} {:>7} {:>7} {:>7} {:>7} {:>7} {:>11} {:>8}",
+        "medium", "particles", "static", "steps/s", "ms/step", "dt ms", "RTF", "nbr ms", "dens ms", "force ms", "integ ms", "pairs/s", "B/part"
+    );
+    for r in results {
+        let st = |k: &str| r.ms_per_stage.get(k).copied().unwrap_or(0.0);
+        println!(
+            "{:<11} {:>9} {:>7} {:>10.1} {:>9.3} {:>9.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>11.3e} {:>8.0}",
+            r.medium,
+            r.particles,
+            r.static_particles,
+            r.steps_per_second,
+            r.ms_per_step,
+            r.dt_s * 1e3,
+            r.real_time_factor,
+            st("neighbors"),
+            st("density") + st("elastic"),
+            st("forces") + st("sums"),
+            st("kick") + st("drift") + st("integrate"),
+            r.pairs_per_second,
+            r.peak_bytes_per_particle
+        );
+    }
+    println!("threads: {}", results.first().map_or(0, |r| r.threads));
+}

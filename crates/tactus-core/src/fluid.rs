@@ -70,8 +70,9 @@ pub fn compute_density(model: &Model, state: &mut State) {
 /// fluid, it approximates only −½ V_i ∇P (half the pressure gradient) and does not derive from an energy;
 /// with it, a tank at rest compresses twice as much and a soft body in contact keeps ringing.
 #[inline(always)]
-pub fn pressure_pair(vi: f32, vj: f32, pi: f32, pj: f32, grad: Vec3) -> Vec3 {
-    grad * -(pi * (vi * vi) + pj * (vj * vj))
+/// `pv2_i` = P_i V_i², `pv2_j` = P_j V_j².
+pub fn pressure_pair(pv2_i: f32, pv2_j: f32, grad: Vec3) -> Vec3 {
+    grad * -(pv2_i + pv2_j)
 }
 
 /// Viscosity force on i from j (eq. 3 for one pair): μ V_i V_j (v_j − v_i) ∇²W(r).

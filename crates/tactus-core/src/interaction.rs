@@ -17,41 +17,64 @@ use crate::state::State;
 
 const FLUID: u8 = MatterState::Fluid as u8;
 const DEFORMABLE: u8 = MatterState::Deformable as u8;
-const STATIC: u8 = MatterState::Static as u8;
+
+/// What the force pass reads of a neighbour j, packed so that one pair costs one 32-byte load (plus its
+/// body id): position, P V², velocity, volume V = 1/δ. Filled after the density pass.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub struct PairTerm {
+    pub x: Vec3,
+    pub pv2: f32,
+    pub v: Vec3,
+    pub vol: f32,
+}
+
+/// Pack the per-particle terms of the force pass.
+pub fn pack_pair_terms(state: &mut State) {
+    let (pos, vel, delta, pres) = (&state.position, &state.velocity, &state.number_density, &state.pressure);
+    state.pair_terms.par_iter_mut().enumerate().with_min_len(2048).for_each(|(i, t)| {
+        let vol = 1.0 / delta[i];
+        *t = PairTerm { x: pos[i], pv2: pres[i] * (vol * vol), v: vel[i], vol };
+    });
+}
 
 /// Stage 3: internal and interaction forces on every particle (N). Static particles get the force too
 /// (a probe on the ground reads it); they just never move.
 pub fn compute_forces(model: &Model, state: &mut State) {
+    pack_pair_terms(state);
     let k = &model.kernel;
+    let h2 = k.h * k.h;
     let grid = &state.grid;
-    let (pos, vel) = (&state.position, &state.velocity);
-    let (delta, pres) = (&state.number_density, &state.pressure);
+    let terms = &state.pair_terms;
     let stress = &state.stress;
     let (body, kind, visc) = (&model.particle_body, &model.particle_state, &model.viscosity);
     state.force.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, out)| {
         let (bi, si) = (body[i], kind[i]);
         let internal_pressure = si == FLUID;
         let internal_viscosity = si == FLUID || si == DEFORMABLE;
-        let (xi, vi, pi, voli, mui) = (pos[i], vel[i], pres[i], 1.0 / delta[i], visc[i]);
+        let ti = terms[i];
+        let mui = visc[i];
         let mut f = Vec3::ZERO;
+        // Static-static and same-rigid-body pairs are not in the lists (pair groups).
         for &j in grid.neighbors(i) {
             let j = j as usize;
             let same = body[j] == bi;
             if same && !internal_viscosity {
                 continue;
             }
-            if !same && si == STATIC && kind[j] == STATIC {
+            let tj = terms[j];
+            let d = ti.x - tj.x;
+            let r2 = d.length_squared();
+            if r2 >= h2 {
                 continue;
             }
-            let d = xi - pos[j];
-            let r = d.length();
-            let volj = 1.0 / delta[j];
+            let r = r2.sqrt();
             let mu = if same { mui } else { 0.5 * (mui + visc[j]) };
             if !same || internal_pressure {
-                f += pressure_pair(voli, volj, pi, pres[j], d * k.grad_scale(r));
+                f += pressure_pair(ti.pv2, tj.pv2, d * k.grad_scale(r));
             }
             if mu > 0.0 {
-                f += viscosity_pair(mu, voli, volj, vel[j] - vi, k.laplacian(r));
+                f += viscosity_pair(mu, ti.vol, tj.vol, tj.v - ti.v, k.laplacian(r));
             }
         }
         if si == DEFORMABLE {

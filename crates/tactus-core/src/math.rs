@@ -16,6 +16,10 @@ pub fn extract_rotation(a: &Mat3, mut q: Quat, iterations: usize) -> Quat {
             break;
         }
         q = (Quat::from_axis_angle(omega / w, w) * q).normalize();
+        // Converged to f32 precision: further iterations only add round-off.
+        if w < 1.0e-6 {
+            break;
+        }
     }
     q
 }

@@ -83,6 +83,16 @@ pub fn place_particles(model: &Model, rb: &RigidBody, rs: &RigidState, pos: &mut
         });
 }
 
+/// Give the body's particles the rigid velocity field v + ω × r at their current positions (after a
+/// kick, which changes the momenta but not the pose).
+pub fn set_particle_velocities(model: &Model, rb: &RigidBody, rs: &RigidState, pos: &[Vec3], vel: &mut [Vec3]) {
+    let range = model.bodies[rb.body].particles.clone();
+    let (c, v, w) = (rs.position, rs.velocity, rs.angular_velocity);
+    vel[range.clone()].par_iter_mut().zip(pos[range].par_iter()).with_min_len(1024).for_each(|(u, &x)| {
+        *u = (v + w.cross(x.as_dvec3() - c)).as_vec3();
+    });
+}
+
 /// Interaction force and torque on every body (probe signal), and the rigid sums of eq. 8-9.
 pub fn body_wrenches(model: &Model, state: &mut State) {
     for (b, body) in model.bodies.iter().enumerate() {

@@ -40,12 +40,19 @@ pub struct State {
     pub rotation: Vec<Quat>,
     /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.
     pub(crate) stress: Vec<Mat3>,
+    /// Packed neighbour terms of the force pass (scratch).
+    pub(crate) pair_terms: Vec<crate::interaction::PairTerm>,
     pub rigids: Vec<RigidState>,
     /// Interaction force and torque on each body from all other bodies (the probe signal; eq. 8-9 without
     /// device terms). Torque about the body's centre of mass (rigid) or centroid of its particles.
     pub body_force: Vec<DVec3>,
     pub body_torque: Vec<DVec3>,
     pub(crate) grid: NeighborGrid,
+    /// Positions at the last neighbour list build (Verlet skin test).
+    pub(crate) neighbor_anchor: Vec<Vec3>,
+    pub(crate) grid_valid: bool,
+    /// How many times the neighbour lists were rebuilt.
+    pub neighbor_rebuilds: u64,
     pub(crate) forces_ready: bool,
 }
 
@@ -54,7 +61,7 @@ impl State {
         self.position.len()
     }
 
-    /// Neighbour lists as of the last force evaluation.
+    /// Neighbour lists as of the last rebuild: every pair closer than h, and some up to h (1 + SKIN).
     pub fn neighbors(&self) -> &NeighborGrid {
         &self.grid
     }

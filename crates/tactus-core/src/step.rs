@@ -97,15 +97,39 @@ impl Stage {
     }
 }
 
+/// Verlet skin of the neighbour lists as a fraction of the support radius: lists hold the pairs within
+/// h (1 + SKIN) and are rebuilt only once some particle has moved more than half the skin since the last
+/// build, so every pair closer than h is always listed. Passes skip listed pairs beyond h.
+pub const SKIN: f32 = 0.1;
+
+/// Rebuild the neighbour lists if the skin no longer covers the motion since the last build.
+/// Pairs that no pass uses are left out: two particles of one rigid body, two static particles (one
+/// group each; see `Model::pair_group`).
+fn update_neighbors(model: &Model, state: &mut State) {
+    let skin = SKIN * model.kernel.h;
+    let limit2 = 0.25 * skin * skin;
+    let moved = !state.grid_valid
+        || state
+            .position
+            .par_iter()
+            .zip(state.neighbor_anchor.par_iter())
+            .with_min_len(4096)
+            .any(|(x, a)| !((*x - *a).length_squared() <= limit2));
+    if moved {
+        state.grid.update_grouped(&state.position, model.kernel.h + skin, Some(&model.pair_group));
+        state.neighbor_anchor.copy_from_slice(&state.position);
+        state.grid_valid = true;
+        state.neighbor_rebuilds += 1;
+    }
+}
+
 /// Stage 1-3 at the current positions: neighbours, corotation, density, stress, forces, body sums.
 pub fn compute_forces(model: &Model, state: &mut State) {
     compute_forces_observed(model, state, &mut |_| {});
 }
 
 fn compute_forces_observed(model: &Model, state: &mut State, done: &mut dyn FnMut(Stage)) {
-    // Pairs that no pass uses are left out of the lists: two particles of one rigid body, and two
-    // static particles (one group each; see `Model::pair_group`).
-    state.grid.update_grouped(&state.position, model.kernel.h, Some(&model.pair_group));
+    update_neighbors(model, state);
     done(Stage::Neighbors);
     elastic::compute_stress(model, state);
     done(Stage::Elastic);
@@ -143,7 +167,7 @@ fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
         let t = state.body_torque[rb.body] + te;
         rigid::kick(&mut state.rigids[k], f, t, half_dt as f64);
         rigid::update_velocities(rb, &mut state.rigids[k]);
-        rigid::place_particles(model, rb, &state.rigids[k], &mut state.position, &mut state.velocity);
+        rigid::set_particle_velocities(model, rb, &state.rigids[k], &state.position, &mut state.velocity);
     }
 }
 

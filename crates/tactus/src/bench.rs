@@ -101,7 +101,12 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// Run one case: `warmup` steps, then `blocks` timed blocks of at least `block_seconds` wall time each.
+/// Runs on a rayon worker thread (see `run::in_pool`).
 pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+    crate::run::in_pool(|| run_case_here(medium, particles, spacing, warmup, blocks, block_seconds))
+}
+
+fn run_case_here(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
     alloc::reset_peak();
     let base_bytes = alloc::live_bytes();
     let desc = scene(medium, particles, spacing);

@@ -68,9 +68,22 @@ fn io_err(path: &Path, e: std::io::Error) -> String {
     format!("cannot write {}: {e}", path.display())
 }
 
+/// Run `f` on a worker thread of rayon's pool and wait for it. A step loop should run there: parallel
+/// loops started from outside the pool each go through rayon's global injector queue, which costs
+/// latency on every loop and allocates a queue block every ~60 loops.
+pub fn in_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let mut out = None;
+    rayon::scope(|_| out = Some(f()));
+    out.expect("the scope ran the closure")
+}
+
 /// Run a loaded scene to the end (or to divergence) and write the outputs. Returns the report, or an
 /// error message (the summary is written in both cases when the folder is writable).
 pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
+    in_pool(|| run_scene_here(scene, opts))
+}
+
+fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
     let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
     let probes: Vec<usize> = scene
         .output

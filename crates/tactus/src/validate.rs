@@ -148,7 +148,11 @@ impl SphereDrop {
     }
 
     /// Simulate one medium and record the sphere. `on_step(step, total)` reports progress.
-    pub fn simulate(&self, medium: MatterState, mut on_step: impl FnMut(u64, u64)) -> Result<Trace, String> {
+    pub fn simulate(&self, medium: MatterState, on_step: impl FnMut(u64, u64) + Send) -> Result<Trace, String> {
+        crate::run::in_pool(|| self.simulate_here(medium, on_step))
+    }
+
+    fn simulate_here(&self, medium: MatterState, mut on_step: impl FnMut(u64, u64)) -> Result<Trace, String> {
         let desc = self.scene(medium);
         let (model, mut state) = build(&desc).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
         let sphere = model.body_index("sphere").expect("scene has a sphere");

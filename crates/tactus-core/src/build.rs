@@ -279,8 +279,8 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
     let pair_group: Vec<u32> = particle_body
         .iter()
         .map(|&b| match bodies[b as usize].state {
-            MatterState::Fluid | MatterState::Deformable => crate::neighbors::NO_GROUP,
-            MatterState::Rigid => b,
+            MatterState::Fluid => crate::neighbors::NO_GROUP,
+            MatterState::Deformable | MatterState::Rigid => b,
             MatterState::Static => static_group,
         })
         .collect();
@@ -306,6 +306,8 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         particle_state,
         own_number_density,
         pair_group,
+        bond_gradient_sum: (0..n).map(|i| bonds[bond_start[i] as usize..bond_start[i + 1] as usize].iter().map(|b| b.g_ij).sum()).collect(),
+        static_force: vec![false; desc.bodies.len()],
         rest_position: position.clone(),
         rigid_offset,
         bond_start,
@@ -330,6 +332,8 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         neighbor_anchor: position.clone(),
         grid_valid: false,
         neighbor_rebuilds: 0,
+        reorder_keys: vec![(0, 0); n],
+        reorder_scratch: vec![Vec3::ZERO; n],
         forces_ready: false,
         position,
         velocity,

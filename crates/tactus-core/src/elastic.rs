@@ -51,13 +51,25 @@ pub fn compute_stress(model: &Model, state: &mut State) {
     }
 }
 
-/// Elastic force on deformable particle i (eq. 6).
+/// Elastic force (eq. 6) and internal viscous damping on deformable particle i.
+///
+/// Elastic: f_i = Σ_j (S_i g_ij − S_j g_ji) = S_i G_i − Σ_j S_j g_ji with G_i = Σ_j g_ij precomputed, one
+/// matrix-vector product per bond instead of two. Damping: the viscosity force of eq. 3 over the reference
+/// neighbours, μ V⁰² (v_j − v_i) ∇²W(|x_i − x_j|) (same-body pairs are not in the neighbour lists).
 #[inline(always)]
-pub fn elastic_force(model: &Model, stress: &[Mat3], i: usize) -> Vec3 {
-    let si = stress[i];
-    let mut f = Vec3::ZERO;
+pub fn elastic_force(model: &Model, state: &State, i: usize) -> Vec3 {
+    let (stress, pos, vel) = (&state.stress, &state.position, &state.velocity);
+    let mu = model.viscosity[i] * model.rest_volume * model.rest_volume;
+    let (xi, vi) = (pos[i], vel[i]);
+    let k = &model.kernel;
+    let mut f = stress[i] * model.bond_gradient_sum[i];
+    let mut damping = Vec3::ZERO;
     for b in model.bonds_of(i) {
-        f += si * b.g_ij - stress[b.j as usize] * b.g_ji;
+        let j = b.j as usize;
+        f -= stress[j] * b.g_ji;
+        if mu > 0.0 {
+            damping += (vel[j] - vi) * k.laplacian((pos[j] - xi).length());
+        }
     }
-    f
+    f + damping * mu
 }

@@ -1,7 +1,8 @@
 //! Which forces act between two particles, and the per-particle force gather of stage 3.
 //!
-//! Same body: fluid → pressure + viscosity (eq. 2-3); deformable → viscosity only (internal damping; the
-//! elastic force comes from the reference bonds); rigid or static → nothing.
+//! Same body: fluid → pressure + viscosity (eq. 2-3); deformable → elasticity and viscous damping over the
+//! reference bonds (`elastic.rs`); rigid or static → nothing. Only fluid same-body pairs are in the
+//! neighbour lists.
 //! Different bodies → the interaction force of eq. 7: pressure (already clamped at zero, so bodies never
 //! stick) + viscosity with the mean of the two bodies' viscosities. Pairs of two static particles are
 //! skipped. Every pair term is exactly antisymmetric, so Newton's third law holds pair by pair.
@@ -15,7 +16,7 @@ use crate::fluid::{pressure_pair, viscosity_pair};
 use crate::model::Model;
 use crate::state::State;
 
-const FLUID: u8 = MatterState::Fluid as u8;
+const STATIC: u8 = MatterState::Static as u8;
 const DEFORMABLE: u8 = MatterState::Deformable as u8;
 
 /// What the force pass reads of a neighbour j, packed so that one pair costs one 32-byte load (plus its
@@ -43,43 +44,39 @@ pub fn pack_pair_terms(state: &mut State) {
 pub fn compute_forces(model: &Model, state: &mut State) {
     pack_pair_terms(state);
     let k = &model.kernel;
-    let h2 = k.h * k.h;
     let grid = &state.grid;
     let terms = &state.pair_terms;
-    let stress = &state.stress;
     let (body, kind, visc) = (&model.particle_body, &model.particle_state, &model.viscosity);
-    state.force.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, out)| {
+    let mut force = std::mem::take(&mut state.force);
+    let st = &*state;
+    force.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, out)| {
         let (bi, si) = (body[i], kind[i]);
-        let internal_pressure = si == FLUID;
-        let internal_viscosity = si == FLUID || si == DEFORMABLE;
+        if si == STATIC && !model.static_force[bi as usize] {
+            *out = Vec3::ZERO;
+            return;
+        }
         let ti = terms[i];
         let mui = visc[i];
         let mut f = Vec3::ZERO;
-        // Static-static and same-rigid-body pairs are not in the lists (pair groups).
+        // Only fluid particles have neighbours of their own body in the lists (pair groups): the pair is
+        // then internal pressure + viscosity; every other listed pair is an interaction (eq. 7).
         for &j in grid.neighbors(i) {
             let j = j as usize;
             let same = body[j] == bi;
-            if same && !internal_viscosity {
-                continue;
-            }
             let tj = terms[j];
             let d = ti.x - tj.x;
-            let r2 = d.length_squared();
-            if r2 >= h2 {
-                continue;
-            }
-            let r = r2.sqrt();
+            // Listed pairs beyond h (the Verlet skin) get zero from the kernels.
+            let r = d.length();
             let mu = if same { mui } else { 0.5 * (mui + visc[j]) };
-            if !same || internal_pressure {
-                f += pressure_pair(ti.pv2, tj.pv2, d * k.grad_scale(r));
-            }
+            f += pressure_pair(ti.pv2, tj.pv2, d * k.grad_scale(r));
             if mu > 0.0 {
                 f += viscosity_pair(mu, ti.vol, tj.vol, tj.v - ti.v, k.laplacian(r));
             }
         }
         if si == DEFORMABLE {
-            f += elastic_force(model, stress, i);
+            f += elastic_force(model, st, i);
         }
         *out = f;
     });
+    state.force = force;
 }

@@ -12,7 +12,6 @@ use std::f32::consts::PI;
 pub struct Kernel {
     /// Support radius h: W(r) = 0 for r ≥ h.
     pub h: f32,
-    h2: f32,
     inv_h: f32,
     sigma: f32,
     lap: f32,
@@ -23,46 +22,37 @@ impl Kernel {
         assert!(h > 0.0 && h.is_finite(), "support radius must be positive and finite");
         Self {
             h,
-            h2: h * h,
             inv_h: 1.0 / h,
             sigma: 8.0 / (PI * h * h * h),
             lap: 45.0 / (PI * h.powi(6)),
         }
     }
 
-    /// W(r), r = |x_i − x_j|.
+    /// W(r), r = |x_i − x_j|. Written branch-free as σ (2 a³ − 8 b³) with a = (1 − q)₊, b = (½ − q)₊,
+    /// which equals both pieces of the spline and 0 outside the support (neighbour loops mispredict
+    /// a piecewise branch about half the time).
     #[inline(always)]
     pub fn w(&self, r: f32) -> f32 {
         let q = r * self.inv_h;
-        if q <= 0.5 {
-            self.sigma * (6.0 * q * q * (q - 1.0) + 1.0)
-        } else if q < 1.0 {
-            let t = 1.0 - q;
-            self.sigma * 2.0 * t * t * t
-        } else {
-            0.0
-        }
+        let a = (1.0 - q).max(0.0);
+        let b = (0.5 - q).max(0.0);
+        self.sigma * (2.0 * a * a * a - 8.0 * b * b * b)
     }
 
-    /// W from a squared distance (avoids the square root where only r² is at hand).
+    /// W from a squared distance.
     #[inline(always)]
     pub fn w_r2(&self, r2: f32) -> f32 {
-        if r2 >= self.h2 {
-            0.0
-        } else {
-            self.w(r2.sqrt())
-        }
+        self.w(r2.sqrt())
     }
 
-    /// dW/dr divided by r, so that ∇W(d) = d · grad_scale(r). Zero at r = 0 and outside the support.
+    /// dW/dr divided by r, so that ∇W(d) = d · grad_scale(r). Zero at r = 0 and outside the support;
+    /// branch-free: dW/dq = σ (24 b² − 6 a²).
     #[inline(always)]
     pub fn grad_scale(&self, r: f32) -> f32 {
-        if r <= 1e-12 || r >= self.h {
-            return 0.0;
-        }
         let q = r * self.inv_h;
-        let dwdq = if q <= 0.5 { 18.0 * q * q - 12.0 * q } else { -6.0 * (1.0 - q) * (1.0 - q) };
-        self.sigma * self.inv_h * dwdq / r
+        let a = (1.0 - q).max(0.0);
+        let b = (0.5 - q).max(0.0);
+        self.sigma * self.inv_h * (24.0 * b * b - 6.0 * a * a) / r.max(1e-12)
     }
 
     /// ∇W(d) with d = x_i − x_j. Antisymmetric: gradient(−d) = −gradient(d) exactly.
@@ -74,11 +64,7 @@ impl Kernel {
     /// ∇²W(r) of the viscosity kernel (eq. 3).
     #[inline(always)]
     pub fn laplacian(&self, r: f32) -> f32 {
-        if r >= self.h {
-            0.0
-        } else {
-            self.lap * (self.h - r)
-        }
+        self.lap * (self.h - r).max(0.0)
     }
 
     /// Σ_j W(x_i − x_j) over a cubic lattice of step `spacing`, self included: the rest number density δ0.

@@ -11,6 +11,7 @@ pub mod kernel;
 pub mod math;
 pub mod model;
 pub mod neighbors;
+pub mod reorder;
 pub mod rigid;
 pub mod sampling;
 pub mod state;

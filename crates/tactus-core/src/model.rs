@@ -125,8 +125,8 @@ pub struct Model {
     pub own_number_density: Vec<f32>,
     /// State code per particle (`MatterState::code`).
     pub particle_state: Vec<u8>,
-    /// Neighbour-search pair group (`neighbors::NO_GROUP` for fluid and deformable particles; the body id
-    /// for rigid ones; one shared id for all static particles): pairs within a group are never listed.
+    /// Neighbour-search pair group (`neighbors::NO_GROUP` for fluid particles; the body id for deformable
+    /// and rigid ones; one shared id for all static particles): pairs within a group are never listed.
     pub pair_group: Vec<u32>,
     /// Rest positions x⁰ (deformable reference shape; initial positions for all).
     pub rest_position: Vec<Vec3>,
@@ -136,6 +136,11 @@ pub struct Model {
     /// Elastic reference bonds in CSR form: particle i owns `bonds[bond_start[i]..bond_start[i+1]]`.
     pub bond_start: Vec<u32>,
     pub bonds: Vec<Bond>,
+    /// G_i = Σ_j g_ij over the bonds of i (eq. 6 regrouped).
+    pub bond_gradient_sum: Vec<Vec3>,
+    /// Per body: compute the forces on a static body's particles (for a probe). Off by default: static
+    /// particles never move, so only a reading needs them. Other states always have their forces.
+    pub static_force: Vec<bool>,
 }
 
 impl Model {

@@ -51,6 +51,9 @@ pub struct State {
     /// Positions at the last neighbour list build (Verlet skin test).
     pub(crate) neighbor_anchor: Vec<Vec3>,
     pub(crate) grid_valid: bool,
+    /// Scratch of the fluid reordering (kept to avoid allocation per step).
+    pub(crate) reorder_keys: Vec<(u64, u32)>,
+    pub(crate) reorder_scratch: Vec<Vec3>,
     /// How many times the neighbour lists were rebuilt.
     pub neighbor_rebuilds: u64,
     pub(crate) forces_ready: bool,

@@ -102,6 +102,9 @@ impl Stage {
 /// build, so every pair closer than h is always listed. Passes skip listed pairs beyond h.
 pub const SKIN: f32 = 0.1;
 
+/// Fluid particles are re-sorted into cell order before every this many neighbour list rebuilds.
+pub const REORDER_EVERY: u64 = 16;
+
 /// Rebuild the neighbour lists if the skin no longer covers the motion since the last build.
 /// Pairs that no pass uses are left out: two particles of one rigid body, two static particles (one
 /// group each; see `Model::pair_group`).
@@ -116,6 +119,9 @@ fn update_neighbors(model: &Model, state: &mut State) {
             .with_min_len(4096)
             .any(|(x, a)| !((*x - *a).length_squared() <= limit2));
     if moved {
+        if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
+            crate::reorder::reorder_fluids(model, state, model.kernel.h);
+        }
         state.grid.update_grouped(&state.position, model.kernel.h + skin, Some(&model.pair_group));
         state.neighbor_anchor.copy_from_slice(&state.position);
         state.grid_valid = true;

@@ -84,13 +84,16 @@ pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunRe
 }
 
 fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
-    let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
+    let (mut model, mut state) = scene.build().map_err(|e| e.to_string())?;
     let probes: Vec<usize> = scene
         .output
         .probes
         .iter()
         .map(|name| model.body_index(name).ok_or_else(|| format!("probe body \"{name}\" does not exist")))
         .collect::<Result<_, _>>()?;
+    for &b in &probes {
+        model.static_force[b] = true;
+    }
     let duration = opts.duration.unwrap_or(scene.desc.world.duration as f64);
     if !(duration.is_finite() && duration >= 0.0) {
         return Err(format!("--duration must be a non-negative number of seconds, got {duration}"));

@@ -1,0 +1,108 @@
+//! Cache-coherent particle order for fluids: fluid particles are interchangeable, so each fluid body's
+//! particles are periodically sorted by the Morton (z-order) key of their grid cell. Neighbours then sit
+//! close in memory, whatever the flow has mixed. Other bodies keep their order (their particles carry
+//! rest shapes and offsets, and they do not mix).
+//!
+//! Only positions and velocities are permuted: everything else per particle is either uniform within a
+//! fluid body or recomputed before it is read. Particle indices of fluid particles therefore change over
+//! a run (`Model::rest_position` of a fluid particle is where some particle of that body started).
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::desc::MatterState;
+use crate::model::Model;
+use crate::state::State;
+
+/// Interleave the low 21 bits of x, y, z.
+fn morton(x: u32, y: u32, z: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut x = (v as u64) & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f_0000_0000_ffff;
+        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
+}
+
+/// Sort every fluid body's particles by the Morton key of their cell (cells of `cell` m).
+pub fn reorder_fluids(model: &Model, state: &mut State, cell: f32) {
+    for body in model.bodies.iter().filter(|b| b.state == MatterState::Fluid) {
+        let r = body.particles.clone();
+        let pos = &state.position[r.clone()];
+        let lo = pos.iter().filter(|p| p.is_finite()).fold(Vec3::splat(f32::MAX), |a, &p| a.min(p));
+        if lo.x > 1.0e30 {
+            continue;
+        }
+        let keys = &mut state.reorder_keys[..r.len()];
+        keys.par_iter_mut().zip(pos.par_iter()).enumerate().with_min_len(4096).for_each(|(k, (key, &p))| {
+            let c = ((p - lo) / cell).max(Vec3::ZERO);
+            let m = if c.is_finite() { morton(c.x as u32, c.y as u32, c.z as u32) } else { u64::MAX };
+            *key = (m, k as u32);
+        });
+        keys.par_sort_unstable();
+        let keys = &state.reorder_keys[..r.len()];
+        let tmp = &mut state.reorder_scratch[..r.len()];
+        for data in [&mut state.position, &mut state.velocity] {
+            let src = &data[r.clone()];
+            tmp.par_iter_mut().zip(keys.par_iter()).for_each(|(t, &(_, k))| *t = src[k as usize]);
+            data[r.clone()].copy_from_slice(tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reorder_permutes_fluid_particles_into_cell_order() {
+        use crate::*;
+        let mut water = BodyDesc {
+            name: "water".into(),
+            state: MatterState::Fluid,
+            shape: Shape::Box { half_extents: Vec3::splat(0.1) },
+            fill: FillDesc::default(),
+            position: Vec3::ZERO,
+            rotation: glam::Quat::IDENTITY,
+            velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
+            material: MaterialDesc::default(),
+            color: [0.0; 3],
+        };
+        water.material.viscosity = 0.1;
+        let (model, mut state) = build(&SceneDesc { world: WorldDesc::default(), bodies: vec![water] }).unwrap();
+        // Scramble: reverse the order and tag each particle by its velocity.
+        state.position.reverse();
+        for (i, v) in state.velocity.iter_mut().enumerate() {
+            *v = Vec3::new(i as f32, 0.0, 0.0);
+        }
+        let pairs = |s: &State| {
+            let mut v: Vec<(u32, [u32; 3])> =
+                s.position.iter().zip(&s.velocity).map(|(p, v)| (v.x as u32, [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])).collect();
+            v.sort();
+            v
+        };
+        let before = pairs(&state);
+        reorder_fluids(&model, &mut state, model.kernel.h);
+        assert_eq!(pairs(&state), before, "positions and velocities must move together");
+        let lo = state.position.iter().fold(Vec3::splat(f32::MAX), |a, &p| a.min(p));
+        let key = |p: Vec3| {
+            let c = (p - lo) / model.kernel.h;
+            morton(c.x as u32, c.y as u32, c.z as u32)
+        };
+        assert!(state.position.windows(2).all(|w| key(w[0]) <= key(w[1])), "not in Morton order");
+    }
+
+    #[test]
+    fn morton_interleaves() {
+        assert_eq!(morton(1, 0, 0), 1);
+        assert_eq!(morton(0, 1, 0), 2);
+        assert_eq!(morton(0, 0, 1), 4);
+        assert_eq!(morton(3, 0, 0), 0b1001);
+        assert!(morton(0x1f_ffff, 0x1f_ffff, 0x1f_ffff) == (1u64 << 63) - 1);
+    }
+}

@@ -20,7 +20,7 @@ pub const BASE: f32 = 0.5;
 #[derive(Clone, Debug, Serialize)]
 pub struct CaseResult {
     pub medium: String,
-    /// Particles of the medium itself.
+    /// Non-static particles (the medium itself; for the mixed case fluid + jelly + probe).
     pub particles: usize,
     /// Static particles of the ground or tank (simulated, not counted in `particles`).
     pub static_particles: usize,
@@ -91,6 +91,42 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     }
 }
 
+/// The haptic case: a fluid pool, a jelly block and a rigid capsule probe together in one static tank, at
+/// dt = 1 ms (1,000 steps/s is real time for a 1 kHz haptic loop). About `particles` non-static particles:
+/// two thirds fluid, one third jelly; the materials respect the 1 ms stability limits at 2 cm spacing
+/// (speed of sound 8 m/s, E = 3·10⁴ Pa).
+pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
+    let s = spacing;
+    let wall = 3.0 * s;
+    let inner = Vec3::new(BASE, 0.5, BASE);
+    let fluid_layer = ((BASE / s).round() * (0.5 * BASE / s).round()) as usize;
+    let jelly_side = 0.2f32;
+    let jelly_layer = ((jelly_side / s).round() * (jelly_side / s).round()) as usize;
+    let fluid_layers = ((2.0 * particles as f64 / 3.0 / fluid_layer as f64).round() as usize).max(1);
+    let jelly_layers = ((particles as f64 / 3.0 / jelly_layer as f64).round() as usize).max(1);
+    let (hf, hd) = (fluid_layers as f32 * s, jelly_layers as f32 * s);
+    let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
+    let mut tank = body("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
+    tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
+    let water = MaterialDesc { density: 1000.0, viscosity: 1.0, ..MaterialDesc::default() };
+    let jelly = MaterialDesc { density: 1000.0, viscosity: 3.0, young_modulus: 3.0e4, poisson_ratio: 0.3 };
+    let fluid = body("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);
+    let organ = body("organ", MatterState::Deformable, Vec3::new(jelly_side, hd, jelly_side), Vec3::new(0.0, 0.5 * hd, 0.25 * BASE), jelly);
+    let mut probe = body("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(0.0, hd + 0.1, 0.25 * BASE), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
+    probe.shape = Shape::Capsule { radius: 0.02, half_height: 0.05 };
+    SceneDesc {
+        world: WorldDesc {
+            spacing,
+            dt: Some(1.0e-3),
+            domain_min: Vec3::new(-2.0, -1.0, -2.0),
+            domain_max: Vec3::new(2.0, 3.0, 2.0),
+            solver: SolverDesc { speed_of_sound: Some(8.0), ..SolverDesc::default() },
+            ..WorldDesc::default()
+        },
+        bodies: vec![tank, fluid, organ, probe],
+    }
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     if v.is_empty() {
@@ -103,13 +139,18 @@ fn median(v: &mut [f64]) -> f64 {
 /// Run one case: `warmup` steps, then `blocks` timed blocks of at least `block_seconds` wall time each.
 /// Runs on a rayon worker thread (see `run::in_pool`).
 pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
-    crate::run::in_pool(|| run_case_here(medium, particles, spacing, warmup, blocks, block_seconds))
+    crate::run::in_pool(|| run_scene_case(medium.name(), || scene(medium, particles, spacing), warmup, blocks, block_seconds))
 }
 
-fn run_case_here(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+/// The mixed haptic case of about `particles` non-static particles (see [`mixed_scene`]).
+pub fn run_mixed_case(particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+    crate::run::in_pool(|| run_scene_case("mixed", || mixed_scene(particles, spacing), warmup, blocks, block_seconds))
+}
+
+fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
     alloc::reset_peak();
     let base_bytes = alloc::live_bytes();
-    let desc = scene(medium, particles, spacing);
+    let desc = make();
     let (model, mut state) = build(&desc).map_err(|e| e.to_string())?;
     let inputs = Inputs::default();
     let mut noop = |_: Stage| {};
@@ -141,14 +182,14 @@ fn run_case_here(medium: MatterState, particles: usize, spacing: f32, warmup: u6
         timed_steps += n;
     }
     let sps = median(&mut block_rates);
-    let n_medium = model.bodies[model.body_index("medium").unwrap()].particles.len();
+    let n_medium = model.particle_count() - model.particles_per_state()[MatterState::Static.code() as usize];
     let pairs = state.neighbors().pair_count();
     let mut ms_per_stage = std::collections::BTreeMap::new();
     for (k, st) in Stage::ALL.iter().enumerate() {
         ms_per_stage.insert(st.name().to_string(), median(&mut stage_ms[k]));
     }
     Ok(CaseResult {
-        medium: medium.name().into(),
+        medium: label.into(),
         particles: n_medium,
         static_particles: model.particle_count() - n_medium,
         steps_per_second: sps,

@@ -1,7 +1,7 @@
-//! Neighbour search on a uniform grid with cells of the search radius.
+//! Neighbour search on a uniform grid with cells of half the search radius.
 //!
 //! Each update: bounding box of the particles, a cell key per particle, a counting sort of particle
-//! indices by cell (x-fastest keys, so the three cells of a row are one contiguous run), a copy of the
+//! indices by cell (x-fastest keys, so the five cells of a row are one contiguous run), a copy of the
 //! positions in that cell order (coherent reads), then the neighbour lists, filled in one parallel pass
 //! into fixed-capacity slots per particle (the capacity grows, and the pass is redone, only if a particle
 //! has more neighbours than ever before). When the particles spread so far that a dense grid would be too
@@ -38,10 +38,15 @@ pub struct NeighborGrid {
     pairs: usize,
 }
 
+/// Cells per search radius: a query scans (2 SUB + 1)³ cells of side radius/SUB, a volume of
+/// (2 + 1/SUB)³ radius³ (15.6 r³ for SUB = 2 against 27 r³ with cells of the radius: 42% fewer candidates).
+const SUB: i64 = 2;
+
 /// Where the grid lies and how a cell maps to a key of the cell table.
 #[derive(Clone, Copy, Debug, Default)]
 struct GridFrame {
     radius: f32,
+    cell: f32,
     origin: Vec3,
     dims: [i64; 3],
     hashed: bool,
@@ -51,7 +56,7 @@ struct GridFrame {
 impl GridFrame {
     #[inline(always)]
     fn coords(&self, p: Vec3) -> [i64; 3] {
-        let c = (p - self.origin) / self.radius;
+        let c = (p - self.origin) / self.cell;
         [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
     }
 
@@ -102,7 +107,7 @@ impl NeighborGrid {
     /// Neighbours j ≠ i of particle i with |x_i − x_j| < radius, as of the last update.
     #[inline(always)]
     pub fn neighbors(&self, i: usize) -> &[u32] {
-        let at = i * self.capacity;
+        let at = i * (self.capacity + 1);
         &self.list[at..at + self.counts[i] as usize]
     }
 
@@ -131,10 +136,12 @@ impl NeighborGrid {
             .fold(|| (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
             .reduce(|| (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         let (lo, hi) = if lo.x > hi.x { (Vec3::ZERO, Vec3::ZERO) } else { (lo, hi) };
-        let origin = lo - Vec3::splat(radius);
-        let ext = ((hi - origin) / radius).floor();
-        // One empty cell of margin on each side, so the 3×3×3 block of any particle stays inside.
-        let dims = [ext.x as i64 + 3, ext.y as i64 + 3, ext.z as i64 + 3];
+        let cell = radius / SUB as f32;
+        let origin = lo - Vec3::splat(SUB as f32 * cell);
+        let ext = ((hi - origin) / cell).floor();
+        // SUB empty cells of margin on each side, so the query block of any particle stays inside.
+        let m = 2 * SUB + 1;
+        let dims = [ext.x as i64 + m, ext.y as i64 + m, ext.z as i64 + m];
         let cells = dims[0].checked_mul(dims[1]).and_then(|v| v.checked_mul(dims[2]));
         let limit = MAX_DENSE_CELLS.max(8 * n as i64).min(1 << 27);
         let dense_ok = ext.is_finite() && cells.is_some_and(|c| c <= limit);
@@ -142,7 +149,7 @@ impl NeighborGrid {
         // Hashed cells are anchored at the world origin: anchoring them at a far-away bounding box corner
         // would cost f32 precision in the cell coordinates of ordinary particles.
         let origin = if dense_ok { origin } else { Vec3::ZERO };
-        self.frame = GridFrame { radius, origin, dims, hashed: !dense_ok, table };
+        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table };
         let frame = self.frame;
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().zip(positions.par_iter()).for_each(|(k, &p)| *k = frame.key_of(p));
@@ -184,9 +191,12 @@ impl NeighborGrid {
             self.capacity = INITIAL_CAPACITY;
         }
         loop {
+            // Each particle owns cap + 1 slots: the last one takes the branch-free writes of rejected
+            // candidates (and of accepted ones past the capacity).
             let cap = self.capacity;
-            if self.list.len() < n * cap {
-                self.list.resize(n * cap, 0);
+            let stride = cap + 1;
+            if self.list.len() < n * stride {
+                self.list.resize(n * stride, 0);
             }
             let this = &*self;
             let list = SharedMut(this.list.as_ptr() as *mut u32);
@@ -197,12 +207,10 @@ impl NeighborGrid {
                 .map(|i| {
                     let gi = groups.map_or(NO_GROUP, |g| g[i]);
                     let mut c = 0usize;
-                    this.for_each_candidate(positions[i], i, gi, groups, |j| {
-                        if c < cap {
-                            // SAFETY: particle i owns list[i*cap .. (i+1)*cap], disjoint across tasks.
-                            unsafe { *list.ptr().add(i * cap + c) = j };
-                        }
-                        c += 1;
+                    this.for_each_candidate(positions[i], i, gi, groups, |j, keep| {
+                        // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
+                        unsafe { *list.ptr().add(i * stride + c.min(cap)) = j };
+                        c += keep as usize;
                     });
                     // SAFETY: each i is written by exactly one task.
                     unsafe { *counts.ptr().add(i) = c.min(cap) as u32 };
@@ -218,10 +226,11 @@ impl NeighborGrid {
         self.pairs = self.counts.par_iter().map(|&c| c as usize).sum();
     }
 
-    /// Calls `f(j)` for every particle j ≠ i within the radius of `p` (the position of i) that is not in
-    /// i's group `gi`.
+    /// Calls `f(j, keep)` for candidates j near `p` (the position of i), with `keep` true exactly for
+    /// the j ≠ i within the radius that are not in i's group `gi` (every such j is passed once). Rejected
+    /// candidates may be passed too, so that the caller can write without a data-dependent branch.
     #[inline(always)]
-    fn for_each_candidate(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, mut f: impl FnMut(u32)) {
+    fn for_each_candidate(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, mut f: impl FnMut(u32, bool)) {
         if !p.is_finite() {
             return;
         }
@@ -231,9 +240,9 @@ impl NeighborGrid {
         let grouped = gi != NO_GROUP;
         let other = |j: u32| !grouped || groups.is_none_or(|g| g[j as usize] != gi);
         if fr.hashed {
-            for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
+            for dz in -SUB..=SUB {
+                for dy in -SUB..=SUB {
+                    for dx in -SUB..=SUB {
                         let cc = [c[0] + dx, c[1] + dy, c[2] + dz];
                         let k = fr.key(cc);
                         if grouped && self.cell_group[k] == gi {
@@ -247,33 +256,29 @@ impl NeighborGrid {
                             }
                             let j = self.sorted[idx];
                             if j as usize != i && (q - p).length_squared() < r2 && other(j) {
-                                f(j);
+                                f(j, true);
                             }
                         }
                     }
                 }
             }
         } else {
-            for dz in -1..=1 {
-                for dy in -1..=1 {
+            for dz in -SUB..=SUB {
+                for dy in -SUB..=SUB {
                     if c[1] + dy < 0 || c[1] + dy >= fr.dims[1] || c[2] + dz < 0 || c[2] + dz >= fr.dims[2] {
                         continue;
                     }
-                    // The row of three cells x-1..x+1 is one contiguous run of the sorted array.
-                    let k0 = fr.key([(c[0] - 1).max(0), c[1] + dy, c[2] + dz]);
-                    let k1 = fr.key([(c[0] + 1).min(fr.dims[0] - 1), c[1] + dy, c[2] + dz]);
+                    // The row of cells x-SUB..x+SUB is one contiguous run of the sorted array.
+                    let k0 = fr.key([(c[0] - SUB).max(0), c[1] + dy, c[2] + dz]);
+                    let k1 = fr.key([(c[0] + SUB).min(fr.dims[0] - 1), c[1] + dy, c[2] + dz]);
                     if grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
                     let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
                     for idx in s..e {
-                        let q = self.sorted_pos[idx];
-                        if (q - p).length_squared() < r2 {
-                            let j = self.sorted[idx];
-                            if j as usize != i && other(j) {
-                                f(j);
-                            }
-                        }
+                        let j = self.sorted[idx];
+                        let keep = ((self.sorted_pos[idx] - p).length_squared() < r2) & (j as usize != i) & other(j);
+                        f(j, keep);
                     }
                 }
             }

@@ -275,6 +275,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
 
     let (bond_start, bonds) = elastic_bonds(&bodies, &position, &kernel, rest_volume);
     let own_number_density = own_number_density(&bodies, &position, &kernel);
+    let fixed: Vec<bool> = particle_state.iter().map(|&k| k == MatterState::Static.code()).collect();
     let static_group = bodies.len() as u32;
     let pair_group: Vec<u32> = particle_body
         .iter()
@@ -305,6 +306,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         viscosity,
         particle_state,
         own_number_density,
+        fixed,
         pair_group,
         bond_gradient_sum: (0..n).map(|i| bonds[bond_start[i] as usize..bond_start[i + 1] as usize].iter().map(|b| b.g_ij).sum()).collect(),
         static_force: vec![false; desc.bodies.len()],

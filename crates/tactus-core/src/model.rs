@@ -128,6 +128,8 @@ pub struct Model {
     /// Neighbour-search pair group (`neighbors::NO_GROUP` for fluid particles; the body id for deformable
     /// and rigid ones; one shared id for all static particles): pairs within a group are never listed.
     pub pair_group: Vec<u32>,
+    /// Static particles (they never move: the neighbour search sorts them once).
+    pub fixed: Vec<bool>,
     /// Rest positions x⁰ (deformable reference shape; initial positions for all).
     pub rest_position: Vec<Vec3>,
     /// Rigid particles: offset from the centre of mass in the body frame, m.

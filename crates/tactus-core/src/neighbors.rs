@@ -8,6 +8,10 @@
 //! large (a diverging run, a body far away), keys are hashed instead and candidates are filtered by their
 //! true cell, so the result is the same. Linear in N; buffers are reused between updates.
 //!
+//! Fixed particles (static bodies) can be declared: they are sorted into a cell table of their own once,
+//! and later updates sort only the moving particles; fixed particles then look for neighbours among the
+//! moving ones only (the caller groups fixed particles together, so fixed-fixed pairs are never wanted).
+//!
 //! Pair groups: particles with the same group id (not [`NO_GROUP`]) are never neighbours of each other.
 //! The stepper puts each rigid body's and all static particles in a group, since no pass uses those pairs;
 //! cells holding a single group are then skipped whole, so the inside of a rigid body or a wall costs
@@ -24,23 +28,32 @@ const MIXED: u32 = u32::MAX - 1;
 /// Neighbour lists of every particle within the search radius (self excluded).
 #[derive(Clone, Debug, Default)]
 pub struct NeighborGrid {
-    frame: GridFrame,
-    keys: Vec<u32>,
-    cell_start: Vec<u32>,
-    /// Per cell: the one group all its particles share, or `MIXED` / `NO_GROUP`.
-    cell_group: Vec<u32>,
-    sorted: Vec<u32>,
-    sorted_pos: Vec<Vec3>,
-    scatter: Vec<u32>,
+    moving: CellTable,
+    fixed: CellTable,
+    /// Indices of the moving / fixed particles (all particles are moving when none is declared fixed).
+    moving_idx: Vec<u32>,
+    fixed_idx: Vec<u32>,
+    /// Radius and particle count the fixed table was built for.
+    fixed_for: Option<(f32, usize)>,
     counts: Vec<u32>,
     capacity: usize,
     list: Vec<u32>,
     pairs: usize,
 }
 
-/// Cells per search radius: a query scans (2 SUB + 1)³ cells of side radius/SUB, a volume of
-/// (2 + 1/SUB)³ radius³ (15.6 r³ for SUB = 2 against 27 r³ with cells of the radius: 42% fewer candidates).
-const SUB: i64 = 2;
+/// A set of particles sorted by cell.
+#[derive(Clone, Debug, Default)]
+struct CellTable {
+    frame: GridFrame,
+    keys: Vec<u32>,
+    cell_start: Vec<u32>,
+    /// Per cell: the one group all its particles share, or `MIXED` / `NO_GROUP`.
+    cell_group: Vec<u32>,
+    /// Particle indices in cell order, and their positions in that order.
+    sorted: Vec<u32>,
+    sorted_pos: Vec<Vec3>,
+    scatter: Vec<u32>,
+}
 
 /// Where the grid lies and how a cell maps to a key of the cell table.
 #[derive(Clone, Copy, Debug, Default)]
@@ -52,6 +65,10 @@ struct GridFrame {
     hashed: bool,
     table: usize,
 }
+
+/// Cells per search radius: a query scans (2 SUB + 1)³ cells of side radius/SUB, a volume of
+/// (2 + 1/SUB)³ radius³ (15.6 r³ for SUB = 2 against 27 r³ with cells of the radius: 42% fewer candidates).
+const SUB: i64 = 2;
 
 impl GridFrame {
     #[inline(always)]
@@ -99,47 +116,21 @@ const HASH_TABLE_FACTOR: usize = 2;
 const MAX_DENSE_CELLS: i64 = 1 << 24;
 const INITIAL_CAPACITY: usize = 48;
 
-impl NeighborGrid {
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Neighbours j ≠ i of particle i with |x_i − x_j| < radius, as of the last update.
-    #[inline(always)]
-    pub fn neighbors(&self, i: usize) -> &[u32] {
-        let at = i * (self.capacity + 1);
-        &self.list[at..at + self.counts[i] as usize]
-    }
-
-    /// Total number of (ordered) neighbour pairs.
-    pub fn pair_count(&self) -> usize {
-        self.pairs
-    }
-
-    /// Particle indices in cell order (for cache-coherent traversals and reordering).
-    pub fn cell_order(&self) -> &[u32] {
-        &self.sorted
-    }
-
-    /// Rebuild all neighbour lists for `positions` and search `radius`. Non-finite positions are treated
-    /// as having no neighbours (the stepper reports them as divergence).
-    pub fn update(&mut self, positions: &[Vec3], radius: f32) {
-        self.update_grouped(positions, radius, None);
-    }
-
-    /// As `update`, leaving out the pairs of two particles with the same group id (see the module doc).
-    pub fn update_grouped(&mut self, positions: &[Vec3], radius: f32, groups: Option<&[u32]>) {
-        let n = positions.len();
-        let (lo, hi) = positions
+impl CellTable {
+    /// Sort the particles `idx` (indices into `positions`) by cell.
+    fn build(&mut self, positions: &[Vec3], idx: &[u32], radius: f32, groups: Option<&[u32]>) {
+        let n = idx.len();
+        let (lo, hi) = idx
             .par_iter()
+            .map(|&i| positions[i as usize])
             .filter(|p| p.is_finite())
-            .fold(|| (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+            .fold(|| (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)))
             .reduce(|| (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         let (lo, hi) = if lo.x > hi.x { (Vec3::ZERO, Vec3::ZERO) } else { (lo, hi) };
         let cell = radius / SUB as f32;
         let origin = lo - Vec3::splat(SUB as f32 * cell);
         let ext = ((hi - origin) / cell).floor();
-        // SUB empty cells of margin on each side, so the query block of any particle stays inside.
+        // SUB empty cells of margin on each side, so the query block of any member stays inside.
         let m = 2 * SUB + 1;
         let dims = [ext.x as i64 + m, ext.y as i64 + m, ext.z as i64 + m];
         let cells = dims[0].checked_mul(dims[1]).and_then(|v| v.checked_mul(dims[2]));
@@ -152,23 +143,20 @@ impl NeighborGrid {
         self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table };
         let frame = self.frame;
         self.keys.resize(n, 0);
-        self.keys.par_iter_mut().zip(positions.par_iter()).for_each(|(k, &p)| *k = frame.key_of(p));
+        self.keys.par_iter_mut().zip(idx.par_iter()).for_each(|(k, &i)| *k = frame.key_of(positions[i as usize]));
 
-        // Counting sort of particle indices by key, and the group of each cell.
+        // Counting sort by key, and the group of each cell.
         self.cell_start.clear();
         self.cell_start.resize(table + 2, 0);
         self.cell_group.clear();
-        self.cell_group.resize(table + 1, NO_GROUP);
-        for (i, &k) in self.keys.iter().enumerate() {
+        self.cell_group.resize(table + 1, if groups.is_some() { NO_GROUP } else { MIXED });
+        for (&k, &i) in self.keys.iter().zip(idx) {
             self.cell_start[k as usize + 1] += 1;
             if let Some(g) = groups {
                 let cg = &mut self.cell_group[k as usize];
-                let gi = g[i];
-                *cg = if self.cell_start[k as usize + 1] == 1 { gi } else if *cg == gi { gi } else { MIXED };
+                let gi = g[i as usize];
+                *cg = if self.cell_start[k as usize + 1] == 1 || *cg == gi { gi } else { MIXED };
             }
-        }
-        if groups.is_none() {
-            self.cell_group.fill(MIXED);
         }
         for c in 1..self.cell_start.len() {
             self.cell_start[c] += self.cell_start[c - 1];
@@ -176,62 +164,22 @@ impl NeighborGrid {
         self.sorted.resize(n, 0);
         self.scatter.clear();
         self.scatter.extend_from_slice(&self.cell_start[..table + 1]);
-        for (i, &k) in self.keys.iter().enumerate() {
+        for (&k, &i) in self.keys.iter().zip(idx) {
             let slot = &mut self.scatter[k as usize];
-            self.sorted[*slot as usize] = i as u32;
+            self.sorted[*slot as usize] = i;
             *slot += 1;
         }
         self.sorted_pos.resize(n, Vec3::ZERO);
         let sorted = &self.sorted;
         self.sorted_pos.par_iter_mut().zip(sorted.par_iter()).for_each(|(sp, &i)| *sp = positions[i as usize]);
-
-        // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
-        self.counts.resize(n, 0);
-        if self.capacity == 0 {
-            self.capacity = INITIAL_CAPACITY;
-        }
-        loop {
-            // Each particle owns cap + 1 slots: the last one takes the branch-free writes of rejected
-            // candidates (and of accepted ones past the capacity).
-            let cap = self.capacity;
-            let stride = cap + 1;
-            if self.list.len() < n * stride {
-                self.list.resize(n * stride, 0);
-            }
-            let this = &*self;
-            let list = SharedMut(this.list.as_ptr() as *mut u32);
-            let counts = SharedMut(this.counts.as_ptr() as *mut u32);
-            let needed = (0..n)
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|i| {
-                    let gi = groups.map_or(NO_GROUP, |g| g[i]);
-                    let mut c = 0usize;
-                    this.for_each_candidate(positions[i], i, gi, groups, |j, keep| {
-                        // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
-                        unsafe { *list.ptr().add(i * stride + c.min(cap)) = j };
-                        c += keep as usize;
-                    });
-                    // SAFETY: each i is written by exactly one task.
-                    unsafe { *counts.ptr().add(i) = c.min(cap) as u32 };
-                    c
-                })
-                .max()
-                .unwrap_or(0);
-            if needed <= cap {
-                break;
-            }
-            self.capacity = needed + needed / 4 + 4;
-        }
-        self.pairs = self.counts.par_iter().map(|&c| c as usize).sum();
     }
 
-    /// Calls `f(j, keep)` for candidates j near `p` (the position of i), with `keep` true exactly for
-    /// the j ≠ i within the radius that are not in i's group `gi` (every such j is passed once). Rejected
-    /// candidates may be passed too, so that the caller can write without a data-dependent branch.
+    /// Calls `f(j, keep)` for candidates j of this table near `p` (the position of i), with `keep` true
+    /// exactly for the j ≠ i within the radius that are not in i's group `gi` (every such j is passed
+    /// once). Rejected candidates may be passed too, so that the caller can write without a branch.
     #[inline(always)]
-    fn for_each_candidate(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, mut f: impl FnMut(u32, bool)) {
-        if !p.is_finite() {
+    fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
+        if self.sorted.is_empty() {
             return;
         }
         let fr = &self.frame;
@@ -263,14 +211,19 @@ impl NeighborGrid {
                 }
             }
         } else {
+            // Rows of the query block that exist in this table (a particle far from it scans nothing).
+            let (x0, x1) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
+            if x0 > x1 {
+                return;
+            }
             for dz in -SUB..=SUB {
                 for dy in -SUB..=SUB {
                     if c[1] + dy < 0 || c[1] + dy >= fr.dims[1] || c[2] + dz < 0 || c[2] + dz >= fr.dims[2] {
                         continue;
                     }
-                    // The row of cells x-SUB..x+SUB is one contiguous run of the sorted array.
-                    let k0 = fr.key([(c[0] - SUB).max(0), c[1] + dy, c[2] + dz]);
-                    let k1 = fr.key([(c[0] + SUB).min(fr.dims[0] - 1), c[1] + dy, c[2] + dz]);
+                    // The row of cells x0..=x1 is one contiguous run of the sorted array.
+                    let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
+                    let k1 = fr.key([x1, c[1] + dy, c[2] + dz]);
                     if grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
@@ -283,6 +236,104 @@ impl NeighborGrid {
                 }
             }
         }
+    }
+}
+
+impl NeighborGrid {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Neighbours j ≠ i of particle i with |x_i − x_j| < radius, as of the last update.
+    #[inline(always)]
+    pub fn neighbors(&self, i: usize) -> &[u32] {
+        let at = i * (self.capacity + 1);
+        &self.list[at..at + self.counts[i] as usize]
+    }
+
+    /// Total number of (ordered) neighbour pairs.
+    pub fn pair_count(&self) -> usize {
+        self.pairs
+    }
+
+    /// Indices of the moving particles in cell order (for cache-coherent traversals and reordering).
+    pub fn cell_order(&self) -> &[u32] {
+        &self.moving.sorted
+    }
+
+    /// Rebuild all neighbour lists for `positions` and search `radius`. Non-finite positions are treated
+    /// as having no neighbours (the stepper reports them as divergence).
+    pub fn update(&mut self, positions: &[Vec3], radius: f32) {
+        self.update_grouped(positions, radius, None, None);
+    }
+
+    /// As `update`, leaving out the pairs of two particles with the same group id, and with the particles
+    /// flagged in `fixed` kept in a cell table built once (they must not move between calls with the same
+    /// particle count and radius, and must share one group; see the module doc).
+    pub fn update_grouped(&mut self, positions: &[Vec3], radius: f32, groups: Option<&[u32]>, fixed: Option<&[bool]>) {
+        let n = positions.len();
+        let key = (radius, n);
+        if self.fixed_for != Some(key) || fixed.is_none() && !self.fixed_idx.is_empty() {
+            self.moving_idx.clear();
+            self.fixed_idx.clear();
+            for i in 0..n {
+                if fixed.is_some_and(|f| f[i]) {
+                    self.fixed_idx.push(i as u32);
+                } else {
+                    self.moving_idx.push(i as u32);
+                }
+            }
+            self.fixed.build(positions, &self.fixed_idx, radius, groups);
+            self.fixed_for = Some(key);
+        }
+        self.moving.build(positions, &self.moving_idx, radius, groups);
+        let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
+
+        // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
+        self.counts.resize(n, 0);
+        if self.capacity == 0 {
+            self.capacity = INITIAL_CAPACITY;
+        }
+        loop {
+            // Each particle owns cap + 1 slots: the last one takes the branch-free writes of rejected
+            // candidates (and of accepted ones past the capacity).
+            let cap = self.capacity;
+            let stride = cap + 1;
+            if self.list.len() < n * stride {
+                self.list.resize(n * stride, 0);
+            }
+            let this = &*self;
+            let list = SharedMut(this.list.as_ptr() as *mut u32);
+            let counts = SharedMut(this.counts.as_ptr() as *mut u32);
+            let needed = (0..n)
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|i| {
+                    let (p, gi) = (positions[i], groups.map_or(NO_GROUP, |g| g[i]));
+                    let mut c = 0usize;
+                    if p.is_finite() {
+                        let mut write = |j: u32, keep: bool| {
+                            // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
+                            unsafe { *list.ptr().add(i * stride + c.min(cap)) = j };
+                            c += keep as usize;
+                        };
+                        this.moving.scan(p, i, gi, groups, &mut write);
+                        if !is_fixed(i) {
+                            this.fixed.scan(p, i, gi, groups, &mut write);
+                        }
+                    }
+                    // SAFETY: each i is written by exactly one task.
+                    unsafe { *counts.ptr().add(i) = c.min(cap) as u32 };
+                    c
+                })
+                .max()
+                .unwrap_or(0);
+            if needed <= cap {
+                break;
+            }
+            self.capacity = needed + needed / 4 + 4;
+        }
+        self.pairs = self.counts.par_iter().map(|&c| c as usize).sum();
     }
 }
 
@@ -360,12 +411,12 @@ mod tests {
         pts.push(Vec3::new(-5.0e5, 0.0, 0.0));
         let mut g = NeighborGrid::new();
         g.update(&pts, 0.04);
-        assert!(g.frame.hashed, "a huge bounding box should switch to hashing");
+        assert!(g.moving.frame.hashed, "a huge bounding box should switch to hashing");
         check(&pts, 0.04);
         // Re-using the same grid for a compact cloud goes back to dense and is still exact.
         let compact: Vec<Vec3> = pts[..2000].to_vec();
         g.update(&compact, 0.04);
-        assert!(!g.frame.hashed);
+        assert!(!g.moving.frame.hashed);
         check(&compact, 0.04);
     }
 
@@ -376,7 +427,7 @@ mod tests {
         let groups: Vec<u32> = (0..pts.len()).map(|i| if i % 3 == 0 { NO_GROUP } else { (i % 2) as u32 }).collect();
         let keep = |i: usize, j: usize| groups[i] == NO_GROUP || groups[i] != groups[j];
         let mut g = NeighborGrid::new();
-        g.update_grouped(&pts, 0.04, Some(&groups));
+        g.update_grouped(&pts, 0.04, Some(&groups), None);
         for (i, e) in brute(&pts, 0.04).iter().enumerate() {
             let mut got = g.neighbors(i).to_vec();
             got.sort();
@@ -408,12 +459,50 @@ mod tests {
             }
         }
         let mut g = NeighborGrid::new();
-        g.update_grouped(&pts, 0.04, Some(&groups));
+        g.update_grouped(&pts, 0.04, Some(&groups), None);
         for (i, e) in brute(&pts, 0.04).iter().enumerate() {
             let mut got = g.neighbors(i).to_vec();
             got.sort();
             let want: Vec<u32> = e.iter().copied().filter(|&j| groups[j as usize] != groups[i]).collect();
             assert_eq!(got, want, "particle {i}");
+        }
+    }
+
+    #[test]
+    fn fixed_particles_are_found_and_find_only_moving_ones() {
+        // A fixed floor (one group) under a moving cloud; the floor is sorted once and reused while the
+        // cloud moves.
+        let mut rng = Rng(11);
+        let mut pts = Vec::new();
+        let mut fixed = Vec::new();
+        for i in 0..20 {
+            for k in 0..20 {
+                for j in 0..3 {
+                    pts.push(Vec3::new(i as f32 * 0.02, -(j as f32) * 0.02, k as f32 * 0.02));
+                    fixed.push(true);
+                }
+            }
+        }
+        for _ in 0..800 {
+            pts.push(Vec3::new(rng.f() * 0.4, rng.f() * 0.1 + 0.005, rng.f() * 0.4));
+            fixed.push(false);
+        }
+        let groups: Vec<u32> = fixed.iter().map(|&f| if f { 7 } else { NO_GROUP }).collect();
+        let mut g = NeighborGrid::new();
+        for round in 0..3 {
+            g.update_grouped(&pts, 0.04, Some(&groups), Some(&fixed));
+            for (i, e) in brute(&pts, 0.04).iter().enumerate() {
+                let mut got = g.neighbors(i).to_vec();
+                got.sort();
+                let want: Vec<u32> = e.iter().copied().filter(|&j| !(fixed[i] && fixed[j as usize])).collect();
+                assert_eq!(got, want, "round {round}, particle {i}");
+            }
+            // Move the cloud (only the moving particles).
+            for (p, &f) in pts.iter_mut().zip(&fixed) {
+                if !f {
+                    *p += Vec3::new(0.003, -0.002, 0.001) * (round + 1) as f32;
+                }
+            }
         }
     }
 

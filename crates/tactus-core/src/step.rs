@@ -122,7 +122,7 @@ fn update_neighbors(model: &Model, state: &mut State) {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
             crate::reorder::reorder_fluids(model, state, model.kernel.h);
         }
-        state.grid.update_grouped(&state.position, model.kernel.h + skin, Some(&model.pair_group));
+        state.grid.update_grouped(&state.position, model.kernel.h + skin, Some(&model.pair_group), Some(&model.fixed));
         state.neighbor_anchor.copy_from_slice(&state.position);
         state.grid_valid = true;
         state.neighbor_rebuilds += 1;

@@ -36,6 +36,16 @@ impl MatterState {
         Self::ALL.into_iter().find(|m| m.name() == s)
     }
 
+    /// Display colour used when a scene gives none (linear RGB).
+    pub fn default_color(self) -> [f32; 3] {
+        match self {
+            Self::Fluid => [0.2, 0.4, 0.9],
+            Self::Deformable => [0.9, 0.45, 0.55],
+            Self::Rigid => [0.85, 0.7, 0.2],
+            Self::Static => [0.6, 0.6, 0.6],
+        }
+    }
+
     /// Index used in outputs (`state` field of particle frames): fluid 0, deformable 1, rigid 2, static 3.
     pub fn code(self) -> u8 {
         self as u8
@@ -90,6 +100,24 @@ pub struct BodyDesc {
     pub material: MaterialDesc,
     /// Display colour, linear RGB in [0, 1].
     pub color: [f32; 3],
+}
+
+impl BodyDesc {
+    /// A solid-filled body at rest at `position`, unrotated, with its state's default colour.
+    pub fn new(name: &str, state: MatterState, shape: Shape, position: Vec3, material: MaterialDesc) -> Self {
+        Self {
+            name: name.into(),
+            state,
+            shape,
+            fill: FillDesc::default(),
+            position,
+            rotation: Quat::IDENTITY,
+            velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
+            material,
+            color: state.default_color(),
+        }
+    }
 }
 
 /// Solver constants of a world. `None` fields are derived at build time (see `build`).

@@ -117,7 +117,11 @@ fn update_neighbors(model: &Model, state: &mut State) {
             .par_iter()
             .zip(state.neighbor_anchor.par_iter())
             .with_min_len(4096)
-            .any(|(x, a)| !((*x - *a).length_squared() <= limit2));
+            .any(|(x, a)| {
+                // A non-finite position counts as moved (the divergence check reports it).
+                let d2 = (*x - *a).length_squared();
+                d2 > limit2 || d2.is_nan()
+            });
     if moved {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
             crate::reorder::reorder_fluids(model, state, model.kernel.h);

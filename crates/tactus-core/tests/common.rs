@@ -1,7 +1,7 @@
 //! Scene helpers shared by the physics tests.
 #![allow(dead_code)]
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use tactus_core::*;
 
 pub fn world(spacing: f32) -> WorldDesc {
@@ -9,18 +9,7 @@ pub fn world(spacing: f32) -> WorldDesc {
 }
 
 pub fn body(name: &str, state: MatterState, shape: Shape, position: Vec3) -> BodyDesc {
-    BodyDesc {
-        name: name.into(),
-        state,
-        shape,
-        fill: FillDesc::default(),
-        position,
-        rotation: Quat::IDENTITY,
-        velocity: Vec3::ZERO,
-        angular_velocity: Vec3::ZERO,
-        material: MaterialDesc::default(),
-        color: [0.5, 0.5, 0.5],
-    }
+    BodyDesc::new(name, state, shape, position, MaterialDesc::default())
 }
 
 pub fn cuboid(size: Vec3) -> Shape {

@@ -10,14 +10,18 @@ use tactus_core::{BodyDesc, FillDesc, MaterialDesc, MatterState, SceneDesc, Shap
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
-use crate::{OutputDesc, SceneError};
+use crate::{HapticsDesc, OutputDesc, SceneError};
+
+#[path = "haptics.rs"]
+mod haptics;
+pub use haptics::parse_trajectory_csv;
 
 type Val<'i> = Spanned<DeValue<'i>>;
 
 /// 1-based (line, column) in characters.
 pub(crate) type Pos = (usize, usize);
 
-pub(crate) const TOP_KEYS: &[&str] = &["world", "output", "body"];
+pub(crate) const TOP_KEYS: &[&str] = &["world", "output", "body", "haptics"];
 pub(crate) const WORLD_KEYS: &[&str] = &["gravity", "spacing", "dt", "duration", "domain", "solver"];
 pub(crate) const SOLVER_KEYS: &[&str] = &["support_radius", "speed_of_sound", "cfl", "max_speed"];
 pub(crate) const DOMAIN_KEYS: &[&str] = &["min", "max"];
@@ -41,12 +45,7 @@ pub(crate) const STATES: &[&str] = &["fluid", "deformable", "rigid", "static"];
 
 /// Default display colour of a body in each state (linear RGB).
 pub fn default_color(state: MatterState) -> [f32; 3] {
-    match state {
-        MatterState::Fluid => [0.2, 0.4, 0.9],
-        MatterState::Deformable => [0.9, 0.45, 0.55],
-        MatterState::Rigid => [0.85, 0.7, 0.2],
-        MatterState::Static => [0.6, 0.6, 0.6],
-    }
+    state.default_color()
 }
 
 /// XYZ Euler angles in degrees -> quaternion: rotate about x first, then y, then z (q = qz·qy·qx).
@@ -138,6 +137,7 @@ struct Cx<'s> {
 pub(crate) struct Parsed {
     pub desc: SceneDesc,
     pub output: OutputDesc,
+    pub haptics: Option<HapticsDesc>,
     pub spans: Spans,
 }
 
@@ -185,8 +185,9 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Parsed, SceneError> {
     let world = cx.world(&top);
     let bodies = cx.bodies(&top);
     let output = cx.output(&top);
+    let haptics = cx.haptics(&top);
     match bodies.into_iter().collect::<Option<Vec<_>>>() {
-        Some(bodies) if cx.errors.is_empty() => Ok(Parsed { desc: SceneDesc { world, bodies }, output, spans: cx.spans }),
+        Some(bodies) if cx.errors.is_empty() => Ok(Parsed { desc: SceneDesc { world, bodies }, output, haptics, spans: cx.spans }),
         _ => {
             if cx.errors.is_empty() {
                 // Every path that drops a body reports why; this is a guard, not an expected case.

@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use serde::Serialize;
 use tactus_core::{
     build, step_observed, BodyDesc, FillDesc, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage,
@@ -36,21 +36,13 @@ pub struct CaseResult {
     pub peak_bytes_per_particle: f64,
     pub threads: usize,
     pub timed_steps: u64,
+    /// Neighbour list rebuilds per timed step (Verlet skin).
+    pub rebuilds_per_step: f64,
 }
 
-fn body(name: &str, state: MatterState, size: Vec3, position: Vec3, material: MaterialDesc) -> BodyDesc {
-    BodyDesc {
-        name: name.into(),
-        state,
-        shape: Shape::Box { half_extents: size * 0.5 },
-        fill: FillDesc::default(),
-        position,
-        rotation: Quat::IDENTITY,
-        velocity: Vec3::ZERO,
-        angular_velocity: Vec3::ZERO,
-        material,
-        color: tactus_scene::default_color(state),
-    }
+/// A box-shaped body of full size `size`.
+fn cuboid(name: &str, state: MatterState, size: Vec3, position: Vec3, material: MaterialDesc) -> BodyDesc {
+    BodyDesc::new(name, state, Shape::Box { half_extents: size * 0.5 }, position, material)
 }
 
 /// The Figure 2 scene for `medium` with about `particles` particles at `spacing`.
@@ -70,14 +62,14 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     if medium == MatterState::Fluid {
         let inner = Vec3::new(BASE, height + 4.0 * spacing, BASE);
         let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-        let mut tank = body("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
+        let mut tank = cuboid("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
         tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
         bodies.push(tank);
     } else {
         let ground = Vec3::new(BASE + 2.0 * wall, wall, BASE + 2.0 * wall);
-        bodies.push(body("ground", MatterState::Static, ground, Vec3::new(0.0, -wall * 0.5, 0.0), MaterialDesc::default()));
+        bodies.push(cuboid("ground", MatterState::Static, ground, Vec3::new(0.0, -wall * 0.5, 0.0), MaterialDesc::default()));
     }
-    bodies.push(body("medium", medium, size, at, material));
+    bodies.push(cuboid("medium", medium, size, at, material));
     SceneDesc {
         world: WorldDesc {
             spacing,
@@ -106,13 +98,13 @@ pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
     let jelly_layers = ((particles as f64 / 3.0 / jelly_layer as f64).round() as usize).max(1);
     let (hf, hd) = (fluid_layers as f32 * s, jelly_layers as f32 * s);
     let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-    let mut tank = body("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
+    let mut tank = cuboid("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
     tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
     let water = MaterialDesc { density: 1000.0, viscosity: 1.0, ..MaterialDesc::default() };
     let jelly = MaterialDesc { density: 1000.0, viscosity: 3.0, young_modulus: 3.0e4, poisson_ratio: 0.3 };
-    let fluid = body("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);
-    let organ = body("organ", MatterState::Deformable, Vec3::new(jelly_side, hd, jelly_side), Vec3::new(0.0, 0.5 * hd, 0.25 * BASE), jelly);
-    let mut probe = body("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(0.0, hd + 0.1, 0.25 * BASE), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
+    let fluid = cuboid("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);
+    let organ = cuboid("organ", MatterState::Deformable, Vec3::new(jelly_side, hd, jelly_side), Vec3::new(0.0, 0.5 * hd, 0.25 * BASE), jelly);
+    let mut probe = cuboid("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(0.0, hd + 0.1, 0.25 * BASE), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
     probe.shape = Shape::Capsule { radius: 0.02, half_height: 0.05 };
     SceneDesc {
         world: WorldDesc {
@@ -160,6 +152,7 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
     let mut block_rates = Vec::new();
     let mut stage_ms: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
     let mut timed_steps = 0;
+    let rebuilds_before = state.neighbor_rebuilds;
     for _ in 0..blocks {
         let start = Instant::now();
         let mut n = 0u64;
@@ -202,19 +195,20 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
         peak_bytes_per_particle: (alloc::peak_bytes().saturating_sub(base_bytes)) as f64 / model.particle_count() as f64,
         threads: rayon::current_num_threads(),
         timed_steps,
+        rebuilds_per_step: (state.neighbor_rebuilds - rebuilds_before) as f64 / timed_steps.max(1) as f64,
     })
 }
 
 /// Print the table of results.
 pub fn print_table(results: &[CaseResult]) {
     println!(
-        "{:<11} {:>9} {:>7} {:>10} {:>9} {:>9} {:>7} {:>7} {:>7} {:>7} {:>7} {:>11} {:>8}",
-        "medium", "particles", "static", "steps/s", "ms/step", "dt ms", "RTF", "nbr ms", "dens ms", "force ms", "integ ms", "pairs/s", "B/part"
+        "{:<11} {:>9} {:>7} {:>10} {:>9} {:>9} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>11} {:>8}",
+        "medium", "particles", "static", "steps/s", "ms/step", "dt ms", "RTF", "nbr ms", "rebuild", "dens ms", "force ms", "integ ms", "pairs/s", "B/part"
     );
     for r in results {
         let st = |k: &str| r.ms_per_stage.get(k).copied().unwrap_or(0.0);
         println!(
-            "{:<11} {:>9} {:>7} {:>10.1} {:>9.3} {:>9.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>7.3} {:>11.3e} {:>8.0}",
+            "{:<11} {:>9} {:>7} {:>10.1} {:>9.3} {:>9.3} {:>7.3} {:>7.3} {:>7.2} {:>7.3} {:>7.3} {:>7.3} {:>11.3e} {:>8.0}",
             r.medium,
             r.particles,
             r.static_particles,
@@ -223,6 +217,7 @@ pub fn print_table(results: &[CaseResult]) {
             r.dt_s * 1e3,
             r.real_time_factor,
             st("neighbors"),
+            r.rebuilds_per_step,
             st("density") + st("elastic"),
             st("forces") + st("sums"),
             st("kick") + st("drift") + st("integrate"),

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use tactus_core::{
     build, step, BodyDesc, FillDesc, Inputs, MaterialDesc, MatterState, Model, SceneDesc, Shape, SolverDesc, State,
     WorldDesc,
@@ -82,21 +82,6 @@ pub struct Trace {
     pub surface: Option<f64>,
 }
 
-fn body(name: &str, state: MatterState, shape: Shape, position: Vec3, material: MaterialDesc) -> BodyDesc {
-    BodyDesc {
-        name: name.into(),
-        state,
-        shape,
-        fill: FillDesc::default(),
-        position,
-        rotation: Quat::IDENTITY,
-        velocity: Vec3::ZERO,
-        angular_velocity: Vec3::ZERO,
-        material,
-        color: tactus_scene::default_color(state),
-    }
-}
-
 impl SphereDrop {
     /// The scene for one medium. The medium sits on y = 0; walls and ground are three particles thick.
     pub fn scene(&self, medium: MatterState) -> SceneDesc {
@@ -111,14 +96,14 @@ impl SphereDrop {
             MatterState::Fluid => {
                 let inner = Vec3::new(size.x, 4.0 * size.y, size.z);
                 let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-                let mut tank = body("tank", MatterState::Static, half(outer), Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), mat(1000.0, 0.0));
+                let mut tank = BodyDesc::new("tank", MatterState::Static, half(outer), Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), mat(1000.0, 0.0));
                 tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
                 bodies.push(tank);
-                bodies.push(body("medium", MatterState::Fluid, half(size), block_at, mat(self.fluid_density, self.fluid_viscosity)));
+                bodies.push(BodyDesc::new("medium", MatterState::Fluid, half(size), block_at, mat(self.fluid_density, self.fluid_viscosity)));
             }
             _ => {
                 let ground = Vec3::new(size.x + 0.4, wall, size.z + 0.4);
-                bodies.push(body("ground", MatterState::Static, half(ground), Vec3::new(0.0, -wall * 0.5, 0.0), mat(1000.0, 0.0)));
+                bodies.push(BodyDesc::new("ground", MatterState::Static, half(ground), Vec3::new(0.0, -wall * 0.5, 0.0), mat(1000.0, 0.0)));
                 let m = if medium == MatterState::Rigid {
                     mat(self.rigid_density, 0.0)
                 } else {
@@ -129,11 +114,11 @@ impl SphereDrop {
                         poisson_ratio: self.jelly_poisson_ratio,
                     }
                 };
-                bodies.push(body("medium", medium, half(size), block_at, m));
+                bodies.push(BodyDesc::new("medium", medium, half(size), block_at, m));
             }
         }
         let centre = Vec3::new(0.0, size.y + self.drop_height + self.sphere_radius, 0.0);
-        bodies.push(body("sphere", MatterState::Rigid, Shape::Sphere { radius: self.sphere_radius }, centre, mat(self.sphere_density, 0.0)));
+        bodies.push(BodyDesc::new("sphere", MatterState::Rigid, Shape::Sphere { radius: self.sphere_radius }, centre, mat(self.sphere_density, 0.0)));
         SceneDesc {
             world: WorldDesc {
                 spacing: s,

@@ -1,41 +1,26 @@
 //! A steady-state step allocates nothing: every buffer is kept in `State` and reused.
 //! (One test per binary: the counting allocator sees every thread of the process.)
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use tactus::alloc::{allocation_count, CountingAlloc};
 use tactus_core::*;
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc;
 
-fn body(name: &str, state: MatterState, shape: Shape, position: Vec3, material: MaterialDesc) -> BodyDesc {
-    BodyDesc {
-        name: name.into(),
-        state,
-        shape,
-        fill: FillDesc::default(),
-        position,
-        rotation: Quat::IDENTITY,
-        velocity: Vec3::ZERO,
-        angular_velocity: Vec3::ZERO,
-        material,
-        color: [0.5; 3],
-    }
-}
-
 #[test]
 fn steady_state_step_does_not_allocate() {
     let s = 0.025;
     let water = MaterialDesc { density: 1000.0, viscosity: 0.5, ..Default::default() };
     let jelly = MaterialDesc { density: 1000.0, viscosity: 2.0, young_modulus: 3.0e4, poisson_ratio: 0.3 };
-    let mut probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.15, 0.3, 0.0), MaterialDesc { density: 800.0, ..Default::default() });
+    let mut probe = BodyDesc::new("probe", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.15, 0.3, 0.0), MaterialDesc { density: 800.0, ..Default::default() });
     probe.velocity = Vec3::new(0.0, -1.0, 0.0);
     let desc = SceneDesc {
         world: WorldDesc { spacing: s, domain_min: Vec3::splat(-2.0), domain_max: Vec3::splat(2.0), ..Default::default() },
         bodies: vec![
-            body("ground", MatterState::Static, Shape::Box { half_extents: Vec3::new(0.4, 0.0375, 0.4) }, Vec3::new(0.0, -0.0375, 0.0), MaterialDesc::default()),
-            body("water", MatterState::Fluid, Shape::Box { half_extents: Vec3::new(0.1, 0.1, 0.1) }, Vec3::new(-0.15, 0.1, 0.0), water),
-            body("jelly", MatterState::Deformable, Shape::Box { half_extents: Vec3::new(0.1, 0.05, 0.1) }, Vec3::new(0.15, 0.05, 0.0), jelly),
+            BodyDesc::new("ground", MatterState::Static, Shape::Box { half_extents: Vec3::new(0.4, 0.0375, 0.4) }, Vec3::new(0.0, -0.0375, 0.0), MaterialDesc::default()),
+            BodyDesc::new("water", MatterState::Fluid, Shape::Box { half_extents: Vec3::new(0.1, 0.1, 0.1) }, Vec3::new(-0.15, 0.1, 0.0), water),
+            BodyDesc::new("jelly", MatterState::Deformable, Shape::Box { half_extents: Vec3::new(0.1, 0.05, 0.1) }, Vec3::new(0.15, 0.05, 0.0), jelly),
             probe,
         ],
     };

@@ -213,7 +213,8 @@ impl CellTable {
         } else {
             // Rows of the query block that exist in this table (a particle far from it scans nothing).
             let (x0, x1) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
-            if x0 > x1 {
+            let outside = |a: usize| c[a] + SUB < 0 || c[a] - SUB >= fr.dims[a];
+            if x0 > x1 || outside(1) || outside(2) {
                 return;
             }
             for dz in -SUB..=SUB {
@@ -224,10 +225,10 @@ impl CellTable {
                     // The row of cells x0..=x1 is one contiguous run of the sorted array.
                     let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
                     let k1 = fr.key([x1, c[1] + dy, c[2] + dz]);
-                    if grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
+                    let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
+                    if s == e || grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
-                    let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
                     for idx in s..e {
                         let j = self.sorted[idx];
                         let keep = ((self.sorted_pos[idx] - p).length_squared() < r2) & (j as usize != i) & other(j);

@@ -242,11 +242,15 @@ pub fn check_divergence(model: &Model, state: &State) -> Result<(), StepError> {
         }
         None
     };
-    let first = state
-        .position
-        .par_iter()
-        .zip(state.velocity.par_iter())
-        .position_first(|(&x, &v)| bad(x, v).is_some());
+    // Static particles never move: only the other bodies are checked.
+    let first = model.bodies.iter().filter(|b| b.state != MatterState::Static).find_map(|b| {
+        let r = b.particles.clone();
+        state.position[r.clone()]
+            .par_iter()
+            .zip(state.velocity[r.clone()].par_iter())
+            .position_first(|(&x, &v)| bad(x, v).is_some())
+            .map(|k| r.start + k)
+    });
     let diverged = |b: usize, particle: Option<usize>, reason: String| StepError::Diverged {
         body: model.bodies[b].name.clone(),
         step: state.step,

@@ -3,6 +3,8 @@
 pub mod alloc;
 pub mod bench;
 pub mod output;
+#[cfg(feature = "salva")]
+pub mod peer_salva;
 pub mod render_cmd;
 pub mod run;
 pub mod validate;

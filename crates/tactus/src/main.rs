@@ -69,6 +69,14 @@ enum Command {
         /// Plot ms per step against particle count, one curve per medium (PNG).
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Run the mixed haptic case (fluid, jelly and a rigid probe in one tank at dt = 1 ms) with these
+        /// non-static particle counts, comma separated; alone unless --medium is given too.
+        #[arg(long, value_delimiter = ',')]
+        mixed: Vec<usize>,
+        /// Also run the fluid and deformable cases with a peer engine and print the ratios, tactus over
+        /// peer (`salva`; needs a build with the `salva` feature).
+        #[arg(long)]
+        peer: Option<String>,
     },
     /// The main job on defaults: the sphere-drop experiment of Figure 3 into ./out/.
     Demo,
@@ -89,8 +97,9 @@ fn sphere_drop(out: PathBuf, spacing: f32) -> Result<bool, String> {
     for medium in MEDIA {
         eprintln!("sphere-drop: {} medium, {:.1} s simulated", medium.name(), p.durations[traces.len()]);
         let mut bar: Option<RunProgress> = None;
+        let duration = p.durations[traces.len()];
         let trace = p.simulate(medium, |step, total| {
-            bar.get_or_insert_with(|| RunProgress::new(total, 0.0, true)).set(step);
+            bar.get_or_insert_with(|| RunProgress::new(total, duration / total.max(1) as f64, true)).set(step);
         })?;
         if let Some(mut b) = bar {
             b.finish();
@@ -105,6 +114,7 @@ fn sphere_drop(out: PathBuf, spacing: f32) -> Result<bool, String> {
     Ok(ok)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn bench(
     particles: Vec<usize>,
     media: Vec<String>,
@@ -113,8 +123,20 @@ fn bench(
     block_seconds: f64,
     json: Option<PathBuf>,
     plot: Option<PathBuf>,
+    mixed: Vec<usize>,
+    peer: Option<String>,
 ) -> Result<bool, String> {
-    let media: Vec<MatterState> = if media.is_empty() {
+    let peer = match peer.as_deref().map(str::trim) {
+        None => false,
+        Some("salva") if cfg!(feature = "salva") => true,
+        Some("salva") => {
+            return Err("tactus was built without the `salva` feature; rebuild with `cargo run --release -p tactus --features salva -- bench --peer salva`".into())
+        }
+        Some(other) => return Err(format!("--peer: unknown peer `{other}`; allowed: salva")),
+    };
+    let media: Vec<MatterState> = if media.is_empty() && !mixed.is_empty() {
+        Vec::new()
+    } else if media.is_empty() {
         MEDIA.to_vec()
     } else {
         media
@@ -125,7 +147,7 @@ fn bench(
             })
             .collect::<Result<_, _>>()?
     };
-    if particles.iter().any(|&n| !(100..=2_000_000).contains(&n)) {
+    if particles.iter().chain(&mixed).any(|&n| !(100..=2_000_000).contains(&n)) {
         return Err("--particles: each count must be between 100 and 2000000".into());
     }
     if blocks == 0 || !(block_seconds > 0.0 && block_seconds.is_finite()) {
@@ -138,13 +160,31 @@ fn bench(
             results.push(tactus::bench::run_case(m, n, spacing, 20, blocks, block_seconds)?);
         }
     }
+    for &n in &mixed {
+        eprintln!("bench: mixed {n}");
+        results.push(tactus::bench::run_mixed_case(n, spacing, 20, blocks, block_seconds)?);
+    }
     tactus::bench::print_table(&results);
+    #[cfg_attr(not(feature = "salva"), allow(unused_mut))]
+    let mut records = serde_json::to_value(&results).expect("results serialize");
+    if peer {
+        #[cfg(feature = "salva")]
+        {
+            let peers = peer_salva(&results, spacing, blocks, block_seconds)?;
+            tactus::peer_salva::print_comparison(&results, &peers);
+            for (record, p) in records.as_array_mut().expect("an array").iter_mut().zip(&peers) {
+                if let Some(p) = p {
+                    record["peer"] = serde_json::to_value(p).expect("peer result serializes");
+                }
+            }
+        }
+    }
     if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&results).expect("results serialize");
+        let text = if peer { serde_json::to_string_pretty(&records) } else { serde_json::to_string_pretty(&results) }.expect("results serialize");
         std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     if let Some(path) = plot {
-        let colors = [(30, 90, 200), (200, 50, 40), (40, 40, 40)];
+        let colors = [(40, 40, 40), (200, 50, 40), (30, 90, 200)]; // rigid, deformable, fluid (as in sphere_drop.png)
         let series: Vec<tactus::output::plot::Series> = media
             .iter()
             .map(|m| tactus::output::plot::Series {
@@ -157,6 +197,29 @@ fn bench(
         tactus::output::plot::line_plot(&path, "Computation time per step (physics only)", "particles", "ms per step", &series, (1000, 650))?;
     }
     Ok(true)
+}
+
+/// The salva runs of `tactus bench --peer salva`, one per tactus case (`None` for rigid, which salva lacks).
+#[cfg(feature = "salva")]
+fn peer_salva(results: &[tactus::bench::CaseResult], spacing: f32, blocks: usize, block_seconds: f64) -> Result<Vec<Option<tactus::peer_salva::PeerResult>>, String> {
+    let mut peers = Vec::new();
+    for r in results {
+        let m = MatterState::from_name(&r.medium).expect("a medium name");
+        if !tactus::peer_salva::supports(m) {
+            peers.push(None);
+            continue;
+        }
+        eprintln!("bench: salva {} {}", r.medium, r.particles);
+        let p = tactus::peer_salva::run_case(m, r.particles, spacing, 20, blocks, block_seconds)?;
+        if p.particles != r.particles || p.boundary_particles != r.static_particles {
+            return Err(format!(
+                "salva {} case has {} + {} particles, tactus {} + {}",
+                r.medium, p.particles, p.boundary_particles, r.particles, r.static_particles
+            ));
+        }
+        peers.push(Some(p));
+    }
+    Ok(peers)
 }
 
 fn main() -> ExitCode {
@@ -175,8 +238,8 @@ fn main() -> ExitCode {
             Ok(true)
         }),
         Command::Validate { experiment: Experiment::SphereDrop, out, spacing } => sphere_drop(out, spacing),
-        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot } => {
-            bench(particles, medium, spacing, blocks, block_seconds, json, plot)
+        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer } => {
+            bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer)
         }
         Command::Demo => {
             let out = PathBuf::from("out");

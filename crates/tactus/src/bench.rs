@@ -119,7 +119,8 @@ pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
+/// Median of `v` (sorts it); 0 for an empty slice.
+pub fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     if v.is_empty() {
         0.0

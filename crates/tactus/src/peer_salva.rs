@@ -145,15 +145,6 @@ impl SalvaCase {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    if v.is_empty() {
-        0.0
-    } else {
-        v[v.len() / 2]
-    }
-}
-
 /// Run one case as `bench::run_case` does: `warmup` steps, then `blocks` timed blocks of at least
 /// `block_seconds` wall time each; steps/s is the median over blocks. Runs on a rayon worker thread.
 pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<PeerResult, String> {
@@ -184,7 +175,7 @@ fn run_case_here(medium: MatterState, particles: usize, spacing: f32, warmup: u6
     if case.positions().iter().any(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite())) {
         return Err(format!("salva {} {particles}: non-finite particle positions", medium.name()));
     }
-    let sps = median(&mut block_rates);
+    let sps = crate::bench::median(&mut block_rates);
     Ok(PeerResult {
         engine: ENGINE.into(),
         medium: medium.name().into(),

@@ -106,8 +106,8 @@ pub const SKIN: f32 = 0.1;
 pub const REORDER_EVERY: u64 = 16;
 
 /// Rebuild the neighbour lists if the skin no longer covers the motion since the last build.
-/// Pairs that no pass uses are left out: two particles of one rigid body, two static particles (one
-/// group each; see `Model::pair_group`).
+/// Pairs that no pass uses are left out: two particles of one rigid or deformable body, two static
+/// particles (see `Model::pair_group`).
 fn update_neighbors(model: &Model, state: &mut State) {
     let skin = SKIN * model.kernel.h;
     let limit2 = 0.25 * skin * skin;
@@ -160,7 +160,8 @@ fn external_for(inputs: &Inputs, body: usize) -> (DVec3, DVec3) {
         .fold((DVec3::ZERO, DVec3::ZERO), |(f, t), w| (f + w.force, t + w.torque))
 }
 
-/// Half kick of everything with the current forces.
+/// Half kick of everything with the current forces. The rigid particles' velocities are left for the
+/// caller: the drift after the first kick sets them anyway.
 fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
     let g = model.gravity;
     let (kind, mass, force) = (&model.particle_state, &model.mass, &state.force);
@@ -177,7 +178,6 @@ fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
         let t = state.body_torque[rb.body] + te;
         rigid::kick(&mut state.rigids[k], f, t, half_dt as f64);
         rigid::update_velocities(rb, &mut state.rigids[k]);
-        rigid::set_particle_velocities(model, rb, &state.rigids[k], &state.position, &mut state.velocity);
     }
 }
 
@@ -219,6 +219,9 @@ pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &m
     done(Stage::Drift);
     compute_forces_observed(model, state, done);
     kick(model, state, inputs, 0.5 * dt);
+    for (k, rb) in model.rigids.iter().enumerate() {
+        rigid::set_particle_velocities(model, rb, &state.rigids[k], &state.position, &mut state.velocity);
+    }
     state.step += 1;
     state.time += dt as f64;
     let result = check_divergence(model, state);

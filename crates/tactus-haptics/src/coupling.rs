@@ -79,9 +79,29 @@ impl CouplingGains {
         Self { k_t, b_t, k_r, b_r }
     }
 
+    /// The defaults of [`Self::defaults`] with any of the four gains given in `o` taken as given; a
+    /// damping not given is derived from the stiffness in use (given or default).
+    pub fn with_overrides(limits: &DeviceLimits, mass: f64, inertia_min: f64, sim_dt: f64, haptic_dt: f64, scale: f64, o: &GainOverrides) -> Self {
+        let d = Self::defaults(limits, mass, inertia_min, sim_dt, haptic_dt, scale);
+        let k_t = o.k_t.unwrap_or(d.k_t);
+        let k_r = o.k_r.unwrap_or(d.k_r);
+        let b_t = o.b_t.unwrap_or_else(|| (2.0 * DAMPING_RATIO * (k_t * mass).sqrt()).max(k_t * haptic_dt));
+        let b_r = o.b_r.unwrap_or_else(|| (2.0 * DAMPING_RATIO * (k_r * inertia_min).sqrt()).max(k_r * haptic_dt));
+        Self { k_t, b_t, k_r, b_r }
+    }
+
     pub fn is_valid(&self) -> bool {
         [self.k_t, self.b_t, self.k_r, self.b_r].iter().all(|x| x.is_finite() && *x >= 0.0)
     }
+}
+
+/// Gains given explicitly (scene `[haptics.coupling]`); None: the default.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GainOverrides {
+    pub k_t: Option<f64>,
+    pub b_t: Option<f64>,
+    pub k_r: Option<f64>,
+    pub b_r: Option<f64>,
 }
 
 /// Rotation vector (axis · angle, rad) of q_d ⊗ q_p⁻¹ on the shortest arc: the world-frame rotation that

@@ -114,6 +114,32 @@ impl DeviceLimits {
     }
 }
 
+/// Limits given explicitly (scene `[haptics.limits]`); None: the device's own.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LimitOverrides {
+    pub max_force: Option<f64>,
+    pub max_torque: Option<f64>,
+    pub max_stiffness: Option<f64>,
+    pub max_force_rate: Option<f64>,
+    pub max_torque_rate: Option<f64>,
+}
+
+impl LimitOverrides {
+    /// `base` with the overrides applied. A rate limit not given follows an overridden force or torque
+    /// limit (full scale in [`FULL_SCALE_RISE_S`]).
+    pub fn apply(&self, base: DeviceLimits) -> DeviceLimits {
+        let max_force = self.max_force.unwrap_or(base.max_force);
+        let max_torque = self.max_torque.unwrap_or(base.max_torque);
+        DeviceLimits {
+            max_force,
+            max_torque,
+            max_stiffness: self.max_stiffness.unwrap_or(base.max_stiffness),
+            max_force_rate: self.max_force_rate.unwrap_or(if self.max_force.is_some() { max_force / FULL_SCALE_RISE_S } else { base.max_force_rate }),
+            max_torque_rate: self.max_torque_rate.unwrap_or(if self.max_torque.is_some() { max_torque / FULL_SCALE_RISE_S } else { base.max_torque_rate }),
+        }
+    }
+}
+
 /// Default force-rate limit: the full force range is crossed in no less than this time, s.
 pub const FULL_SCALE_RISE_S: f64 = 0.005;
 
@@ -174,7 +200,9 @@ pub trait Device: Send {
 /// Which device to open, as written on the command line (`--device`).
 #[derive(Clone, Debug, PartialEq)]
 pub enum DeviceSpec {
-    Sim,
+    /// The simulated user; `realtime`: on the wall clock in its own thread (`sim:realtime`), else in
+    /// lockstep with the simulation (deterministic, as fast as the simulation runs).
+    Sim { realtime: bool },
     /// Bind address (default host 127.0.0.1) and optionally the only peer accepted.
     Udp { bind: std::net::SocketAddr, peer: Option<std::net::SocketAddr> },
     Dhd,
@@ -183,12 +211,13 @@ pub enum DeviceSpec {
 }
 
 impl DeviceSpec {
-    /// Parses `sim`, `udp:PORT`, `udp:HOST:PORT`, `udp:HOST:PORT,peer=HOST:PORT`, `dhd`, `openhaptics`,
+    /// Parses `sim`, `sim:realtime`, `udp:PORT`, `udp:HOST:PORT`, `udp:HOST:PORT,peer=HOST:PORT`, `dhd`, `openhaptics`,
     /// `virtuose` or `virtuose:ADDRESS` (default `127.0.0.1#53210`).
     pub fn parse(s: &str) -> Result<DeviceSpec, DeviceError> {
         let bad = |m: String| DeviceError::Config(m);
         match s {
-            "sim" => return Ok(DeviceSpec::Sim),
+            "sim" | "sim:lockstep" => return Ok(DeviceSpec::Sim { realtime: false }),
+            "sim:realtime" => return Ok(DeviceSpec::Sim { realtime: true }),
             "dhd" => return Ok(DeviceSpec::Dhd),
             "openhaptics" => return Ok(DeviceSpec::OpenHaptics),
             "virtuose" => return Ok(DeviceSpec::Virtuose { address: "127.0.0.1#53210".into() }),
@@ -212,7 +241,7 @@ impl DeviceSpec {
             return Ok(DeviceSpec::Udp { bind, peer });
         }
         Err(bad(format!(
-            "unknown device {s:?}; expected sim, udp:127.0.0.1:PORT[,peer=HOST:PORT], dhd, openhaptics or virtuose[:ADDRESS]"
+            "unknown device {s:?}; expected sim, sim:realtime, udp:127.0.0.1:PORT[,peer=HOST:PORT], dhd, openhaptics or virtuose[:ADDRESS]"
         )))
     }
 }
@@ -223,7 +252,8 @@ mod tests {
 
     #[test]
     fn device_specs_parse() {
-        assert_eq!(DeviceSpec::parse("sim").unwrap(), DeviceSpec::Sim);
+        assert_eq!(DeviceSpec::parse("sim").unwrap(), DeviceSpec::Sim { realtime: false });
+        assert_eq!(DeviceSpec::parse("sim:realtime").unwrap(), DeviceSpec::Sim { realtime: true });
         assert_eq!(
             DeviceSpec::parse("udp:127.0.0.1:5000").unwrap(),
             DeviceSpec::Udp { bind: "127.0.0.1:5000".parse().unwrap(), peer: None }
@@ -235,6 +265,14 @@ mod tests {
         assert_eq!(DeviceSpec::parse("virtuose:10.0.0.2#53210").unwrap(), DeviceSpec::Virtuose { address: "10.0.0.2#53210".into() });
         assert!(DeviceSpec::parse("udp:nope").is_err());
         assert!(DeviceSpec::parse("phantom").unwrap_err().to_string().contains("unknown device"));
+    }
+
+    #[test]
+    fn limit_overrides() {
+        let base = DeviceLimits::new(10.0, 0.5, 2000.0);
+        assert_eq!(LimitOverrides::default().apply(base), base);
+        let l = LimitOverrides { max_force: Some(4.0), max_torque_rate: Some(7.0), ..Default::default() }.apply(base);
+        assert_eq!((l.max_force, l.max_force_rate, l.max_torque, l.max_torque_rate), (4.0, 800.0, 0.5, 7.0));
     }
 
     #[test]

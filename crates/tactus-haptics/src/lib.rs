@@ -5,7 +5,8 @@
 //! loaded at run time, [`vendors`]). A haptic loop at 1 kHz ([`haptic_loop`]) computes the coupling from
 //! the newest proxy state, filters it for safety ([`safety`]), watches its passivity ([`passivity`]) and
 //! sends the opposite wrench to the device; the simulation applies the same coupling to the proxy each
-//! step. The two threads exchange the newest samples through wait-free slots ([`slots`]). Formulas,
+//! step. The two threads exchange the newest samples through wait-free slots ([`slots`]). [`setup::open`]
+//! turns a scene's `[haptics]` table and a `--device` spec into a running [`HapticSession`]. Formulas,
 //! defaults, units and frames: docs/haptics.md.
 
 pub mod coupling;
@@ -15,13 +16,14 @@ pub mod haptic_loop;
 pub mod passivity;
 pub mod report;
 pub mod safety;
+pub mod setup;
 pub mod sim;
 pub mod slots;
 pub mod udp;
 pub mod vendors;
 
-pub use coupling::{CouplingGains, Workspace};
-pub use device::{Device, DeviceError, DeviceLimits, DeviceSpec, DeviceState, Pose, Twist, Wrench};
+pub use coupling::{CouplingGains, GainOverrides, Workspace};
+pub use device::{Device, DeviceError, DeviceLimits, DeviceSpec, DeviceState, LimitOverrides, Pose, Twist, Wrench};
 pub use haptic_loop::{install_ctrlc_handler, interrupted, HapticConfig, HapticCore, HapticError, HapticReport, HapticSession, Mode};
 pub use report::{write_csv, HapticStats, LogRow};
 pub use safety::SafetyConfig;

@@ -26,8 +26,8 @@ use std::time::{Duration, Instant};
 
 use tactus_core::{ExternalWrench, Inputs, MatterState, Model, State, StepError};
 
-use crate::coupling::{coupling_wrench, principal_moments, CouplingGains, Workspace};
-use crate::device::{Device, DeviceError, DeviceLimits, Pose, Twist, Wrench};
+use crate::coupling::{coupling_wrench, principal_moments, CouplingGains, GainOverrides, Workspace};
+use crate::device::{Device, DeviceError, DeviceLimits, LimitOverrides, Pose, Twist, Wrench};
 use crate::passivity::PassivityObserver;
 use crate::report::{HapticStats, LogRow};
 use crate::safety::{SafetyConfig, SafetyFilter};
@@ -53,10 +53,10 @@ pub struct HapticConfig {
     /// Device space -> world offset, m. None: chosen at the first device reading so that the device's
     /// first position maps onto the proxy's initial centre of mass.
     pub workspace_offset: Option<DVec3>,
-    /// Override the device's limits.
-    pub limits: Option<DeviceLimits>,
-    /// Override the default coupling gains.
-    pub gains: Option<CouplingGains>,
+    /// Overrides of the device's limits.
+    pub limits: LimitOverrides,
+    /// Overrides of the default coupling gains.
+    pub gains: GainOverrides,
     /// Enable the passivity controller (the observer always runs). Default false.
     pub passivity_controller: bool,
     /// Apply −m g to the proxy so the user does not carry its weight. Default true.
@@ -73,8 +73,8 @@ impl HapticConfig {
             safety: SafetyConfig::default(),
             workspace_scale: 1.0,
             workspace_offset: None,
-            limits: None,
-            gains: None,
+            limits: LimitOverrides::default(),
+            gains: GainOverrides::default(),
             passivity_controller: false,
             gravity_compensation: true,
             log: true,
@@ -148,6 +148,37 @@ pub struct DeviceSample {
     pub energy: f64,
 }
 
+/// An append-only log in fixed chunks: pushing never moves what is stored (no large copy in the
+/// haptic thread as the log grows).
+struct Chunked<T> {
+    chunks: Vec<Vec<T>>,
+}
+
+const CHUNK: usize = 8192;
+
+impl<T> Default for Chunked<T> {
+    fn default() -> Self {
+        Self { chunks: Vec::with_capacity(64) }
+    }
+}
+
+impl<T: Copy> Chunked<T> {
+    fn push(&mut self, x: T) {
+        match self.chunks.last_mut() {
+            Some(c) if c.len() < CHUNK => c.push(x),
+            _ => {
+                let mut c = Vec::with_capacity(CHUNK);
+                c.push(x);
+                self.chunks.push(c);
+            }
+        }
+    }
+
+    fn to_vec(&self) -> Vec<T> {
+        self.chunks.iter().flatten().copied().collect()
+    }
+}
+
 /// One haptic loop: device, coupling, safety, passivity, log.
 pub struct HapticCore {
     device: Box<dyn Device>,
@@ -161,13 +192,14 @@ pub struct HapticCore {
     nominal: f64,
     first_tick: Option<f64>,
     last_tick: Option<f64>,
-    periods: Vec<f64>,
-    log: Option<Vec<LogRow>>,
+    periods: Chunked<f64>,
+    log: Option<Chunked<LogRow>>,
     ticks: u64,
     device_errors: u64,
     first_error: Option<String>,
     max_force: f64,
     max_torque: f64,
+    last_pose: Pose,
     closed: bool,
 }
 
@@ -206,7 +238,8 @@ impl HapticCore {
                     self.error(e);
                 }
                 self.device_out.publish(DeviceSample { clock: now, valid: false, energy: self.passivity.energy(), ..Default::default() });
-                self.log_row(now, Pose::IDENTITY, proxy.pose, sent, dt);
+                // The log keeps the last good device pose (nothing non-finite is written).
+                self.log_row(now, self.last_pose, proxy.pose, sent, dt);
                 return;
             }
         };
@@ -217,6 +250,7 @@ impl HapticCore {
         }
         let pose = self.workspace.pose_to_world(&state.pose);
         let twist = self.workspace.twist_to_world(&state.twist);
+        self.last_pose = pose;
         let rel = Twist { linear: twist.linear - proxy.twist.linear, angular: twist.angular - proxy.twist.angular };
         let mut on_proxy = if seq > 0 { coupling_wrench(&self.gains, (&pose, &twist), (&proxy.pose, &proxy.twist)) } else { Wrench::ZERO };
         self.passivity.control(&mut on_proxy, &rel, dt);
@@ -344,16 +378,14 @@ impl HapticSession {
         if !(s.watchdog_s.is_finite() && s.watchdog_s > 0.0 && s.ramp_s.is_finite() && s.ramp_s >= 0.0) {
             return Err(bad(format!("watchdog must be > 0 s and ramp ≥ 0 s, got {} s and {} s", s.watchdog_s, s.ramp_s)));
         }
-        let limits = config.limits.unwrap_or_else(|| device.limits());
+        let limits = config.limits.apply(device.limits());
         if !limits.is_valid() {
             return Err(bad(format!("device limits must be positive numbers, got {limits:?}")));
         }
         let rb = &model.rigids[k];
         let inertia_min = principal_moments(&rb.inertia)[0].max(1e-12);
         let haptic_dt = 1.0 / config.rate_hz;
-        let gains = config.gains.unwrap_or_else(|| {
-            CouplingGains::defaults(&limits, rb.mass, inertia_min, model.dt as f64, haptic_dt, config.workspace_scale)
-        });
+        let gains = CouplingGains::with_overrides(&limits, rb.mass, inertia_min, model.dt as f64, haptic_dt, config.workspace_scale, &config.gains);
         if !gains.is_valid() {
             return Err(bad(format!("coupling gains must be numbers ≥ 0, got {gains:?}")));
         }
@@ -369,19 +401,26 @@ impl HapticSession {
             workspace,
             auto_offset: Some(rs.position),
             safety: SafetyFilter::new(limits, config.safety),
-            passivity: PassivityObserver::new(config.passivity_controller, 10.0 * gains.b_t.max(1e-3), 10.0 * gains.b_r.max(1e-6)),
+            // The controller's damping is bounded by ten times the larger of the damping in use and the
+            // critical damping of the proxy on the coupling spring.
+            passivity: PassivityObserver::new(
+                config.passivity_controller,
+                10.0 * gains.b_t.max(2.0 * (gains.k_t * rb.mass).sqrt()),
+                10.0 * gains.b_r.max(2.0 * (gains.k_r * inertia_min).sqrt()),
+            ),
             proxy_in,
             device_out,
             nominal: haptic_dt,
             first_tick: None,
             last_tick: None,
-            periods: Vec::with_capacity(1 << 16),
-            log: config.log.then(|| Vec::with_capacity(1 << 16)),
+            periods: Chunked::default(),
+            log: config.log.then(Chunked::default),
             ticks: 0,
             device_errors: 0,
             first_error: None,
             max_force: 0.0,
             max_torque: 0.0,
+            last_pose: initial.pose,
             closed: false,
         });
         let runner = match mode {
@@ -552,7 +591,7 @@ impl HapticSession {
         };
         core.shutdown();
         stats.ticks = core.ticks;
-        stats.set_periods(&core.periods, core.first_tick.unwrap_or(0.0), core.last_tick.unwrap_or(0.0));
+        stats.set_periods(&core.periods.to_vec(), core.first_tick.unwrap_or(0.0), core.last_tick.unwrap_or(0.0));
         let c = core.safety.counters;
         stats.watchdog_trips = c.watchdog_trips;
         stats.nonfinite_wrenches = c.nonfinite;
@@ -565,9 +604,10 @@ impl HapticSession {
         stats.passivity_controller_active_ticks = core.passivity.active_ticks;
         stats.max_force_sent_n = core.max_force;
         stats.max_torque_sent_nm = core.max_torque;
-        stats.workspace = Some(Workspace { scale: self.workspace_scale, offset: core.workspace.offset });
+        // The automatic offset is unset (NaN) when the device never gave a reading.
+        stats.workspace = core.workspace.offset.is_finite().then_some(Workspace { scale: self.workspace_scale, offset: core.workspace.offset });
         stats.device_counters = core.device.counters().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
-        let log = core.log.take().unwrap_or_default();
+        let log = core.log.take().map(|l| l.to_vec()).unwrap_or_default();
         HapticReport { stats, log }
     }
 }

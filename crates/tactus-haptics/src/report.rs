@@ -34,9 +34,11 @@ pub fn write_csv(path: &Path, rows: &[LogRow]) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(w, "{CSV_HEADER}")?;
     for r in rows {
+        // + 0.0 turns −0 into 0 in the text.
         let (d, p) = (r.device, r.proxy);
-        let (dp, dq, pp, pq) = (d.position, d.orientation, p.position, p.orientation);
-        let (f, t) = (r.wrench.force, r.wrench.torque);
+        let (dp, dq, pp, pq) = (d.position + 0.0, d.orientation, p.position + 0.0, p.orientation);
+        let (dq, pq) = (glam::DVec4::from(dq) + 0.0, glam::DVec4::from(pq) + 0.0);
+        let (f, t) = (r.wrench.force + 0.0, r.wrench.torque + 0.0);
         writeln!(
             w,
             "{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.7}",

@@ -54,7 +54,11 @@ fn drag_scene(viscosity: f32) -> SceneDesc {
     // The probe starts above the water and is lowered into it.
     let mut probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.0375 }, Vec3::new(-0.1, 0.16, 0.0));
     probe.material.density = 1000.0;
-    SceneDesc { world: world(s), bodies: vec![tank(s, inner, 2), water, probe] }
+    // A speed of sound of 10 m/s keeps the density error near 1% (g H / c² and (v / c)² at 0.4 m/s) at
+    // twice the default step.
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(10.0);
+    SceneDesc { world: w, bodies: vec![tank(s, inner, 2), water, probe] }
 }
 
 /// Mean drag felt along −x while the proxy is dragged through the fluid along +x at `speed`.
@@ -62,8 +66,8 @@ fn drag(viscosity: f32, speed: f64) -> f64 {
     let (model, mut state) = build(&drag_scene(viscosity)).unwrap();
     let above = state.rigids[0].position;
     let start = DVec3::new(above.x, 0.05, above.z);
-    let (lowered, settle) = (0.25, 0.35);
-    let travel = 0.16;
+    let (lowered, settle) = (0.2, 0.3);
+    let travel = 0.14;
     let end = start + DVec3::new(travel, 0.0, 0.0);
     let t_end = settle + travel / speed;
     let dev = sim_device(vec![
@@ -75,7 +79,7 @@ fn drag(viscosity: f32, speed: f64) -> f64 {
     let mut session = HapticSession::new(&model, &state, &config("probe"), dev, Mode::Lockstep).unwrap();
     run(&model, &mut state, &mut session, t_end, |_, _, _| {});
     let report = session.finish();
-    check_limits_and_passivity(&report, 1e-6);
+    check_limits_and_passivity(&report, 1e-9);
     // The steady part: after a quarter of the travel until the end.
     let t0 = settle + 0.25 * travel / speed;
     let felt: Vec<f64> = report.log.iter().filter(|r| r.time > t0 && r.time <= t_end).map(|r| -r.wrench.force.x).collect();
@@ -108,7 +112,9 @@ fn twist_scene(with_block: bool) -> SceneDesc {
         bodies.push(jelly);
     }
     bodies.push(body("probe", MatterState::Rigid, cuboid(Vec3::splat(0.08)), Vec3::ZERO));
-    SceneDesc { world: world(s), bodies }
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(10.0);
+    SceneDesc { world: w, bodies }
 }
 
 /// Mean torque felt about y after twisting the device +20° about y.
@@ -134,8 +140,8 @@ fn twist_against_deformable_block_restores() {
     println!("torque felt about y after a +20° twist: {in_block:.4} N·m in the block, {free:.5} N·m in free space");
     assert!(in_block < -0.02, "restoring torque must oppose the twist (−y), got {in_block}");
     assert!(in_block.abs() > 5.0 * free.abs(), "block {in_block} vs free {free}");
-    check_limits_and_passivity(&report, 1e-6);
-    check_limits_and_passivity(&free_report, 1e-6);
+    check_limits_and_passivity(&report, 1e-9);
+    check_limits_and_passivity(&free_report, 1e-9);
 }
 
 /// Pausing the simulation fades the force to zero within the watchdog time; it comes back (ramped)
@@ -170,5 +176,75 @@ fn pausing_the_simulation_fades_the_force() {
     assert!(after > 0.5 * before, "the force must come back after the pause: {after} vs {before}");
     // Limits hold. (Passivity does not: while the force is faded the user sinks into the coupling spring
     // for free and is pushed back out when it returns; the observer reports that energy as generated.)
-    check_limits_and_passivity(&report, f64::INFINITY);
+    check_limits(&report);
+}
+
+/// A scene file's `[haptics]` table through `setup::open` with the simulated user: keyframes in the
+/// world drive the proxy there, and the report carries the statistics.
+#[test]
+fn scene_table_drives_the_proxy() {
+    let src = r#"[world]
+spacing = 0.02
+domain = { min = [-1, -1, -1], max = [1, 1, 1] }
+
+[[body]]
+name = "probe"
+state = "rigid"
+shape = { type = "sphere", radius = 0.04 }
+position = [0.0, 0.3, 0.0]
+material = { density = 1000 }
+
+[haptics]
+proxy = "probe"
+coupling = { stiffness = 1500 }
+
+[[haptics.keyframe]]
+time = 0.0
+position = [0.0, 0.3, 0.0]
+
+[[haptics.keyframe]]
+time = 0.3
+position = [0.05, 0.3, 0.0]
+"#;
+    let scene = tactus_scene::parse(src, std::path::Path::new("test.toml")).unwrap();
+    let (model, mut state) = scene.build().unwrap();
+    let spec = tactus_haptics::DeviceSpec::parse("sim").unwrap();
+    let mut session = tactus_haptics::setup::open(&model, &state, scene.haptics.as_ref(), &spec).unwrap();
+    assert_eq!(session.gains().k_t, 1500.0);
+    run(&model, &mut state, &mut session, 0.8, |_, _, _| {});
+    let x = state.rigids[0].position.x;
+    assert!((x - 0.05).abs() < 0.005, "the proxy follows the keyframes to x = 0.05, at {x}");
+    let report = session.finish();
+    assert_eq!(report.stats.mode, "lockstep");
+    assert_eq!(report.stats.proxy, "probe");
+    assert!((report.stats.achieved_rate_hz - 1000.0).abs() < 1.0);
+    assert_eq!(report.stats.deadline_misses, 0);
+    assert_eq!(report.log.len() as u64, report.stats.ticks);
+    check_limits_and_passivity(&report, 1e-9);
+}
+
+/// An undamped coupling (b_t = b_r = 0) is not passive in sampled time: the observer sees energy
+/// generated. The passivity controller dissipates it: the energy stays non-negative.
+#[test]
+fn passivity_controller_keeps_an_undamped_coupling_passive() {
+    let energy = |controller: bool| {
+        let (model, mut state) = build(&press_scene()).unwrap();
+        let start = state.rigids[0].position;
+        let target = start - DVec3::new(0.0, 0.035, 0.0);
+        let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, target, DQuat::IDENTITY)]);
+        let mut cfg = config("probe");
+        cfg.gains = tactus_haptics::GainOverrides { b_t: Some(0.0), b_r: Some(0.0), ..Default::default() };
+        cfg.passivity_controller = controller;
+        let mut session = HapticSession::new(&model, &state, &cfg, dev, Mode::Lockstep).unwrap();
+        run(&model, &mut state, &mut session, 0.8, |_, _, _| {});
+        let report = session.finish();
+        check_limits(&report);
+        (report.stats.passivity_energy_min_j, report.stats.passivity_controller_active_ticks)
+    };
+    let (without, _) = energy(false);
+    let (with, active) = energy(true);
+    println!("undamped coupling: min energy {without:.3e} J without the controller, {with:.3e} J with it ({active} active ticks)");
+    assert!(without < -1e-4, "an undamped sampled coupling should generate energy, min {without}");
+    assert!(active > 0);
+    assert!(with >= -1e-9, "with the controller the energy stays ≥ 0, min {with}");
 }

@@ -45,5 +45,5 @@ fn haptic_thread_serves_and_watchdog_trips_when_simulation_stalls() {
     assert!(st.achieved_rate_hz > 0.0 && st.period_p50_ms > 0.0);
     assert!(st.watchdog_trips >= 1);
     assert_eq!(report.log.len() as u64, st.ticks);
-    check_limits_and_passivity(&report, f64::INFINITY);
+    check_limits(&report);
 }

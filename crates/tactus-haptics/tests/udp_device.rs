@@ -49,13 +49,18 @@ fn recv_servo(peer: &UdpSocket) -> ServoCf {
 fn serves_the_peer_and_survives_ten_thousand_bad_datagrams() {
     let peer = UdpSocket::bind("127.0.0.1:0").unwrap();
     peer.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-    let mut dev = UdpDevice::open(UdpConfig::new("127.0.0.1:0".parse().unwrap(), Some(peer.local_addr().unwrap()))).unwrap();
+    let mut cfg = UdpConfig::new("127.0.0.1:0".parse().unwrap(), Some(peer.local_addr().unwrap()));
+    // Lateness is judged at the receiving poll; allow for a loaded, shared machine.
+    cfg.max_lateness_s = 1.0;
+    let mut dev = UdpDevice::open(cfg).unwrap();
     let addr = dev.local_addr();
     assert!(addr.ip().is_loopback());
     assert!(dev.read(0.0).is_err(), "no data before the first datagram");
 
+    // Timestamps from a real clock, as a device sends them (the staleness check compares transit times).
+    let clock = std::time::Instant::now();
     let mut seq = 1u32;
-    let mut ts = 0.0;
+    let mut ts = clock.elapsed().as_secs_f64();
     let send = |seq: u32, ts: f64, x: f64| {
         peer.send_to(&encode_measured(&Measured { seq, timestamp: ts, state: state(x) }), addr).unwrap();
     };
@@ -118,7 +123,7 @@ fn serves_the_peer_and_survives_ten_thousand_bad_datagrams() {
         if i % 500 == 0 {
             // Keep serving the peer in between: a fresh state arrives and is answered.
             seq += 1;
-            ts += 0.001;
+            ts = clock.elapsed().as_secs_f64();
             let x = 0.02 + i as f64 * 1e-6;
             send(seq, ts, x);
             let s = read_until(&mut dev, x);
@@ -132,7 +137,7 @@ fn serves_the_peer_and_survives_ten_thousand_bad_datagrams() {
     // Let the last bad ones arrive, then check the device still serves the peer.
     std::thread::sleep(Duration::from_millis(50));
     seq += 1;
-    ts += 0.001;
+    ts = clock.elapsed().as_secs_f64();
     send(seq, ts, 0.123);
     let s = read_until(&mut dev, 0.123);
     assert_eq!(s.pose.position.x, 0.123);
@@ -152,7 +157,9 @@ fn serves_the_peer_and_survives_ten_thousand_bad_datagrams() {
 
 #[test]
 fn first_sender_is_locked_when_no_peer_is_configured() {
-    let mut dev = UdpDevice::open(UdpConfig::new("127.0.0.1:0".parse().unwrap(), None)).unwrap();
+    let mut cfg = UdpConfig::new("127.0.0.1:0".parse().unwrap(), None);
+    cfg.max_lateness_s = 10.0;
+    let mut dev = UdpDevice::open(cfg).unwrap();
     let addr = dev.local_addr();
     let a = UdpSocket::bind("127.0.0.1:0").unwrap();
     let b = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -168,4 +175,30 @@ fn first_sender_is_locked_when_no_peer_is_configured() {
     a.send_to(&encode_measured(&Measured { seq: 4, timestamp: 0.002, state: state(0.5) }), addr).unwrap();
     read_until(&mut dev, 0.5);
     assert_eq!(dev.udp_counters().stale, 1);
+}
+
+/// A datagram that arrives much later than the fastest one seen (its transit beyond the best by more
+/// than `max_lateness_s`) is stale.
+#[test]
+fn late_datagrams_are_stale() {
+    let mut cfg = UdpConfig::new("127.0.0.1:0".parse().unwrap(), None);
+    cfg.max_lateness_s = 0.05;
+    let mut dev = UdpDevice::open(cfg).unwrap();
+    let addr = dev.local_addr();
+    let a = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // The sender's clock says 1.0 s, then 1.001 s while a full second has passed: 1 s late.
+    a.send_to(&encode_measured(&Measured { seq: 1, timestamp: 1.0, state: state(0.1) }), addr).unwrap();
+    read_until(&mut dev, 0.1);
+    std::thread::sleep(Duration::from_millis(1000));
+    a.send_to(&encode_measured(&Measured { seq: 2, timestamp: 1.001, state: state(0.2) }), addr).unwrap();
+    let t0 = std::time::Instant::now();
+    while dev.udp_counters().received < 2 {
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        let _ = dev.read(0.0);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_eq!(dev.udp_counters().stale, 1);
+    assert_eq!(dev.last_measured().unwrap().seq, 1);
+    // The silent peer: reads fail (the loop then sends zero wrench).
+    assert!(dev.read(0.0).unwrap_err().to_string().contains("silent"));
 }

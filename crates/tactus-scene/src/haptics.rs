@@ -2,8 +2,6 @@
 //! simulated user's trajectory (docs/scenes.md, docs/haptics.md). A child of the reader: it uses its
 //! checked value readers and error priorities.
 
-use std::path::Path;
-
 use glam::{DQuat, DVec3};
 use toml::de::DeValue;
 
@@ -271,6 +269,3 @@ pub fn parse_trajectory_csv(text: &str) -> Result<Vec<HapticKeyframe>, String> {
     }
     Ok(keys)
 }
-
-#[allow(dead_code)]
-fn _uses(_: &Path) {}

@@ -4,7 +4,9 @@
 //! - `forces.csv`: one row per probe per step: time, interaction force and torque (world frame) and the
 //!   probe's position (centre of mass for rigid bodies, centroid otherwise);
 //! - `frames/frame_NNNNN.vtu` every `output.frame_interval` simulated seconds and `frames/series.pvd`;
-//! - `summary.json`: particles per state, dt, steps, wall time, steps per second, and how the run ended.
+//! - `summary.json`: particles per state, dt, steps, wall time, steps per second, and how the run ended;
+//! - with haptics (the scene has `[haptics]` or `--device` is given): `haptics.csv`, one row per haptic
+//!   tick, and the loop statistics under `haptics` in summary.json (docs/haptics.md).
 //! A diverging simulation stops with the body and step named; nothing non-finite is written.
 
 use std::path::{Path, PathBuf};
@@ -12,6 +14,7 @@ use std::time::Instant;
 
 use serde_json::json;
 use tactus_core::{step, Inputs, MatterState, Model, State};
+use tactus_haptics::{DeviceSpec, HapticStats};
 
 use crate::output::csv::CsvWriter;
 use crate::output::progress::RunProgress;
@@ -23,6 +26,9 @@ pub struct RunOptions {
     pub duration: Option<f64>,
     pub out: PathBuf,
     pub progress: bool,
+    /// `--device`: the haptic device (docs/haptics.md). None: the simulated user when the scene has a
+    /// `[haptics]` table, no haptics otherwise.
+    pub device: Option<String>,
 }
 
 /// What a finished run reports.
@@ -31,6 +37,8 @@ pub struct RunReport {
     pub steps: u64,
     pub wall_seconds: f64,
     pub frames: usize,
+    /// The haptic loop's statistics, when the run had haptics.
+    pub haptics: Option<HapticStats>,
 }
 
 pub const FORCES_HEADER: [&str; 11] = [
@@ -80,10 +88,31 @@ pub fn in_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 /// Run a loaded scene to the end (or to divergence) and write the outputs. Returns the report, or an
 /// error message (the summary is written in both cases when the folder is writable).
 pub fn run_scene(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
-    in_pool(|| run_scene_here(scene, opts))
+    let device = haptic_device(scene, opts)?;
+    match &device {
+        // A real-time haptic thread gets a core of its own: the step loop runs on one thread fewer.
+        Some(spec) if !matches!(spec, DeviceSpec::Sim { realtime: false }) => {
+            let threads = rayon::current_num_threads().saturating_sub(1).max(1);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| format!("cannot start the simulation threads: {e}"))?;
+            pool.install(|| run_scene_here(scene, opts, device.as_ref()))
+        }
+        _ => in_pool(|| run_scene_here(scene, opts, device.as_ref())),
+    }
 }
 
-fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunReport, String> {
+/// The haptic device of a run: `--device`, else the simulated user when the scene has `[haptics]`.
+fn haptic_device(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<Option<DeviceSpec>, String> {
+    match (&opts.device, &scene.haptics) {
+        (Some(d), _) => DeviceSpec::parse(d).map(Some).map_err(|e| e.to_string()),
+        (None, Some(_)) => Ok(Some(DeviceSpec::Sim { realtime: false })),
+        (None, None) => Ok(None),
+    }
+}
+
+fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option<&DeviceSpec>) -> Result<RunReport, String> {
     let (mut model, mut state) = scene.build().map_err(|e| e.to_string())?;
     let probes: Vec<usize> = scene
         .output
@@ -112,8 +141,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunR
     let mut forces = CsvWriter::create(&forces_path, &FORCES_HEADER).map_err(|e| io_err(&forces_path, e))?;
     let mut frames: Vec<(f64, String)> = Vec::new();
     let mut progress = RunProgress::new(steps, dt, opts.progress);
-    let inputs = Inputs::default();
-    let start = Instant::now();
+    let mut inputs = Inputs::default();
 
     let mut outcome: Result<(), String> = Ok(());
     let mut record = |model: &Model, state: &State, frames: &mut Vec<(f64, String)>| -> Result<(), String> {
@@ -139,10 +167,32 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunR
     if let Err(e) = record(&model, &state, &mut frames) {
         outcome = Err(e);
     }
+    // The haptic session starts last, right before the loop (its watchdog counts from now). Ctrl-C
+    // then sends zero wrench and ends the run.
+    let mut haptics = match device {
+        Some(spec) => {
+            let _ = tactus_haptics::install_ctrlc_handler();
+            Some(tactus_haptics::setup::open(&model, &state, scene.haptics.as_ref(), spec).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
+    let start = Instant::now();
     while outcome.is_ok() && state.step < steps {
+        inputs.wrenches.clear();
+        if let Some(h) = &mut haptics {
+            inputs.wrenches.push(h.wrench(&state));
+        }
         if let Err(e) = step(&model, &mut state, &inputs) {
             outcome = Err(e.to_string());
             break;
+        }
+        if let Some(h) = &mut haptics {
+            h.publish(&state);
+            if tactus_haptics::interrupted() {
+                outcome = Err("interrupted (Ctrl-C); the haptic device was sent zero wrench".into());
+                break;
+            }
+            h.pace(state.time);
         }
         if let Err(e) = record(&model, &state, &mut frames) {
             outcome = Err(e);
@@ -151,18 +201,30 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<RunR
     }
     progress.finish();
     let wall = start.elapsed().as_secs_f64();
+    let haptic_report = haptics.map(|h| h.finish());
     let flush = forces.flush().map_err(|e| io_err(&forces_path, e));
+    let haptics_csv = match &haptic_report {
+        Some(r) => {
+            let path = opts.out.join("haptics.csv");
+            tactus_haptics::write_csv(&path, &r.log).map_err(|e| io_err(&path, e))
+        }
+        None => Ok(()),
+    };
     if frame_interval > 0.0 {
         let pvd = frames_dir.join("series.pvd");
         write_pvd(&pvd, &frames).map_err(|e| io_err(&pvd, e))?;
     }
-    let summary = summary_json(scene, &model, &state, wall, &outcome);
+    let mut summary = summary_json(scene, &model, &state, wall, &outcome);
+    if let Some(r) = &haptic_report {
+        summary["haptics"] = serde_json::to_value(&r.stats).expect("haptic statistics serialize");
+    }
     let summary_path = opts.out.join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary).expect("summary serializes"))
         .map_err(|e| io_err(&summary_path, e))?;
     outcome?;
     flush?;
-    Ok(RunReport { steps: state.step, wall_seconds: wall, frames: frames.len() })
+    haptics_csv?;
+    Ok(RunReport { steps: state.step, wall_seconds: wall, frames: frames.len(), haptics: haptic_report.map(|r| r.stats) })
 }
 
 /// The `summary.json` document.

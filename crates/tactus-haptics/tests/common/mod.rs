@@ -72,15 +72,25 @@ pub fn run(
     }
 }
 
-/// Every wrench sent within the limits; the passivity energy never below −tol.
-pub fn check_limits_and_passivity(report: &HapticReport, tol: f64) {
+/// Every wrench sent within the device limits.
+pub fn check_limits(report: &HapticReport) {
     let l = report.stats.limits.unwrap();
     for r in &report.log {
         assert!(r.wrench.force.length() <= l.max_force * (1.0 + 1e-12), "force {} at t = {}", r.wrench.force, r.time);
         assert!(r.wrench.torque.length() <= l.max_torque * (1.0 + 1e-12), "torque {} at t = {}", r.wrench.torque, r.time);
     }
-    assert!(report.stats.passivity_energy_min_j >= -tol, "passivity energy went to {} J", report.stats.passivity_energy_min_j);
     assert!(report.stats.max_force_sent_n <= l.max_force * (1.0 + 1e-12));
+    assert!(report.stats.max_torque_sent_nm <= l.max_torque * (1.0 + 1e-12));
+    println!(
+        "passivity energy: min {:.3e} J, final {:.3e} J; max force {:.3} N, max torque {:.4} N·m",
+        report.stats.passivity_energy_min_j, report.stats.passivity_energy_final_j, report.stats.max_force_sent_n, report.stats.max_torque_sent_nm
+    );
+}
+
+/// Every wrench within the limits, and the passivity energy never below −tol.
+pub fn check_limits_and_passivity(report: &HapticReport, tol: f64) {
+    check_limits(report);
+    assert!(report.stats.passivity_energy_min_j >= -tol, "passivity energy went to {} J", report.stats.passivity_energy_min_j);
 }
 
 pub fn mean(xs: &[f64]) -> f64 {

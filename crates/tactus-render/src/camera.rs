@@ -25,9 +25,10 @@ impl Camera {
     }
 
     /// Like [`Camera::framing`], but raises the view (up to nearly top-down) when `occluders` (e.g. the
-    /// particles of tank walls) would hide much of `focus` (the moving particles): of the candidate
-    /// elevations, the lowest whose share of visible focus particles is within 10% of the best. Visibility
-    /// is judged on a coarse depth grid with spheres of `radius`.
+    /// particles of tank walls) would hide `focus` (the moving particles): of the candidate elevations,
+    /// the lowest at which at least [`Camera::MIN_VISIBLE_SHARE`] of the focus silhouette is in sight, else
+    /// the one that shows most of it. Visibility is judged on a coarse depth grid with spheres of `radius`.
+    /// The azimuth turns towards the front as the view rises, so a top-down view is not rotated.
     pub fn framing_unoccluded(
         bounds_min: Vec3,
         bounds_max: Vec3,
@@ -37,16 +38,17 @@ impl Camera {
         radius: f32,
     ) -> Self {
         let base = Self::FRAMING_DIRECTION;
-        let azimuth = base.x.atan2(base.z);
+        let base_azimuth = base.x.atan2(base.z);
         let base_elevation = base.y.atan2(base.x.hypot(base.z));
-        let candidates: Vec<Camera> = [0.0f32, 15.0, 30.0, 45.0, 60.0]
+        let candidates: Vec<Camera> = [0.0f32, 12.0, 24.0, 36.0, 48.0, 60.0]
             .iter()
             .map(|&extra| {
                 if extra == 0.0 {
                     return Self::framing_from(bounds_min, bounds_max, aspect, base);
                 }
-                let e = (base_elevation + f32::to_radians(extra)).min(85f32.to_radians());
-                let dir = Vec3::new(azimuth.sin() * e.cos(), e.sin(), azimuth.cos() * e.cos());
+                let e = (base_elevation + f32::to_radians(extra)).min(86f32.to_radians());
+                let a = base_azimuth * e.cos() / base_elevation.cos();
+                let dir = Vec3::new(a.sin() * e.cos(), e.sin(), a.cos() * e.cos());
                 Self::framing_from(bounds_min, bounds_max, aspect, dir)
             })
             .collect();
@@ -54,50 +56,48 @@ impl Camera {
             return candidates[0];
         }
         let scores: Vec<f32> = candidates.iter().map(|c| c.visible_share(aspect, focus, occluders, radius)).collect();
-        let best = scores.iter().copied().fold(0.0, f32::max);
-        let pick = scores.iter().position(|&s| s >= 0.9 * best).unwrap_or(0);
+        let pick = scores.iter().position(|&s| s >= Self::MIN_VISIBLE_SHARE).unwrap_or_else(|| {
+            (0..scores.len()).fold(0, |best, i| if scores[i] > scores[best] { i } else { best })
+        });
         candidates[pick]
     }
 
-    /// Share of `focus` points not hidden behind `occluders` (spheres of `radius`), on a 96-column grid.
+    /// See [`Camera::framing_unoccluded`].
+    pub const MIN_VISIBLE_SHARE: f32 = 0.6;
+
+    /// Share of the image cells covered by `focus` spheres where a focus sphere is in front of every
+    /// `occluders` sphere (all of `radius`), on a grid 96 cells wide.
     fn visible_share(&self, aspect: f32, focus: &[Vec3], occluders: &[Vec3], radius: f32) -> f32 {
         let (gw, gh) = (96usize, ((96.0 / aspect).round() as usize).clamp(8, 384));
         let view = self.view();
         let proj = self.projection(aspect);
-        let mut depth = vec![f32::INFINITY; gw * gh];
-        let to_cell = |p: Vec3| -> Option<(f32, f32, f32)> {
-            let v = view.transform_point3(p);
-            let z = -v.z;
-            if z <= self.near {
-                return None;
-            }
-            let clip = proj * v.extend(1.0);
-            let (x, y) = (clip.x / clip.w, clip.y / clip.w);
-            Some(((x + 1.0) * 0.5 * gw as f32, (1.0 - y) * 0.5 * gh as f32, z))
-        };
         let cells_per_unit = proj.y_axis.y * 0.5 * gh as f32;
-        for &p in occluders {
-            let Some((x, y, z)) = to_cell(p) else { continue };
-            let r = (radius * cells_per_unit / z).max(0.5);
-            let (x0, x1) = ((x - r).floor().max(0.0) as usize, ((x + r).ceil() as usize).min(gw));
-            let (y0, y1) = ((y - r).floor().max(0.0) as usize, ((y + r).ceil() as usize).min(gh));
-            for cy in y0..y1 {
-                for cx in x0..x1 {
-                    let d = &mut depth[cy * gw + cx];
-                    *d = d.min(z);
+        let splat = |points: &[Vec3]| {
+            let mut depth = vec![f32::INFINITY; gw * gh];
+            for &p in points {
+                let v = view.transform_point3(p);
+                let z = -v.z;
+                if z <= self.near {
+                    continue;
+                }
+                let clip = proj * v.extend(1.0);
+                let (x, y) = ((clip.x / clip.w + 1.0) * 0.5 * gw as f32, (1.0 - clip.y / clip.w) * 0.5 * gh as f32);
+                let r = (radius * cells_per_unit / z).max(0.5);
+                let (x0, x1) = ((x - r).floor().max(0.0) as usize, ((x + r).ceil().max(0.0) as usize).min(gw));
+                let (y0, y1) = ((y - r).floor().max(0.0) as usize, ((y + r).ceil().max(0.0) as usize).min(gh));
+                for cy in y0..y1 {
+                    for cx in x0..x1 {
+                        let d = &mut depth[cy * gw + cx];
+                        *d = d.min(z);
+                    }
                 }
             }
-        }
-        let visible = focus
-            .iter()
-            .filter(|&&p| match to_cell(p) {
-                Some((x, y, z)) if x >= 0.0 && y >= 0.0 && (x as usize) < gw && (y as usize) < gh => {
-                    z < depth[y as usize * gw + x as usize]
-                }
-                _ => false,
-            })
-            .count();
-        visible as f32 / focus.len() as f32
+            depth
+        };
+        let (focus_depth, occluder_depth) = (splat(focus), splat(occluders));
+        let covered = focus_depth.iter().filter(|d| d.is_finite()).count();
+        let visible = focus_depth.iter().zip(&occluder_depth).filter(|(f, o)| f.is_finite() && f < o).count();
+        visible as f32 / covered.max(1) as f32
     }
 
     fn framing_from(bounds_min: Vec3, bounds_max: Vec3, aspect: f32, direction: Vec3) -> Self {
@@ -105,17 +105,31 @@ impl Camera {
         let radius = ((bounds_max - bounds_min).length() * 0.5).max(1e-3);
         let fov_y = 40f32.to_radians();
         let aspect = if aspect.is_finite() && aspect > 0.0 { aspect } else { 1.0 };
-        let fov_x = 2.0 * ((fov_y * 0.5).tan() * aspect).atan();
-        let half = 0.5 * fov_y.min(fov_x);
-        // The bounding sphere inside the view cone: every corner of the box is in the image.
-        let distance = radius / half.sin();
-        let eye = center + direction.normalize() * distance;
+        let w = direction.normalize();
+        let up = if w.y.abs() > 0.999 { Vec3::Z } else { Vec3::Y };
+        let right = up.cross(w).normalize();
+        let up_img = w.cross(right);
+        // The nearest distance at which every corner of the box is inside 95% of the image: a corner q
+        // (from the centre) is at depth d - q.w and must satisfy |q.right| <= tan_x (d - q.w), likewise up.
+        let tan_y = (fov_y * 0.5).tan() * 0.95;
+        let tan_x = tan_y * aspect;
+        let mut distance = radius * 0.1;
+        for i in 0..8 {
+            let corner = Vec3::new(
+                if i & 1 == 0 { bounds_min.x } else { bounds_max.x },
+                if i & 2 == 0 { bounds_min.y } else { bounds_max.y },
+                if i & 4 == 0 { bounds_min.z } else { bounds_max.z },
+            );
+            let q = corner - center;
+            let along = q.dot(w);
+            distance = distance.max(along + q.dot(right).abs() / tan_x).max(along + q.dot(up_img).abs() / tan_y);
+        }
         Self {
-            eye,
+            eye: center + w * distance,
             target: center,
-            up: Vec3::Y,
+            up,
             fov_y,
-            near: (distance - radius * 1.5).max(distance * 0.01),
+            near: (distance - radius * 1.2).max(distance * 0.01),
             far: distance + radius * 1.5,
         }
     }
@@ -194,7 +208,7 @@ mod tests {
             for j in 0..45 {
                 for k in 0..22 {
                     let p = Vec3::new(-0.6 + i as f32 * s, j as f32 * s, -0.22 + k as f32 * s);
-                    let wall = i < 2 || i >= 58 || k < 2 || k >= 20 || j < 2;
+                    let wall = !(2..58).contains(&i) || !(2..20).contains(&k) || j < 2;
                     if wall {
                         walls.push(p);
                     } else if j < 15 {
@@ -212,7 +226,7 @@ mod tests {
         let (v_plain, v_chosen) =
             (plain.visible_share(aspect, &water, &walls, s * 0.5), chosen.visible_share(aspect, &water, &walls, s * 0.5));
         assert!(v_plain < 0.1, "the default view should be blocked by the wall ({v_plain})");
-        assert!(v_chosen > 0.15 && v_chosen > 3.0 * v_plain, "chosen view sees {v_chosen}, default {v_plain}");
+        assert!(v_chosen >= Camera::MIN_VISIBLE_SHARE, "chosen view sees {v_chosen}, default {v_plain}");
         assert!(chosen.eye.y > plain.eye.y);
         // Nothing in the way: the default view.
         assert_eq!(Camera::framing_unoccluded(lo, hi, aspect, &water, &[], s * 0.5), plain);

@@ -11,10 +11,15 @@
 //! [`Renderer::new_headless`] renders into an offscreen texture and reads it back as tightly packed RGBA8
 //! rows (top row first), ready for the `image` crate.
 
+pub mod bench;
 mod camera;
+mod orbit;
 mod renderer;
 
 pub use camera::Camera;
+pub use orbit::Orbit;
+/// The wgpu this crate draws with (for [`Renderer::from_device`] and [`Renderer::render_into`]).
+pub use wgpu;
 pub use renderer::{Renderer, RendererInfo};
 
 use glam::Vec3;
@@ -105,7 +110,7 @@ impl Default for RenderSettings {
             filter_iterations: 2,
             filter_radius: 3.0,
             max_filter_pixels: 24.0,
-            depth_falloff: 2.0,
+            depth_falloff: 4.0,
             absorption_depth: None,
             refraction_pixels: 24.0,
             fresnel_f0: 0.02,

@@ -8,8 +8,8 @@
 //!    depth, shaded opaque into the scene colour;
 //! 4. **fluid front depth**: fluid splats against a copy of the shared depth (front-most fluid surface in
 //!    front of everything opaque);
-//! 5. **fluid thickness**: fluid splats added up (ray length inside each sphere, and optical depth per
-//!    colour channel) wherever they are in front of the opaque depth;
+//! 5. **fluid thickness** (half resolution): fluid splats added up (ray length inside each sphere up to the
+//!    opaque surface, and optical depth per colour channel), occluded by reading the opaque depth;
 //! 6. **fluid smoothing** (bilateral filter of the front depth);
 //! 7. **fluid composite** into the output: normals from the smoothed depth, Fresnel (Schlick) mix of the
 //!    reflected sky and the refracted scene behind, absorbed by thickness (Beer-Lambert).
@@ -108,6 +108,13 @@ impl InstanceBuffer {
     }
 }
 
+/// The frame's uniforms and the two directions of the filter.
+struct Uniforms {
+    globals: wgpu::Buffer,
+    filter_h: wgpu::Buffer,
+    filter_v: wgpu::Buffer,
+}
+
 /// Textures sized to the image, and the bind groups that read them.
 struct Targets {
     scene_color: wgpu::TextureView,
@@ -118,7 +125,9 @@ struct Targets {
     albedo: wgpu::TextureView,
     deformable: SmoothChain,
     fluid: SmoothChain,
+    /// Half resolution.
     thickness: wgpu::TextureView,
+    thickness_bind: wgpu::BindGroup,
     output_tex: wgpu::Texture,
     output: wgpu::TextureView,
     deformable_composite: wgpu::BindGroup,
@@ -146,6 +155,7 @@ struct Pipelines {
     deformable_composite: wgpu::RenderPipeline,
     fluid_composite: wgpu::RenderPipeline,
     splat_layout: wgpu::BindGroupLayout,
+    thickness_layout: wgpu::BindGroupLayout,
     filter_layout: wgpu::BindGroupLayout,
     composite_layout: wgpu::BindGroupLayout,
 }
@@ -159,10 +169,9 @@ pub struct Renderer {
     height: u32,
     /// Parameters of the passes; change freely between frames.
     pub settings: RenderSettings,
+    output_format: wgpu::TextureFormat,
     pipelines: Pipelines,
-    globals: wgpu::Buffer,
-    filter_h: wgpu::Buffer,
-    filter_v: wgpu::Buffer,
+    uniforms: Uniforms,
     splat_bind: wgpu::BindGroup,
     opaque: InstanceBuffer,
     deformable: InstanceBuffer,
@@ -177,9 +186,7 @@ impl Renderer {
     /// A renderer drawing `width` x `height` frames into an offscreen texture. Picks the first adapter wgpu
     /// offers (a real GPU before a software one); returns [`RenderError::NoAdapter`] when there is none.
     pub fn new_headless(width: u32, height: u32) -> Result<Self, RenderError> {
-        if width == 0 || height == 0 {
-            return Err(RenderError::InvalidInput(format!("image size {width}x{height} must be positive")));
-        }
+        check_size(width, height, u32::MAX)?;
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -188,14 +195,8 @@ impl Renderer {
             apply_limit_buckets: false,
         }))
         .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-        let adapter_info = adapter.get_info();
         let limits = wgpu::Limits::default().using_resolution(adapter.limits());
-        let max = limits.max_texture_dimension_2d;
-        if width > max || height > max {
-            return Err(RenderError::InvalidInput(format!(
-                "image size {width}x{height} exceeds the adapter's limit of {max} pixels"
-            )));
-        }
+        check_size(width, height, limits.max_texture_dimension_2d)?;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("tactus-render"),
             required_features: wgpu::Features::empty(),
@@ -205,6 +206,29 @@ impl Renderer {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| RenderError::Device(e.to_string()))?;
+        Self::from_device(&adapter, device, queue, width, height, OUTPUT_FORMAT)
+    }
+
+    /// A renderer on a device the caller made (e.g. one that can present to a window surface), whose final
+    /// pass writes `output_format`: one of `Rgba8UnormSrgb`, `Bgra8UnormSrgb`, `Rgba8Unorm`, `Bgra8Unorm`
+    /// (the non-sRGB ones get the sRGB encoding in the shader). Draw into a view of that format with
+    /// [`Renderer::render_into`]; [`Renderer::render`] still reads frames back as RGBA.
+    pub fn from_device(
+        adapter: &wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        width: u32,
+        height: u32,
+        output_format: wgpu::TextureFormat,
+    ) -> Result<Self, RenderError> {
+        use wgpu::TextureFormat as F;
+        if !matches!(output_format, F::Rgba8UnormSrgb | F::Bgra8UnormSrgb | F::Rgba8Unorm | F::Bgra8Unorm) {
+            return Err(RenderError::InvalidInput(format!(
+                "output format {output_format:?}: use Rgba8UnormSrgb, Bgra8UnormSrgb, Rgba8Unorm or Bgra8Unorm"
+            )));
+        }
+        check_size(width, height, device.limits().max_texture_dimension_2d)?;
+        let adapter_info = adapter.get_info();
         let info = RendererInfo {
             adapter_name: adapter_info.name.clone(),
             backend: format!("{:?}", adapter_info.backend),
@@ -212,7 +236,11 @@ impl Renderer {
             software: adapter_info.device_type == wgpu::DeviceType::Cpu,
         };
 
-        let pipelines = Pipelines::new(&device);
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipelines = Pipelines::new(&device, output_format);
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Gpu(format!("building the pipelines: {error}")));
+        }
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
             size: std::mem::size_of::<Globals>() as u64,
@@ -236,7 +264,8 @@ impl Renderer {
             layout: &pipelines.splat_layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() }],
         });
-        let targets = Targets::new(&device, &pipelines, &globals, &filter_h, &filter_v, width, height);
+        let uniforms = Uniforms { globals, filter_h, filter_v };
+        let targets = Targets::new(&device, &pipelines, &uniforms, width, height, output_format);
         let (readback, padded_row) = create_readback(&device, width, height);
         Ok(Self {
             opaque: InstanceBuffer::new(&device, "opaque instances"),
@@ -248,10 +277,9 @@ impl Renderer {
             width,
             height,
             settings: RenderSettings::default(),
+            output_format,
             pipelines,
-            globals,
-            filter_h,
-            filter_v,
+            uniforms,
             splat_bind,
             targets,
             readback,
@@ -270,20 +298,12 @@ impl Renderer {
 
     /// Changes the image size (reallocates the targets).
     pub fn resize(&mut self, width: u32, height: u32) -> Result<(), RenderError> {
-        if width == 0 || height == 0 {
-            return Err(RenderError::InvalidInput(format!("image size {width}x{height} must be positive")));
-        }
+        check_size(width, height, self.device.limits().max_texture_dimension_2d)?;
         if (width, height) == (self.width, self.height) {
             return Ok(());
         }
-        let max = self.device.limits().max_texture_dimension_2d;
-        if width > max || height > max {
-            return Err(RenderError::InvalidInput(format!(
-                "image size {width}x{height} exceeds the adapter's limit of {max} pixels"
-            )));
-        }
         self.targets =
-            Targets::new(&self.device, &self.pipelines, &self.globals, &self.filter_h, &self.filter_v, width, height);
+            Targets::new(&self.device, &self.pipelines, &self.uniforms, width, height, self.output_format);
         let (readback, padded_row) = create_readback(&self.device, width, height);
         self.readback = readback;
         self.padded_row = padded_row;
@@ -302,14 +322,9 @@ impl Renderer {
         self.prepare(particles, bodies, camera)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.encode_passes(&mut encoder);
+        self.encode_passes(&mut encoder, &self.targets.output);
         encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.targets.output_tex,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
+            whole(&self.targets.output_tex),
             wgpu::TexelCopyBufferInfo {
                 buffer: &self.readback,
                 layout: wgpu::TexelCopyBufferLayout {
@@ -325,6 +340,38 @@ impl Renderer {
             return Err(RenderError::Gpu(error.to_string()));
         }
         self.read_back()
+    }
+
+    /// Draws one frame into `target` (a view of the renderer's output format and size, e.g. a window
+    /// surface texture) and submits it; nothing is read back.
+    pub fn render_into(
+        &mut self,
+        target: &wgpu::TextureView,
+        particles: &RenderParticles,
+        bodies: &BodyTable,
+        camera: &Camera,
+    ) -> Result<(), RenderError> {
+        self.prepare(particles, bodies, camera)?;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.encode_passes(&mut encoder, target);
+        self.queue.submit([encoder.finish()]);
+        match pollster::block_on(scope.pop()) {
+            Some(error) => Err(RenderError::Gpu(error.to_string())),
+            None => Ok(()),
+        }
+    }
+
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    pub fn output_format(&self) -> wgpu::TextureFormat {
+        self.output_format
     }
 
     /// Validates the input, sorts particles by kind into instance buffers and writes the uniforms.
@@ -401,15 +448,21 @@ impl Renderer {
                 s.max_filter_pixels.max(0.0),
             ],
             // particle volume (2r)^3 over the drawn sphere's volume
-            splat_extra: [8.0 * radius.powi(3) / (4.0 / 3.0 * std::f32::consts::PI * drawn.powi(3)), 0.0, 0.0, 0.0],
+            // y: the output format is not sRGB, so the final pass encodes sRGB itself
+            splat_extra: [
+                8.0 * radius.powi(3) / (4.0 / 3.0 * std::f32::consts::PI * drawn.powi(3)),
+                if self.output_format.is_srgb() { 0.0 } else { 1.0 },
+                0.0,
+                0.0,
+            ],
             fluid: [absorption_depth, s.refraction_pixels * self.height as f32 / 720.0, s.fresnel_f0, output],
             background: Vec4::new(bg[0], bg[1], bg[2], 1.0).to_array(),
         };
-        self.queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
+        self.queue.write_buffer(&self.uniforms.globals, 0, bytemuck::bytes_of(&globals));
         Ok(())
     }
 
-    fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder) {
+    fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, output: &wgpu::TextureView) {
         let t = &self.targets;
         let p = &self.pipelines;
         let bg = srgb_to_linear(self.settings.background);
@@ -469,31 +522,25 @@ impl Renderer {
         }
 
         // 4. Fluid front depth, tested against a copy of the opaque (and deformable) depth.
-        let size = wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 };
         if self.fluid.len > 0 {
-            encoder.copy_texture_to_texture(
-                whole(&t.scene_depth_tex),
-                whole(&t.fluid_depth_tex),
-                size,
-            );
-        }
-        {
+            let size = wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 };
+            encoder.copy_texture_to_texture(whole(&t.scene_depth_tex), whole(&t.fluid_depth_tex), size);
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("fluid front depth"),
                 // The albedo image is free again after the deformable composite: scratch for the colour
                 // output of the surface shader.
                 color_attachments: &[color(&t.fluid.raw, clear_zero), color(&t.albedo, clear_zero)],
-                depth_stencil_attachment: depth(
-                    &t.fluid_depth,
-                    if self.fluid.len > 0 {
-                        load_depth
-                    } else {
-                        wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }
-                    },
-                ),
+                depth_stencil_attachment: depth(&t.fluid_depth, load_depth),
                 ..Default::default()
             });
             self.draw_splats(&mut pass, &p.surface, &self.fluid);
+        } else {
+            // No fluid: the composite must find no fluid surface (not last frame's).
+            let _clear = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("no fluid"),
+                color_attachments: &[color(&t.fluid.smooth, clear_zero)],
+                ..Default::default()
+            });
         }
         if self.fluid.len > 0 {
             // 5. Thickness.
@@ -501,9 +548,9 @@ impl Renderer {
                 let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("fluid thickness"),
                     color_attachments: &[color(&t.thickness, clear_zero)],
-                    depth_stencil_attachment: depth(&t.scene_depth, load_depth),
                     ..Default::default()
                 });
+                pass.set_bind_group(1, &t.thickness_bind, &[]);
                 self.draw_splats(&mut pass, &p.thickness, &self.fluid);
             }
             // 6. Smoothing.
@@ -513,7 +560,7 @@ impl Renderer {
         // 7. Composite into the output.
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("fluid composite"),
-            color_attachments: &[color(&t.output, clear_zero)],
+            color_attachments: &[color(output, clear_zero)],
             ..Default::default()
         });
         pass.set_pipeline(&p.fluid_composite);
@@ -585,6 +632,11 @@ impl Renderer {
                 pixels.extend_from_slice(&mapped[start..start + row]);
             }
         }
+        if matches!(self.output_format, wgpu::TextureFormat::Bgra8UnormSrgb | wgpu::TextureFormat::Bgra8Unorm) {
+            for px in pixels.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
         self.readback.unmap();
         Ok(pixels)
     }
@@ -592,6 +644,18 @@ impl Renderer {
 
 fn whole(texture: &wgpu::Texture) -> wgpu::TexelCopyTextureInfo<'_> {
     wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All }
+}
+
+fn check_size(width: u32, height: u32, max: u32) -> Result<(), RenderError> {
+    if width == 0 || height == 0 {
+        return Err(RenderError::InvalidInput(format!("image size {width}x{height} must be positive")));
+    }
+    if width > max || height > max {
+        return Err(RenderError::InvalidInput(format!(
+            "image size {width}x{height} exceeds the adapter's limit of {max} pixels"
+        )));
+    }
+    Ok(())
 }
 
 fn check_camera(camera: &Camera) -> Result<(), RenderError> {
@@ -668,23 +732,24 @@ impl Targets {
     fn new(
         device: &wgpu::Device,
         pipelines: &Pipelines,
-        globals: &wgpu::Buffer,
-        filter_h: &wgpu::Buffer,
-        filter_v: &wgpu::Buffer,
+        uniforms: &Uniforms,
         width: u32,
         height: u32,
+        output_format: wgpu::TextureFormat,
     ) -> Self {
         use wgpu::TextureUsages as U;
+        let Uniforms { globals, filter_h, filter_v } = uniforms;
         let sampled = U::RENDER_ATTACHMENT | U::TEXTURE_BINDING;
         let copyable = sampled | U::COPY_SRC | U::COPY_DST;
         let (_, scene_color) = texture(device, "scene colour", HDR_FORMAT, sampled, width, height);
         let (scene_depth_tex, scene_depth) =
-            texture(device, "scene depth", DEPTH_FORMAT, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
+            texture(device, "scene depth", DEPTH_FORMAT, U::RENDER_ATTACHMENT | U::COPY_SRC | U::TEXTURE_BINDING, width, height);
         let (fluid_depth_tex, fluid_depth) =
             texture(device, "fluid depth test", DEPTH_FORMAT, U::RENDER_ATTACHMENT | U::COPY_DST, width, height);
         let (_, albedo) = texture(device, "surface albedo", ALBEDO_FORMAT, sampled, width, height);
-        let (_, thickness) = texture(device, "fluid thickness", HDR_FORMAT, sampled, width, height);
-        let (output_tex, output) = texture(device, "output", OUTPUT_FORMAT, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
+        let (_, thickness) =
+            texture(device, "fluid thickness", HDR_FORMAT, sampled, width.div_ceil(2), height.div_ceil(2));
+        let (output_tex, output) = texture(device, "output", output_format, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
 
         let chain = |name: &str| {
             let (raw_tex, raw) = texture(device, &format!("{name} raw depth"), LINEAR_DEPTH_FORMAT, copyable, width, height);
@@ -729,6 +794,11 @@ impl Targets {
         };
         let deformable_composite = composite(&deformable.smooth, &albedo, &albedo);
         let fluid_composite = composite(&scene_color, &fluid.smooth, &thickness);
+        let thickness_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("thickness"),
+            layout: &pipelines.thickness_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&scene_depth) }],
+        });
         Self {
             scene_color,
             scene_depth_tex,
@@ -739,6 +809,7 @@ impl Targets {
             deformable,
             fluid,
             thickness,
+            thickness_bind,
             output_tex,
             output,
             deformable_composite,
@@ -748,7 +819,7 @@ impl Targets {
 }
 
 impl Pipelines {
-    fn new(device: &wgpu::Device) -> Self {
+    fn new(device: &wgpu::Device, output_format: wgpu::TextureFormat) -> Self {
         let module = |label, body: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
@@ -783,18 +854,33 @@ impl Pipelines {
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries })
         };
         let splat_layout = layout("splat", &[uniform(0)]);
+        let thickness_layout = layout(
+            "thickness",
+            &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        );
         let filter_layout = layout("filter", &[uniform(0), uniform(1), tex(2)]);
         let composite_layout = layout("composite", &[uniform(0), tex(1), tex(2), tex(3)]);
-        let pipeline_layout = |bgl: &wgpu::BindGroupLayout| {
+        let pipeline_layout = |groups: &[&wgpu::BindGroupLayout]| {
+            let groups: Vec<Option<&wgpu::BindGroupLayout>> = groups.iter().map(|g| Some(*g)).collect();
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: None,
-                bind_group_layouts: &[Some(bgl)],
+                bind_group_layouts: &groups,
                 immediate_size: 0,
             })
         };
-        let splat_pl = pipeline_layout(&splat_layout);
-        let filter_pl = pipeline_layout(&filter_layout);
-        let composite_pl = pipeline_layout(&composite_layout);
+        let splat_pl = pipeline_layout(&[&splat_layout]);
+        let thickness_pl = pipeline_layout(&[&splat_layout, &thickness_layout]);
+        let filter_pl = pipeline_layout(&[&filter_layout]);
+        let composite_pl = pipeline_layout(&[&composite_layout]);
 
         let instance_layout = wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<Instance>() as u64,
@@ -811,10 +897,14 @@ impl Pipelines {
         let target = |format, blend: Option<wgpu::BlendState>| {
             Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })
         };
-        let splat_pipeline = |label, entry, targets: &[Option<wgpu::ColorTargetState>], depth_write| {
+        let splat_pipeline = |label,
+                              entry,
+                              targets: &[Option<wgpu::ColorTargetState>],
+                              depth: Option<wgpu::DepthStencilState>,
+                              layout: &wgpu::PipelineLayout| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
-                layout: Some(&splat_pl),
+                layout: Some(layout),
                 vertex: wgpu::VertexState {
                     module: &splat,
                     entry_point: Some("vs_splat"),
@@ -825,7 +915,7 @@ impl Pipelines {
                     topology: wgpu::PrimitiveTopology::TriangleStrip,
                     ..Default::default()
                 },
-                depth_stencil: Some(depth_state(depth_write)),
+                depth_stencil: depth,
                 multisample: wgpu::MultisampleState::default(),
                 fragment: Some(wgpu::FragmentState {
                     module: &splat,
@@ -849,14 +939,18 @@ impl Pipelines {
                 operation: wgpu::BlendOperation::Add,
             },
         };
-        let opaque = splat_pipeline("opaque spheres", "fs_opaque", &[target(HDR_FORMAT, None)], true);
+        let opaque =
+            splat_pipeline("opaque spheres", "fs_opaque", &[target(HDR_FORMAT, None)], Some(depth_state(true)), &splat_pl);
         let surface = splat_pipeline(
             "surface depth",
             "fs_surface",
             &[target(LINEAR_DEPTH_FORMAT, None), target(ALBEDO_FORMAT, None)],
-            true,
+            Some(depth_state(true)),
+            &splat_pl,
         );
-        let thickness = splat_pipeline("fluid thickness", "fs_thickness", &[target(HDR_FORMAT, Some(additive))], false);
+        // Half resolution, occlusion by reading the opaque depth (no depth attachment).
+        let thickness =
+            splat_pipeline("fluid thickness", "fs_thickness", &[target(HDR_FORMAT, Some(additive))], None, &thickness_pl);
 
         let fullscreen = |label, layout: &wgpu::PipelineLayout, module: &wgpu::ShaderModule, entry, format| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -884,7 +978,7 @@ impl Pipelines {
         let filter_pipeline = fullscreen("bilateral filter", &filter_pl, &filter, "fs_bilateral", LINEAR_DEPTH_FORMAT);
         let deformable_composite =
             fullscreen("deformable composite", &composite_pl, &composite, "fs_deformable", HDR_FORMAT);
-        let fluid_composite = fullscreen("fluid composite", &composite_pl, &composite, "fs_fluid", OUTPUT_FORMAT);
+        let fluid_composite = fullscreen("fluid composite", &composite_pl, &composite, "fs_fluid", output_format);
 
         Self {
             opaque,
@@ -894,8 +988,18 @@ impl Pipelines {
             deformable_composite,
             fluid_composite,
             splat_layout,
+            thickness_layout,
             filter_layout,
             composite_layout,
         }
     }
 }
+
+// The renderer moves to a render thread of its own (the viewer's): it must stay `Send`.
+const _: () = {
+    fn assert_send<T: Send>() {}
+    #[allow(dead_code)]
+    fn renderer_is_send() {
+        assert_send::<Renderer>();
+    }
+};

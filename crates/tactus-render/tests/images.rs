@@ -212,3 +212,31 @@ fn normal_variance_in(pixels: &[u8], x0: f32, y0: f32, x1: f32, y1: f32) -> f64 
     let mean = normals.iter().copied().sum::<glam::DVec3>() / normals.len() as f64;
     normals.iter().map(|n| (*n - mean).length_squared()).sum::<f64>() / normals.len() as f64
 }
+
+#[test]
+fn bad_input_is_an_error_not_a_frame() {
+    use tactus_render::{RenderError, RenderParticles, Renderer};
+    let mut r = renderer();
+    let bodies = table(&[(WATER, BodyKind::Fluid)]);
+    let cam = front_camera();
+    let positions = [Vec3::ZERO, Vec3::X * 0.1];
+    let err = r.render(&RenderParticles { positions: &positions, body: &[0] }, &bodies, &cam).unwrap_err();
+    assert!(matches!(&err, RenderError::InvalidInput(m) if m.contains("2 positions but 1")), "{err}");
+    let err = r.render(&RenderParticles { positions: &positions, body: &[0, 3] }, &bodies, &cam).unwrap_err();
+    assert!(matches!(&err, RenderError::InvalidInput(m) if m.contains("body 3")), "{err}");
+    let bad_cam = tactus_render::Camera { target: cam.eye, ..cam };
+    let err = r.render(&RenderParticles { positions: &positions, body: &[0, 0] }, &bodies, &bad_cam).unwrap_err();
+    assert!(matches!(err, RenderError::InvalidInput(_)), "{err}");
+    assert!(matches!(Renderer::new_headless(0, 10), Err(RenderError::InvalidInput(_))));
+    // After errors the renderer still draws; after a frame with fluid, an empty particle set is plain
+    // background (nothing of the last frame stays).
+    let mut scene = Scene::default();
+    fluid_block(&mut scene, 0);
+    r.render(&scene.particles(), &bodies, &cam).unwrap();
+    let empty = r.render(&RenderParticles { positions: &[], body: &[] }, &bodies, &cam).unwrap();
+    let bg = background_bytes(r.settings.background);
+    assert!(empty.chunks(4).all(|p| is_background([p[0], p[1], p[2], p[3]], bg)));
+    // Resizing gives frames of the new size.
+    r.resize(64, 48).unwrap();
+    assert_eq!(r.render(&RenderParticles { positions: &[], body: &[] }, &bodies, &cam).unwrap().len(), 64 * 48 * 4);
+}

@@ -34,6 +34,10 @@ enum Command {
         /// Hide the progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Haptic device (docs/haptics.md): sim (the simulated user in lockstep, the default when the scene
+        /// has [haptics]), sim:realtime, udp:[HOST:]PORT[,peer=HOST:PORT], dhd, openhaptics, virtuose[:HOST#PORT].
+        #[arg(long)]
+        device: Option<String>,
     },
     /// Reproduce an experiment of the paper and check it.
     Validate {
@@ -77,6 +81,31 @@ enum Command {
         /// peer (`salva`; needs a build with the `salva` feature).
         #[arg(long)]
         peer: Option<String>,
+        /// Time the renderer instead: 30,000 particles of all media at 1280x720 (software driver where
+        /// there is no GPU).
+        #[arg(long)]
+        render: bool,
+    },
+    /// Simulate a scene headless and write rendered frames (PNG) and an animated preview (MP4 with
+    /// ffmpeg, else GIF); see docs/rendering.md.
+    Render {
+        /// Scene file (TOML, see docs/scenes.md).
+        scene: PathBuf,
+        /// Output folder for frame_00000.png, ... and the preview.
+        #[arg(long)]
+        out: PathBuf,
+        /// Simulated seconds (default: the scene's world.duration).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Frames per simulated second.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// Image size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720", value_parser = tactus::render_cmd::parse_size)]
+        size: (u32, u32),
+        /// Camera as ex,ey,ez,tx,ty,tz[,fov_deg] (m, degrees); default: frames the whole scene.
+        #[arg(long)]
+        camera: Option<String>,
     },
     /// The main job on defaults: the sphere-drop experiment of Figure 3 into ./out/.
     Demo,
@@ -225,8 +254,8 @@ fn peer_salva(results: &[tactus::bench::CaseResult], spacing: f32, blocks: usize
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, duration, out, quiet } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|scene| {
-            let report = run_scene(&scene, &RunOptions { duration, out: out.clone(), progress: !quiet })?;
+        Command::Run { scene, duration, out, quiet, device } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|scene| {
+            let report = run_scene(&scene, &RunOptions { duration, out: out.clone(), progress: !quiet, device })?;
             println!(
                 "{} steps in {:.2} s ({:.0} steps/s), {} frames; outputs in {}",
                 report.steps,
@@ -235,10 +264,22 @@ fn main() -> ExitCode {
                 report.frames,
                 out.display()
             );
+            for line in report.haptics.iter().flat_map(|h| h.summary_lines()) {
+                println!("{line}");
+            }
             Ok(true)
         }),
         Command::Validate { experiment: Experiment::SphereDrop, out, spacing } => sphere_drop(out, spacing),
-        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer } => {
+        Command::Bench { render: true, .. } => {
+            tactus::render_cmd::bench_render_command(30_000, (1280, 720), 10).map(|line| {
+                println!("{line}");
+                true
+            })
+        }
+        Command::Render { scene, out, duration, fps, size, camera } => {
+            tactus::render_cmd::render_command(&scene, &out, duration, fps, size, camera).map(|()| true)
+        }
+        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, render: false } => {
             bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer)
         }
         Command::Demo => {

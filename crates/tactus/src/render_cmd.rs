@@ -9,6 +9,8 @@ use glam::Vec3;
 use tactus_core::{step, Inputs, MatterState, Model, State};
 use tactus_render::{BodyKind, BodyStyle, BodyTable, Camera, RenderParticles, Renderer};
 
+use crate::output::progress::RunProgress;
+
 /// Preview frames are scaled down to at most this width (GIF and MP4 alike).
 const PREVIEW_MAX_WIDTH: u32 = 480;
 
@@ -65,8 +67,10 @@ pub struct FrameRecorder {
     fps: f64,
     size: (u32, u32),
     frames: Vec<PathBuf>,
-    /// Downscaled copies of the frames for the GIF preview.
-    preview: Vec<image::RgbaImage>,
+    /// The preview is made by ffmpeg from the PNG files at the end.
+    ffmpeg: bool,
+    /// Without ffmpeg: the GIF preview, written frame by frame (nothing is held in memory).
+    gif: Option<GifWriter>,
 }
 
 impl FrameRecorder {
@@ -103,6 +107,8 @@ impl FrameRecorder {
         };
         let renderer = Renderer::new_headless(size.0, size.1).map_err(|e| e.to_string())?;
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        let ffmpeg = ffmpeg_available();
+        let gif = if ffmpeg { None } else { Some(GifWriter::create(&dir.join("preview.gif"), fps)?) };
         Ok(Self {
             renderer,
             bodies: body_table(model),
@@ -111,7 +117,8 @@ impl FrameRecorder {
             fps,
             size,
             frames: Vec::new(),
-            preview: Vec::new(),
+            ffmpeg,
+            gif,
         })
     }
 
@@ -139,7 +146,9 @@ impl FrameRecorder {
         let path = self.dir.join(format!("frame_{:05}.png", self.frames.len()));
         let img = image::RgbaImage::from_raw(self.size.0, self.size.1, pixels).expect("renderer returns w*h*4 bytes");
         img.save(&path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        self.preview.push(preview_frame(&img));
+        if let Some(gif) = &mut self.gif {
+            gif.push(&preview_frame(&img))?;
+        }
         self.frames.push(path);
         Ok(())
     }
@@ -148,44 +157,54 @@ impl FrameRecorder {
         &self.frames
     }
 
-    /// Writes the preview: `DIR/preview.mp4` with ffmpeg when it is on PATH (and succeeds), else
-    /// `DIR/preview.gif`. Returns its path; `None` without frames.
+    /// Finishes the preview: `DIR/preview.mp4` made by ffmpeg when it is on PATH (from the PNG frames; a
+    /// GIF from them if ffmpeg fails), else `DIR/preview.gif`. Returns its path; `None` without frames.
     pub fn finish(self) -> Result<Option<PathBuf>, String> {
         if self.frames.is_empty() {
+            if let Some(gif) = self.gif {
+                let path = gif.path.clone();
+                drop(gif);
+                let _ = std::fs::remove_file(path);
+            }
             return Ok(None);
         }
-        if let Some(mp4) = self.try_ffmpeg() {
+        if let Some(gif) = self.gif {
+            return gif.finish().map(Some);
+        }
+        debug_assert!(self.ffmpeg);
+        if let Some(mp4) = ffmpeg_preview(&self.dir, self.fps) {
             return Ok(Some(mp4));
         }
-        let path = self.dir.join("preview.gif");
-        write_gif(&path, &self.preview, self.fps)?;
-        Ok(Some(path))
+        gif_from_pngs(&self.dir.join("preview.gif"), &self.frames, self.fps).map(Some)
     }
+}
 
-    fn try_ffmpeg(&self) -> Option<PathBuf> {
-        let available = Command::new("ffmpeg")
-            .arg("-version")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !available {
-            return None;
-        }
-        let path = self.dir.join("preview.mp4");
-        let scale = format!("scale='min({PREVIEW_MAX_WIDTH},iw)':-2,pad=ceil(iw/2)*2:ceil(ih/2)*2");
-        let ok = Command::new("ffmpeg")
-            .args(["-y", "-loglevel", "error", "-framerate"])
-            .arg(format!("{}", self.fps))
-            .arg("-i")
-            .arg(self.dir.join("frame_%05d.png"))
-            .args(["-vf", &scale, "-c:v", "libx264", "-pix_fmt", "yuv420p"])
-            .arg(&path)
-            .stdin(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        ok.then_some(path)
-    }
+fn ffmpeg_available() -> bool {
+    Command::new("ffmpeg")
+        .arg("-version")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// `DIR/preview.mp4` from `DIR/frame_%05d.png` (H.264, at most [`PREVIEW_MAX_WIDTH`] wide), or `None` if
+/// ffmpeg fails.
+fn ffmpeg_preview(dir: &Path, fps: f64) -> Option<PathBuf> {
+    let path = dir.join("preview.mp4");
+    let scale = format!("scale='min({PREVIEW_MAX_WIDTH},iw)':-2,pad=ceil(iw/2)*2:ceil(ih/2)*2");
+    let ok = Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error", "-framerate"])
+        .arg(format!("{fps}"))
+        .arg("-i")
+        .arg(dir.join("frame_%05d.png"))
+        .args(["-vf", &scale, "-c:v", "libx264", "-pix_fmt", "yuv420p"])
+        .arg(&path)
+        .stdin(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    ok.then_some(path)
 }
 
 fn preview_frame(img: &image::RgbaImage) -> image::RgbaImage {
@@ -196,20 +215,59 @@ fn preview_frame(img: &image::RgbaImage) -> image::RgbaImage {
     image::imageops::resize(img, PREVIEW_MAX_WIDTH, h, image::imageops::FilterType::Triangle)
 }
 
-fn write_gif(path: &Path, frames: &[image::RgbaImage], fps: f64) -> Result<(), String> {
-    let file = std::fs::File::create(path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    let mut encoder = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
-    encoder
-        .set_repeat(image::codecs::gif::Repeat::Infinite)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    // GIF delays are in hundredths of a second.
-    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps).round().max(10.0) as u32, 1);
-    for f in frames {
-        encoder
-            .encode_frame(image::Frame::from_parts(f.clone(), 0, 0, delay))
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+/// An animated GIF written one frame at a time, looping.
+struct GifWriter {
+    encoder: image::codecs::gif::GifEncoder<std::io::BufWriter<std::fs::File>>,
+    path: PathBuf,
+    delay: image::Delay,
+}
+
+impl GifWriter {
+    fn create(path: &Path, fps: f64) -> Result<Self, String> {
+        let err = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
+        let file = std::fs::File::create(path).map_err(|e| err(&e))?;
+        let mut encoder = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
+        encoder.set_repeat(image::codecs::gif::Repeat::Infinite).map_err(|e| err(&e))?;
+        // GIF delays are whole hundredths of a second.
+        let delay = image::Delay::from_numer_denom_ms(((100.0 / fps).round().max(1.0) * 10.0) as u32, 1);
+        Ok(Self { encoder, path: path.to_path_buf(), delay })
     }
-    Ok(())
+
+    fn push(&mut self, frame: &image::RgbaImage) -> Result<(), String> {
+        self.encoder
+            .encode_frame(image::Frame::from_parts(frame.clone(), 0, 0, self.delay))
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
+    }
+
+    /// Writes the trailer and flushes (image 0.24's encoder does both when dropped; their errors are not
+    /// reported, so the file is checked for its trailer byte).
+    fn finish(self) -> Result<PathBuf, String> {
+        let path = self.path.clone();
+        drop(self.encoder);
+        let last = (|| -> std::io::Result<u8> {
+            use std::io::{Read, Seek, SeekFrom};
+            let mut f = std::fs::File::open(&path)?;
+            f.seek(SeekFrom::End(-1))?;
+            let mut b = [0u8];
+            f.read_exact(&mut b)?;
+            Ok(b[0])
+        })()
+        .map_err(|e| format!("cannot read back {}: {e}", path.display()))?;
+        if last != 0x3B {
+            return Err(format!("{} was not written completely", path.display()));
+        }
+        Ok(path)
+    }
+}
+
+/// A GIF preview from PNG frames on disk.
+fn gif_from_pngs(path: &Path, frames: &[PathBuf], fps: f64) -> Result<PathBuf, String> {
+    let mut gif = GifWriter::create(path, fps)?;
+    for f in frames {
+        let img = image::open(f).map_err(|e| format!("cannot read {}: {e}", f.display()))?.to_rgba8();
+        gif.push(&preview_frame(&img))?;
+    }
+    gif.finish()
 }
 
 /// What [`render_command`] did.
@@ -273,13 +331,17 @@ pub fn render_scene(
         render_time += t.elapsed().as_secs_f64();
         Ok(())
     };
-    timed(&mut recorder, &state)?;
-    while state.step < steps {
-        step(&model, &mut state, &inputs).map_err(|e| e.to_string())?;
-        timed(&mut recorder, &state)?;
+    let mut progress = RunProgress::new(steps, model.dt as f64, true);
+    let mut outcome = timed(&mut recorder, &state);
+    while outcome.is_ok() && state.step < steps {
+        outcome = step(&model, &mut state, &inputs).map_err(|e| e.to_string()).and_then(|()| timed(&mut recorder, &state));
+        progress.set(state.step);
     }
+    progress.finish();
     let frames = recorder.frames().len();
+    // The frames so far get their preview even when the simulation diverged.
     let preview = recorder.finish()?;
+    outcome.map_err(|e| format!("{e} (the {frames} frames before it are in {})", out.display()))?;
     Ok(RenderReport {
         frames,
         steps: state.step,
@@ -287,6 +349,25 @@ pub fn render_scene(
         seconds_per_frame: render_time / frames.max(1) as f64,
         adapter,
     })
+}
+
+/// `tactus bench --render`: frame time of the renderer for `particles` particles (a synthetic scene with
+/// all media) at `size`, mean over `frames` frames after a warm-up, read-back included. Returns the report
+/// line.
+pub fn bench_render_command(particles: usize, size: (u32, u32), frames: u32) -> Result<String, String> {
+    let r = tactus_render::bench::bench(particles, size.0, size.1, frames).map_err(|e| e.to_string())?;
+    Ok(format!(
+        "render: {} particles at {}x{}: {:.1} ms/frame ({:.1} fps), fastest {:.1} ms, {} frames on {}{}",
+        r.particles,
+        r.width,
+        r.height,
+        r.mean_ms,
+        r.fps(),
+        r.min_ms,
+        r.frames,
+        r.adapter,
+        if r.software { " (software rasterizer)" } else { "" }
+    ))
 }
 
 #[cfg(test)]
@@ -300,6 +381,37 @@ mod tests {
         assert!(parse_size("1280").is_err());
         assert!(parse_size("0x10").is_err());
         assert!(parse_size("axb").is_err());
+    }
+
+    #[test]
+    fn bench_reports_a_frame_time() {
+        let line = bench_render_command(2_000, (64, 48), 2).unwrap_or_else(|e| {
+            panic!("{e}\n(the renderer needs a Vulkan driver: apt-get install -y mesa-vulkan-drivers)")
+        });
+        assert!(line.starts_with("render: ") && line.contains("at 64x48") && line.contains("ms/frame"), "{line}");
+    }
+
+    #[test]
+    fn gif_from_pngs_has_every_frame_downscaled() {
+        use image::AnimationDecoder;
+        let dir = std::env::temp_dir().join(format!("tactus-gif-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let frames: Vec<PathBuf> = (0..3u8)
+            .map(|k| {
+                let path = dir.join(format!("frame_{k:05}.png"));
+                image::RgbaImage::from_pixel(960, 540, image::Rgba([80 * k, 0, 200, 255])).save(&path).unwrap();
+                path
+            })
+            .collect();
+        let gif = gif_from_pngs(&dir.join("preview.gif"), &frames, 25.0).unwrap();
+        let file = std::io::BufReader::new(std::fs::File::open(&gif).unwrap());
+        let decoded = image::codecs::gif::GifDecoder::new(file).unwrap().into_frames().collect_frames().unwrap();
+        assert_eq!(decoded.len(), 3);
+        assert_eq!(decoded[0].buffer().dimensions(), (PREVIEW_MAX_WIDTH, 270));
+        assert_eq!(decoded[0].delay().numer_denom_ms(), (40, 1));
+        let c = decoded[2].buffer().get_pixel(10, 10).0;
+        assert!((c[0] as i32 - 160).abs() < 12 && c[2] > 180, "{c:?}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

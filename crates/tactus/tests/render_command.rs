@@ -62,7 +62,15 @@ fn render_writes_numbered_frames_and_a_preview() {
     assert!(preview.starts_with(&out));
     let bytes = std::fs::read(&preview).unwrap();
     match preview.extension().and_then(|e| e.to_str()) {
-        Some("gif") => assert_eq!(&bytes[..6], b"GIF89a"),
+        Some("gif") => {
+            use image::AnimationDecoder;
+            let decoder = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(&bytes)).unwrap();
+            let frames = decoder.into_frames().collect_frames().unwrap();
+            assert_eq!(frames.len(), 4, "one preview frame per rendered frame");
+            assert_eq!(frames[0].buffer().dimensions(), (96, 64));
+            let c = frames[0].buffer().get_pixel(48, 32).0;
+            assert!(c[2] as i32 > c[0] as i32 + 30, "preview centre {c:?} should be water-blue");
+        }
         Some("mp4") => assert_eq!(&bytes[4..8], b"ftyp"),
         other => panic!("unexpected preview {other:?}"),
     }
@@ -78,5 +86,34 @@ fn render_rejects_a_bad_camera_and_fps() {
     assert!(e.contains("6 or 7"), "{e}");
     let e = render_scene(&scene, &dir.join("b"), Some(0.0), 0.0, (32, 32), None).unwrap_err();
     assert!(e.contains("--fps"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_render_subcommand_writes_frames() {
+    let dir = temp_dir("cli");
+    let scene = dir.join("drop.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let out = dir.join("out");
+    let result = std::process::Command::new(env!("CARGO_BIN_EXE_tactus"))
+        .arg("render")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .args(["--duration", "0.04", "--fps", "50", "--size", "48x32"])
+        .output()
+        .unwrap();
+    assert!(result.status.success(), "tactus render failed: {}", String::from_utf8_lossy(&result.stderr));
+    for k in 0..3 {
+        let img = image::open(out.join(format!("frame_{k:05}.png"))).unwrap();
+        assert_eq!((img.width(), img.height()), (48, 32));
+    }
+    assert!(String::from_utf8_lossy(&result.stderr).contains("rendered 3 frames"));
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_tactus"))
+        .args(["render", "x.toml", "--out", "o", "--size", "12"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("WIDTHxHEIGHT"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -15,6 +15,7 @@ struct Globals {
     // drawn sphere radius, filter radius (world), depth falloff of the range weight (world), max filter radius (px)
     splat: vec4<f32>,
     // x: particle volume / drawn sphere volume (turns summed chords into a length of fluid)
+    // y: 1 when the output format is not sRGB and the final pass must encode sRGB itself
     splat_extra: vec4<f32>,
     // absorption depth (world), refraction offset (px), Fresnel F0, output mode (0 shaded, 1 normals, 2 depth, 3 thickness)
     fluid: vec4<f32>,
@@ -84,6 +85,24 @@ fn shade_opaque(albedo: vec3<f32>, n: vec3<f32>, p: vec3<f32>) -> vec3<f32> {
     return albedo * (ambient + 0.75 * diffuse) + vec3<f32>(spec);
 }
 
+// Inverse of the sRGB encoding: a debug image written through it comes back as these exact bytes.
+fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
+    return select(pow((c + 0.055) / 1.055, vec3<f32>(2.4)), c / 12.92, c <= vec3<f32>(0.04045));
+}
+
 fn encode_normal(n: vec3<f32>) -> vec3<f32> {
     return n * 0.5 + vec3<f32>(0.5);
+}
+
+fn linear_to_srgb(c: vec3<f32>) -> vec3<f32> {
+    let x = clamp(c, vec3<f32>(0.0), vec3<f32>(1.0));
+    return select(1.055 * pow(x, vec3<f32>(1.0 / 2.4)) - 0.055, x * 12.92, x <= vec3<f32>(0.0031308));
+}
+
+// The final pass's output: sRGB-encoded here when the target format does not do it.
+fn final_color(c: vec3<f32>) -> vec4<f32> {
+    if (g.splat_extra.y > 0.5) {
+        return vec4<f32>(linear_to_srgb(c), 1.0);
+    }
+    return vec4<f32>(c, 1.0);
 }

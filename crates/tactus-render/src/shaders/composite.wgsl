@@ -60,7 +60,7 @@ fn fs_deformable(in: FullscreenOut) -> @location(0) vec4<f32> {
     let n = normal_from_depth(tex_a, px, z);
     let mode = output_mode();
     if (mode == OUTPUT_NORMALS) {
-        return vec4<f32>(pow(encode_normal(n), vec3<f32>(2.2)), 1.0);
+        return vec4<f32>(srgb_to_linear(encode_normal(n)), 1.0);
     }
     let albedo = textureLoad(tex_b, px, 0).rgb;
     let p = view_position(vec2<f32>(px), z);
@@ -68,7 +68,7 @@ fn fs_deformable(in: FullscreenOut) -> @location(0) vec4<f32> {
 }
 
 // Fluid: tex_a = scene colour (opaque + deformable), tex_b = smoothed fluid front depth,
-// tex_c = thickness (rgb optical depth, a length).
+// tex_c = thickness at half resolution (rgb optical depth, a length).
 @fragment
 fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
     let px = vec2<i32>(in.clip.xy);
@@ -77,21 +77,21 @@ fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
     let mode = output_mode();
     if (z <= 0.0) {
         if (mode == OUTPUT_DEPTH || mode == OUTPUT_THICKNESS) {
-            return vec4<f32>(0.0, 0.0, 0.0, 1.0);
+            return final_color(vec3<f32>(0.0));
         }
-        return vec4<f32>(scene, 1.0);
+        return final_color(scene);
     }
     let n = normal_from_depth(tex_b, px, z);
     if (mode == OUTPUT_NORMALS) {
-        return vec4<f32>(pow(encode_normal(n), vec3<f32>(2.2)), 1.0);
+        return final_color(srgb_to_linear(encode_normal(n)));
     }
-    let thick = textureLoad(tex_c, px, 0);
+    let thick = textureLoad(tex_c, px / 2, 0);
     if (mode == OUTPUT_DEPTH) {
         let d = clamp((z - g.proj_params.z) / (g.proj_params.w - g.proj_params.z), 0.0, 1.0);
-        return vec4<f32>(vec3<f32>(d), 1.0);
+        return final_color(vec3<f32>(d));
     }
     if (mode == OUTPUT_THICKNESS) {
-        return vec4<f32>(vec3<f32>(clamp(thick.a / (4.0 * g.fluid.x), 0.0, 1.0)), 1.0);
+        return final_color(vec3<f32>(clamp(thick.a / (4.0 * g.fluid.x), 0.0, 1.0)));
     }
     let p = view_position(vec2<f32>(px), z);
     let v = normalize(-p);
@@ -124,5 +124,5 @@ fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
     let h = normalize(l + v);
     let spec = pow(max(dot(n, h), 0.0), 200.0) * 0.9;
     let color = mix(refracted, reflected, fresnel) + vec3<f32>(spec);
-    return vec4<f32>(color, 1.0);
+    return final_color(color);
 }

@@ -85,7 +85,7 @@ fn fs_opaque(in: SplatOut) -> OpaqueOut {
     let h = hit_sphere(in);
     var out: OpaqueOut;
     if (output_mode() == OUTPUT_NORMALS) {
-        out.color = vec4<f32>(pow(encode_normal(h.normal), vec3<f32>(2.2)), 1.0);
+        out.color = vec4<f32>(srgb_to_linear(encode_normal(h.normal)), 1.0);
     } else {
         out.color = vec4<f32>(shade_opaque(in.color, h.normal, h.pos), 1.0);
     }
@@ -111,17 +111,35 @@ fn fs_surface(in: SplatOut) -> SurfaceOut {
     return out;
 }
 
-// Fluid thickness, added over all fluid particles in front of the opaque scene: alpha holds the total
-// length of the view ray inside fluid (chords through the overlapping drawn spheres, scaled by particle
-// volume / sphere volume), rgb the optical depth sum of (absorption coefficient x chord)
-// (Beer-Lambert), with the coefficient chosen so that `absorption depth` of fluid transmits its colour.
+// Fluid thickness at half resolution, added over all fluid particles: alpha holds the total length of the
+// view ray inside fluid in front of the opaque scene (chords through the overlapping drawn spheres, cut at
+// the opaque surface, scaled by particle volume / sphere volume), rgb the optical depth sum of
+// (absorption coefficient x chord) (Beer-Lambert), the coefficient chosen so that `absorption depth` of
+// fluid transmits its colour. Occlusion: the farthest opaque depth of the 2 x 2 full-resolution pixels.
+@group(1) @binding(0) var opaque_depth: texture_depth_2d;
+
 @fragment
-fn fs_thickness(in: SplatOut) -> OpaqueOut {
+fn fs_thickness(in: SplatOut) -> @location(0) vec4<f32> {
     let h = hit_sphere(in);
+    let full = vec2<i32>(in.clip.xy) * 2;
+    let size = vec2<i32>(textureDimensions(opaque_depth)) - vec2<i32>(1);
+    var d = 0.0;
+    for (var j = 0; j < 2; j = j + 1) {
+        for (var i = 0; i < 2; i = i + 1) {
+            d = max(d, textureLoad(opaque_depth, min(full + vec2<i32>(i, j), size), 0));
+        }
+    }
+    if (h.depth >= d) {
+        discard;
+    }
+    // Ray parameter of the opaque surface: its linear depth L = B / (ndc + A) over the ray's depth rate.
+    let dir = normalize(in.quad_view);
+    let a = g.proj[2][2];
+    let b = g.proj[3][2];
+    let t_opaque = (b / (d + a)) / max(-dir.z, 1e-6);
+    let t_front = length(h.pos);
+    let t_back = t_front + h.chord;
+    let chord = clamp(min(t_back, t_opaque) - t_front, 0.0, h.chord) * g.splat_extra.x;
     let k = -log(clamp(in.color, vec3<f32>(0.02), vec3<f32>(0.999))) / g.fluid.x;
-    var out: OpaqueOut;
-    let chord = h.chord * g.splat_extra.x;
-    out.color = vec4<f32>(k * chord, chord);
-    out.depth = h.depth;
-    return out;
+    return vec4<f32>(k * chord, chord);
 }

@@ -148,7 +148,7 @@ pub struct WorldDesc {
     pub gravity: Vec3,
     /// Particle spacing (lattice step of the sampling), m.
     pub spacing: f32,
-    /// Fixed time step, s. `None`: 0.9 × the largest stable one.
+    /// Fixed time step, s. `None`: the largest stable one (the CFL number already leaves the margin).
     pub dt: Option<f32>,
     /// Simulated duration of a run, s.
     pub duration: f32,

@@ -133,7 +133,8 @@ fn example_scenes_match_their_descriptions() {
     assert_eq!(box_count(&water.shape, dam.desc.world.spacing), 8000);
     assert_eq!(dam.desc.world.spacing, 0.02);
     let tank = dam.desc.bodies.iter().find(|b| b.name == "tank").unwrap();
-    assert!(tank.fill.open_top && tank.fill.shell_thickness.unwrap() >= 3.0 * 0.02 - 1e-6);
+    // A closed tank (the lid keeps splashes in the domain) with walls at least three spacings thick.
+    assert!(!tank.fill.open_top && tank.fill.shell_thickness.unwrap() >= 3.0 * 0.02 - 1e-6);
 
     let jelly = load(&scenes_dir().join("sphere-on-jelly.toml")).unwrap();
     let states: Vec<MatterState> = jelly.desc.bodies.iter().map(|b| b.state).collect();

@@ -38,6 +38,18 @@ enum Command {
         /// has [haptics]), sim:realtime, udp:[HOST:]PORT[,peer=HOST:PORT], dhd, openhaptics, virtuose[:HOST#PORT].
         #[arg(long)]
         device: Option<String>,
+        /// Also render frames and a preview into OUT/render (as `tactus render` does).
+        #[arg(long)]
+        render: bool,
+        /// With --render: frames per simulated second.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// With --render: image size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720")]
+        size: String,
+        /// With --render: camera as ex,ey,ez,tx,ty,tz[,fov_deg]; default frames the whole scene.
+        #[arg(long)]
+        camera: Option<String>,
     },
     /// Reproduce an experiment of the paper and check it.
     Validate {
@@ -254,8 +266,13 @@ fn peer_salva(results: &[tactus::bench::CaseResult], spacing: f32, blocks: usize
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, duration, out, quiet, device } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|scene| {
-            let report = run_scene(&scene, &RunOptions { duration, out: out.clone(), progress: !quiet, device })?;
+        Command::Run { scene, duration, out, quiet, device, render, fps, size, camera } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|scene| {
+            let render = if render {
+                Some(tactus::run::RenderOptions { fps, size: tactus::render_cmd::parse_size(&size)?, camera })
+            } else {
+                None
+            };
+            let report = run_scene(&scene, &RunOptions { duration, out: out.clone(), progress: !quiet, device, render })?;
             println!(
                 "{} steps in {:.2} s ({:.0} steps/s), {} frames; outputs in {}",
                 report.steps,

@@ -29,6 +29,16 @@ pub struct RunOptions {
     /// `--device`: the haptic device (docs/haptics.md). None: the simulated user when the scene has a
     /// `[haptics]` table, no haptics otherwise.
     pub device: Option<String>,
+    /// `--render`: also render frames into `OUT/render` (see `render_cmd::FrameRecorder`).
+    pub render: Option<RenderOptions>,
+}
+
+/// Rendered frames of a `tactus run --render`.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub fps: f64,
+    pub size: (u32, u32),
+    pub camera: Option<String>,
 }
 
 /// What a finished run reports.
@@ -167,6 +177,15 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     if let Err(e) = record(&model, &state, &mut frames) {
         outcome = Err(e);
     }
+    let mut recorder = match &opts.render {
+        Some(r) => Some(crate::render_cmd::FrameRecorder::new(&model, &state, &opts.out.join("render"), r.fps, r.size, r.camera.as_deref())?),
+        None => None,
+    };
+    if let Some(rec) = &mut recorder {
+        if let Err(e) = rec.capture_due(&model, &state) {
+            outcome = Err(e);
+        }
+    }
     // The haptic session starts last, right before the loop (its watchdog counts from now). Ctrl-C
     // then sends zero wrench and ends the run.
     let mut haptics = match device {
@@ -197,11 +216,18 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
         if let Err(e) = record(&model, &state, &mut frames) {
             outcome = Err(e);
         }
+        if let Some(rec) = &mut recorder {
+            if let Err(e) = rec.capture_due(&model, &state) {
+                outcome = Err(e);
+            }
+        }
         progress.set(state.step);
     }
     progress.finish();
     let wall = start.elapsed().as_secs_f64();
     let haptic_report = haptics.map(|h| h.finish());
+    // The rendered frames so far get their preview even when the run failed.
+    let preview = recorder.map(|r| r.finish()).transpose();
     let flush = forces.flush().map_err(|e| io_err(&forces_path, e));
     let haptics_csv = match &haptic_report {
         Some(r) => {
@@ -224,6 +250,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     outcome?;
     flush?;
     haptics_csv?;
+    preview?;
     Ok(RunReport { steps: state.step, wall_seconds: wall, frames: frames.len(), haptics: haptic_report.map(|r| r.stats) })
 }
 

@@ -115,3 +115,24 @@ fn bad_scene_reports_file_line_and_field() {
     assert!(err.contains(&format!("typo.toml:{line}:")), "{err}");
     assert!(err.contains("densty") && err.contains("density"), "{err}");
 }
+
+#[test]
+fn run_with_render_writes_frames_beside_the_data() {
+    let dir = temp_dir("render");
+    let scene = write(&dir, "ball.toml", SCENE);
+    let out = dir.join("out");
+    let st = tactus()
+        .args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--render", "--size", "96x64", "--fps", "10"])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    // 0.3 s at 10 frames per second: frames at 0, 0.1, 0.2, 0.3 s, each a 96 × 64 PNG, plus the preview.
+    for k in 0..4 {
+        let png = std::fs::read(out.join("render").join(format!("frame_{k:05}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 96);
+        assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 64);
+    }
+    assert!(out.join("render/preview.gif").exists() || out.join("render/preview.mp4").exists());
+    assert!(out.join("forces.csv").exists() && out.join("summary.json").exists());
+}

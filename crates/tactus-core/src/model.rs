@@ -1,7 +1,7 @@
 //! What does not change while stepping: bodies, materials, per-particle constants, rest shapes and the
 //! elastic reference bonds (Model/State split as in MuJoCo's mjModel/mjData).
 
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DMat3, Vec3};
 use std::ops::Range;
 
 use crate::desc::{MaterialDesc, MatterState};
@@ -168,22 +168,8 @@ impl Model {
         &self.bonds[self.bond_start[i] as usize..self.bond_start[i + 1] as usize]
     }
 
-    pub fn state_of(&self, i: usize) -> MatterState {
-        MatterState::ALL[self.particle_state[i] as usize]
-    }
-
     /// Total mass of a body, kg.
     pub fn body_mass(&self, b: usize) -> f64 {
         self.bodies[b].particles.clone().map(|i| self.mass[i] as f64).sum()
     }
-}
-
-/// Centre of mass of a rigid body as a double vector (helper for tests and outputs).
-pub fn centre(positions: &[Vec3], masses: &[f32]) -> DVec3 {
-    let (mut m, mut c) = (0.0f64, DVec3::ZERO);
-    for (p, &w) in positions.iter().zip(masses) {
-        m += w as f64;
-        c += p.as_dvec3() * w as f64;
-    }
-    c / m
 }

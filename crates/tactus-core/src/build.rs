@@ -320,6 +320,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
     let state = State {
         time: 0.0,
         step: 0,
+        particle_id: (0..n as u32).collect(),
         force: vec![Vec3::ZERO; n],
         number_density: vec![model.rest_number_density; n],
         density: model.rest_density.clone(),
@@ -336,6 +337,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         neighbor_rebuilds: 0,
         reorder_keys: vec![(0, 0); n],
         reorder_scratch: vec![Vec3::ZERO; n],
+        reorder_ids: vec![0; n],
         forces_ready: false,
         position,
         velocity,

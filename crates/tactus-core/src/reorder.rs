@@ -3,7 +3,7 @@
 //! close in memory, whatever the flow has mixed. Other bodies keep their order (their particles carry
 //! rest shapes and offsets, and they do not mix).
 //!
-//! Only positions and velocities are permuted: everything else per particle is either uniform within a
+//! Only positions, velocities and particle ids are permuted: everything else per particle is either uniform within a
 //! fluid body or recomputed before it is read. Particle indices of fluid particles therefore change over
 //! a run (`Model::rest_position` of a fluid particle is where some particle of that body started).
 
@@ -51,6 +51,11 @@ pub fn reorder_fluids(model: &Model, state: &mut State, cell: f32) {
             tmp.par_iter_mut().zip(keys.par_iter()).for_each(|(t, &(_, k))| *t = src[k as usize]);
             data[r.clone()].copy_from_slice(tmp);
         }
+        // The ids, through the same permutation.
+        let ids = &mut state.particle_id[r.clone()];
+        let old: &mut [u32] = &mut state.reorder_ids[..r.len()];
+        old.copy_from_slice(ids);
+        ids.par_iter_mut().zip(keys.par_iter()).for_each(|(id, &(_, k))| *id = old[k as usize]);
     }
 }
 
@@ -80,15 +85,21 @@ mod tests {
         for (i, v) in state.velocity.iter_mut().enumerate() {
             *v = Vec3::new(i as f32, 0.0, 0.0);
         }
+        state.particle_id.reverse();
         let pairs = |s: &State| {
-            let mut v: Vec<(u32, [u32; 3])> =
-                s.position.iter().zip(&s.velocity).map(|(p, v)| (v.x as u32, [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])).collect();
+            let mut v: Vec<(u32, [u32; 3], u32)> = s
+                .position
+                .iter()
+                .zip(&s.velocity)
+                .zip(&s.particle_id)
+                .map(|((p, v), &id)| (v.x as u32, [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], id))
+                .collect();
             v.sort();
             v
         };
         let before = pairs(&state);
         reorder_fluids(&model, &mut state, model.kernel.h);
-        assert_eq!(pairs(&state), before, "positions and velocities must move together");
+        assert_eq!(pairs(&state), before, "positions, velocities and ids must move together");
         let lo = state.position.iter().fold(Vec3::splat(f32::MAX), |a, &p| a.min(p));
         let key = |p: Vec3| {
             let c = (p - lo) / model.kernel.h;

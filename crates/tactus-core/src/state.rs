@@ -26,6 +26,9 @@ pub struct RigidState {
 pub struct State {
     pub time: f64,
     pub step: u64,
+    /// Stable id of each particle (its index at creation): fluid particles are re-sorted for memory
+    /// coherence, so their index changes over a run; this follows them.
+    pub particle_id: Vec<u32>,
     pub position: Vec<Vec3>,
     pub velocity: Vec<Vec3>,
     /// Sum of SPH forces on each particle at the current positions (no gravity, no external wrench), N.
@@ -54,6 +57,7 @@ pub struct State {
     /// Scratch of the fluid reordering (kept to avoid allocation per step).
     pub(crate) reorder_keys: Vec<(u64, u32)>,
     pub(crate) reorder_scratch: Vec<Vec3>,
+    pub(crate) reorder_ids: Vec<u32>,
     /// How many times the neighbour lists were rebuilt.
     pub neighbor_rebuilds: u64,
     pub(crate) forces_ready: bool,

@@ -78,6 +78,7 @@ pub fn write_frame(model: &Model, state: &State, path: &Path) -> std::io::Result
         pressure: &state.pressure,
         body: &model.particle_body,
         state: &model.particle_state,
+        id: &state.particle_id,
     };
     write_vtu(path, &frame)
 }

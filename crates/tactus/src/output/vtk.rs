@@ -31,6 +31,9 @@ pub struct ParticleFrame<'a> {
     pub pressure: &'a [f32],
     /// Body index of each particle (written as `body_id`, Int32).
     pub body: &'a [u32],
+    /// Stable particle id, the same particle across frames (written as `particle_id`, UInt32); fluid
+    /// particles change index when they are re-sorted, their id does not.
+    pub id: &'a [u32],
     /// Per-particle state flags (written as `state`, UInt8).
     pub state: &'a [u8],
 }
@@ -54,19 +57,20 @@ pub fn write_vtu(path: &Path, frame: &ParticleFrame) -> io::Result<()> {
     let id_size = if wide_ids { 8 } else { 4 };
 
     // Payload sizes in bytes, in the order the arrays are appended.
-    let sizes: [usize; 10] = [
+    let sizes: [usize; 11] = [
         8,           // TIME
         n * 12,      // velocity
         n * 4,       // density
         n * 4,       // pressure
         n * 4,       // body_id
         n,           // state
+        n * 4,       // particle_id
         n * 12,      // Points
         n * id_size, // connectivity
         n * id_size, // offsets
         n,           // types
     ];
-    let mut offsets = [0u64; 10];
+    let mut offsets = [0u64; 11];
     let mut acc = 0u64;
     for (o, s) in offsets.iter_mut().zip(sizes) {
         *o = acc;
@@ -87,14 +91,15 @@ pub fn write_vtu(path: &Path, frame: &ParticleFrame) -> io::Result<()> {
         <DataArray type="Float32" Name="pressure" format="appended" offset="{o3}"/>
         <DataArray type="Int32" Name="body_id" format="appended" offset="{o4}"/>
         <DataArray type="UInt8" Name="state" format="appended" offset="{o5}"/>
+        <DataArray type="UInt32" Name="particle_id" format="appended" offset="{o6}"/>
       </PointData>
       <Points>
-        <DataArray type="Float32" Name="Points" NumberOfComponents="3" format="appended" offset="{o6}"/>
+        <DataArray type="Float32" Name="Points" NumberOfComponents="3" format="appended" offset="{o7}"/>
       </Points>
       <Cells>
-        <DataArray type="{id_type}" Name="connectivity" format="appended" offset="{o7}"/>
-        <DataArray type="{id_type}" Name="offsets" format="appended" offset="{o8}"/>
-        <DataArray type="UInt8" Name="types" format="appended" offset="{o9}"/>
+        <DataArray type="{id_type}" Name="connectivity" format="appended" offset="{o8}"/>
+        <DataArray type="{id_type}" Name="offsets" format="appended" offset="{o9}"/>
+        <DataArray type="UInt8" Name="types" format="appended" offset="{o10}"/>
       </Cells>
     </Piece>
   </UnstructuredGrid>
@@ -110,6 +115,7 @@ pub fn write_vtu(path: &Path, frame: &ParticleFrame) -> io::Result<()> {
         o7 = offsets[7],
         o8 = offsets[8],
         o9 = offsets[9],
+        o10 = offsets[10],
     );
 
     write_atomically(path, |w| {
@@ -137,15 +143,20 @@ pub fn write_vtu(path: &Path, frame: &ParticleFrame) -> io::Result<()> {
         w.write_all(frame.state)?;
 
         block_len(w, sizes[6])?;
-        write_vec3s(w, frame.positions)?;
+        for &id in frame.id {
+            w.write_all(&id.to_le_bytes())?;
+        }
 
         block_len(w, sizes[7])?;
-        write_ids(w, (0..n).map(|i| i as u64), wide_ids)?;
+        write_vec3s(w, frame.positions)?;
 
         block_len(w, sizes[8])?;
-        write_ids(w, (1..=n).map(|i| i as u64), wide_ids)?;
+        write_ids(w, (0..n).map(|i| i as u64), wide_ids)?;
 
         block_len(w, sizes[9])?;
+        write_ids(w, (1..=n).map(|i| i as u64), wide_ids)?;
+
+        block_len(w, sizes[10])?;
         for _ in 0..n {
             w.write_all(&[VTK_VERTEX])?;
         }
@@ -196,6 +207,7 @@ fn validate(frame: &ParticleFrame) -> io::Result<()> {
         ("pressure", frame.pressure.len()),
         ("body", frame.body.len()),
         ("state", frame.state.len()),
+        ("particle_id", frame.id.len()),
     ];
     for (name, len) in lens {
         if len != n {
@@ -433,6 +445,7 @@ mod tests {
             pressure: &p,
             body: &body,
             state: &state,
+            id: &[7, 0, u32::MAX, 3],
         };
         let path = dir.join("frame_0001.vtu");
         write_vtu(&path, &frame).unwrap();
@@ -445,7 +458,7 @@ mod tests {
             .header
             .contains("<Piece NumberOfPoints=\"4\" NumberOfCells=\"4\">"));
         let a = &parsed.arrays;
-        assert_eq!(a.len(), 10);
+        assert_eq!(a.len(), 11);
 
         let (ty, c, d) = &a["TIME"];
         assert_eq!((ty.as_str(), *c), ("Float64", 1));
@@ -473,6 +486,9 @@ mod tests {
         let (ty, _, d) = &a["state"];
         assert_eq!(ty, "UInt8");
         assert_eq!(d, &state);
+        let (ty, _, d) = &a["particle_id"];
+        assert_eq!(ty, "UInt32");
+        assert_eq!(i32s(d).iter().map(|&x| x as u32).collect::<Vec<_>>(), vec![7, 0, u32::MAX, 3]);
         let (ty, _, d) = &a["connectivity"];
         assert_eq!(ty, "Int32");
         assert_eq!(i32s(d), vec![0, 1, 2, 3]);
@@ -496,6 +512,7 @@ mod tests {
             pressure: &[],
             body: &[],
             state: &[],
+            id: &[],
         };
         let path = dir.join("empty.vtu");
         write_vtu(&path, &frame).unwrap();
@@ -520,6 +537,7 @@ mod tests {
             pressure: &p,
             body: &body,
             state: &state,
+            id: &[0, 1, 2, 3],
         };
         let err = write_vtu(&path, &frame).unwrap_err();
         assert_eq!(err.kind(), io::ErrorKind::InvalidData);
@@ -624,6 +642,7 @@ mod tests {
             pressure: p,
             body,
             state,
+            id: &[0, 1, 2, 3],
         }
     }
 

@@ -118,6 +118,25 @@ impl BodyDesc {
             color: state.default_color(),
         }
     }
+
+    /// A static ground slab, `width` × `width` and `layers` particles thick, whose top face is at y = 0.
+    pub fn ground(spacing: f32, width: f32, layers: u32) -> Self {
+        let t = spacing * layers as f32;
+        let shape = Shape::Box { half_extents: Vec3::new(width, t, width) * 0.5 };
+        Self::new("ground", MatterState::Static, shape, Vec3::new(0.0, -0.5 * t, 0.0), MaterialDesc::default())
+    }
+
+    /// A static open-top tank (a box shell) with inner size `inner`, walls and floor `layers` particles
+    /// thick, its inner floor at y = 0, centred on the y axis. Bodies sampled inside it at the same spacing
+    /// sit exactly one spacing from its walls.
+    pub fn open_tank(spacing: f32, inner: Vec3, layers: u32) -> Self {
+        let t = spacing * layers as f32;
+        let outer = inner + Vec3::new(2.0 * t, t, 2.0 * t);
+        let shape = Shape::Box { half_extents: outer * 0.5 };
+        let mut tank = Self::new("tank", MatterState::Static, shape, Vec3::new(0.0, 0.5 * (inner.y - t), 0.0), MaterialDesc::default());
+        tank.fill = FillDesc { shell_thickness: Some(t * 0.999), open_top: true };
+        tank
+    }
 }
 
 /// Solver constants of a world. `None` fields are derived at build time (see `build`).

@@ -18,18 +18,12 @@ pub fn cuboid(size: Vec3) -> Shape {
 
 /// A static ground slab of the given thickness whose top face is at y = 0.
 pub fn ground(spacing: f32, width: f32, layers: u32) -> BodyDesc {
-    let t = spacing * layers as f32;
-    body("ground", MatterState::Static, cuboid(Vec3::new(width, t, width)), Vec3::new(0.0, -t * 0.5, 0.0))
+    BodyDesc::ground(spacing, width, layers)
 }
 
-/// An open-top tank (static box shell) with inner size `inner` and walls `layers` particles thick whose
-/// inner floor is at y = 0.
+/// An open-top tank with inner size `inner` and walls `layers` particles thick, inner floor at y = 0.
 pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
-    let t = spacing * layers as f32;
-    let outer = inner + Vec3::new(2.0 * t, t, 2.0 * t);
-    let mut b = body("tank", MatterState::Static, cuboid(outer), Vec3::new(0.0, (inner.y - t) * 0.5, 0.0));
-    b.fill = FillDesc { shell_thickness: Some(t * 0.999), open_top: true };
-    b
+    BodyDesc::open_tank(spacing, inner, layers)
 }
 
 pub fn run(model: &Model, state: &mut State, seconds: f64) {

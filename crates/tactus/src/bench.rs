@@ -7,7 +7,7 @@ use std::time::Instant;
 use glam::Vec3;
 use serde::Serialize;
 use tactus_core::{
-    build, step_observed, BodyDesc, FillDesc, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage,
+    build, step_observed, BodyDesc, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage,
     WorldDesc,
 };
 
@@ -50,7 +50,6 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     let per_layer = (BASE / spacing).round() as usize;
     let layers = ((particles as f64 / (per_layer * per_layer) as f64).round() as usize).max(1);
     let height = layers as f32 * spacing;
-    let wall = 3.0 * spacing;
     let size = Vec3::new(BASE, height, BASE);
     let at = Vec3::new(0.0, height * 0.5, 0.0);
     let mut bodies = Vec::new();
@@ -60,14 +59,9 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
         _ => MaterialDesc { density: 1000.0, viscosity: 0.0, ..MaterialDesc::default() },
     };
     if medium == MatterState::Fluid {
-        let inner = Vec3::new(BASE, height + 4.0 * spacing, BASE);
-        let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-        let mut tank = cuboid("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
-        tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
-        bodies.push(tank);
+        bodies.push(BodyDesc::open_tank(spacing, Vec3::new(BASE, height + 4.0 * spacing, BASE), 3));
     } else {
-        let ground = Vec3::new(BASE + 2.0 * wall, wall, BASE + 2.0 * wall);
-        bodies.push(cuboid("ground", MatterState::Static, ground, Vec3::new(0.0, -wall * 0.5, 0.0), MaterialDesc::default()));
+        bodies.push(BodyDesc::ground(spacing, BASE + 6.0 * spacing, 3));
     }
     bodies.push(cuboid("medium", medium, size, at, material));
     SceneDesc {
@@ -89,7 +83,6 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
 /// (speed of sound 8 m/s, E = 3·10⁴ Pa).
 pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
     let s = spacing;
-    let wall = 3.0 * s;
     let inner = Vec3::new(BASE, 0.5, BASE);
     let fluid_layer = ((BASE / s).round() * (0.5 * BASE / s).round()) as usize;
     let jelly_side = 0.2f32;
@@ -97,9 +90,7 @@ pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
     let fluid_layers = ((2.0 * particles as f64 / 3.0 / fluid_layer as f64).round() as usize).max(1);
     let jelly_layers = ((particles as f64 / 3.0 / jelly_layer as f64).round() as usize).max(1);
     let (hf, hd) = (fluid_layers as f32 * s, jelly_layers as f32 * s);
-    let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-    let mut tank = cuboid("tank", MatterState::Static, outer, Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), MaterialDesc::default());
-    tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
+    let tank = BodyDesc::open_tank(s, inner, 3);
     let water = MaterialDesc { density: 1000.0, viscosity: 1.0, ..MaterialDesc::default() };
     let jelly = MaterialDesc { density: 1000.0, viscosity: 3.0, young_modulus: 3.0e4, poisson_ratio: 0.3 };
     let fluid = cuboid("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);

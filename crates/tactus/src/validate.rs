@@ -8,7 +8,7 @@ use std::path::Path;
 
 use glam::Vec3;
 use tactus_core::{
-    build, step, BodyDesc, FillDesc, Inputs, MaterialDesc, MatterState, Model, SceneDesc, Shape, SolverDesc, State,
+    build, step, BodyDesc, Inputs, MaterialDesc, MatterState, Model, SceneDesc, Shape, SolverDesc, State,
     WorldDesc,
 };
 
@@ -86,7 +86,6 @@ impl SphereDrop {
     /// The scene for one medium. The medium sits on y = 0; walls and ground are three particles thick.
     pub fn scene(&self, medium: MatterState) -> SceneDesc {
         let s = self.spacing;
-        let wall = 3.0 * s;
         let size = self.block_size;
         let mut bodies = Vec::new();
         let mat = |density: f32, viscosity: f32| MaterialDesc { density, viscosity, ..MaterialDesc::default() };
@@ -94,16 +93,11 @@ impl SphereDrop {
         let half = |v: Vec3| Shape::Box { half_extents: v * 0.5 };
         match medium {
             MatterState::Fluid => {
-                let inner = Vec3::new(size.x, 4.0 * size.y, size.z);
-                let outer = inner + Vec3::new(2.0 * wall, wall, 2.0 * wall);
-                let mut tank = BodyDesc::new("tank", MatterState::Static, half(outer), Vec3::new(0.0, (inner.y - wall) * 0.5, 0.0), mat(1000.0, 0.0));
-                tank.fill = FillDesc { shell_thickness: Some(wall * 0.999), open_top: true };
-                bodies.push(tank);
+                bodies.push(BodyDesc::open_tank(s, Vec3::new(size.x, 4.0 * size.y, size.z), 3));
                 bodies.push(BodyDesc::new("medium", MatterState::Fluid, half(size), block_at, mat(self.fluid_density, self.fluid_viscosity)));
             }
             _ => {
-                let ground = Vec3::new(size.x + 0.4, wall, size.z + 0.4);
-                bodies.push(BodyDesc::new("ground", MatterState::Static, half(ground), Vec3::new(0.0, -wall * 0.5, 0.0), mat(1000.0, 0.0)));
+                bodies.push(BodyDesc::ground(s, size.x + 0.4, 3));
                 let m = if medium == MatterState::Rigid {
                     mat(self.rigid_density, 0.0)
                 } else {

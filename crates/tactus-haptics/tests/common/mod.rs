@@ -1,7 +1,7 @@
 //! Scene helpers for the closed-loop tests (after tactus-core's test helpers).
 #![allow(dead_code)]
 
-use glam::{DQuat, DVec3, Quat, Vec3};
+use glam::{DQuat, DVec3, Vec3};
 use tactus_core::*;
 use tactus_haptics::sim::{sim_limits, HandModel, Keyframe, SimDevice, Trajectory};
 use tactus_haptics::{HapticConfig, HapticReport, HapticSession};
@@ -11,18 +11,7 @@ pub fn world(spacing: f32) -> WorldDesc {
 }
 
 pub fn body(name: &str, state: MatterState, shape: Shape, position: Vec3) -> BodyDesc {
-    BodyDesc {
-        name: name.into(),
-        state,
-        shape,
-        fill: FillDesc::default(),
-        position,
-        rotation: Quat::IDENTITY,
-        velocity: Vec3::ZERO,
-        angular_velocity: Vec3::ZERO,
-        material: MaterialDesc::default(),
-        color: [0.5, 0.5, 0.5],
-    }
+    BodyDesc::new(name, state, shape, position, MaterialDesc::default())
 }
 
 pub fn cuboid(size: Vec3) -> Shape {
@@ -31,17 +20,12 @@ pub fn cuboid(size: Vec3) -> Shape {
 
 /// A static ground slab whose top face is at y = 0.
 pub fn ground(spacing: f32, width: f32, layers: u32) -> BodyDesc {
-    let t = spacing * layers as f32;
-    body("ground", MatterState::Static, cuboid(Vec3::new(width, t, width)), Vec3::new(0.0, -t * 0.5, 0.0))
+    BodyDesc::ground(spacing, width, layers)
 }
 
 /// An open-top static tank with inner size `inner`, walls `layers` thick, inner floor at y = 0.
 pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
-    let t = spacing * layers as f32;
-    let outer = inner + Vec3::new(2.0 * t, t, 2.0 * t);
-    let mut b = body("tank", MatterState::Static, cuboid(outer), Vec3::new(0.0, (inner.y - t) * 0.5, 0.0));
-    b.fill = FillDesc { shell_thickness: Some(t * 0.999), open_top: true };
-    b
+    BodyDesc::open_tank(spacing, inner, layers)
 }
 
 pub fn key(time: f64, position: DVec3, orientation: DQuat) -> Keyframe {

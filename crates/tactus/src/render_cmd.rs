@@ -305,8 +305,20 @@ pub fn render_command(
     Ok(())
 }
 
-/// [`render_command`] without the message: returns the report.
+/// [`render_command`] without the message: returns the report. The step loop runs on a rayon worker
+/// (`run::in_pool`).
 pub fn render_scene(
+    scene_path: &Path,
+    out: &Path,
+    duration: Option<f64>,
+    fps: f64,
+    size: (u32, u32),
+    camera: Option<&str>,
+) -> Result<RenderReport, String> {
+    crate::run::in_pool(|| render_scene_here(scene_path, out, duration, fps, size, camera))
+}
+
+fn render_scene_here(
     scene_path: &Path,
     out: &Path,
     duration: Option<f64>,

@@ -240,24 +240,8 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
-    let mut limits = TimeStepLimits { sound: cfl * s / c, elastic: None, viscous: None };
-    for body in &bodies {
-        let rho = body.material.density;
-        if body.state == MatterState::Deformable {
-            let (l, m) = body.lame;
-            let cp = ((l + 2.0 * m) / rho).sqrt();
-            let dt = cfl * s / cp;
-            if limits.elastic.as_ref().is_none_or(|(e, _)| dt < *e) {
-                limits.elastic = Some((dt, body.name.clone()));
-            }
-        }
-        if body.material.viscosity > 0.0 && body.state != MatterState::Static {
-            let dt = h * h * rho / (30.0 * body.material.viscosity);
-            if limits.viscous.as_ref().is_none_or(|(v, _)| dt < *v) {
-                limits.viscous = Some((dt, body.name.clone()));
-            }
-        }
-    }
+    let (elastic, viscous) = crate::model::material_limits(&bodies, h, s, cfl);
+    let limits = TimeStepLimits { sound: cfl * s / c, elastic, viscous };
     let stable = limits.largest_stable();
     let dt = match w.dt {
         Some(dt) if dt > stable * (1.0 + 1e-6) => {
@@ -299,6 +283,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         rest_number_density: kernel.lattice_sum(s),
         max_speed: w.solver.max_speed.unwrap_or(c),
         limits,
+        cfl,
         particle_body,
         mass,
         rest_density,

@@ -89,6 +89,28 @@ impl TimeStepLimits {
     }
 }
 
+/// The tightest elastic (P-wave CFL) and viscous time step limits over `bodies`, with the body that sets
+/// each: cfl · spacing / sqrt((λ + 2μ)/ρ) and h² ρ / (30 μ).
+pub(crate) fn material_limits(bodies: &[Body], h: f32, spacing: f32, cfl: f32) -> (Option<(f32, String)>, Option<(f32, String)>) {
+    let (mut elastic, mut viscous): (Option<(f32, String)>, Option<(f32, String)>) = (None, None);
+    for b in bodies {
+        let rho = b.material.density;
+        if b.state == MatterState::Deformable {
+            let dt = cfl * spacing / ((b.lame.0 + 2.0 * b.lame.1) / rho).sqrt();
+            if elastic.as_ref().is_none_or(|(e, _)| dt < *e) {
+                elastic = Some((dt, b.name.clone()));
+            }
+        }
+        if b.material.viscosity > 0.0 && b.state != MatterState::Static {
+            let dt = h * h * rho / (30.0 * b.material.viscosity);
+            if viscous.as_ref().is_none_or(|(v, _)| dt < *v) {
+                viscous = Some((dt, b.name.clone()));
+            }
+        }
+    }
+    (elastic, viscous)
+}
+
 /// The static part of a world.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -110,6 +132,8 @@ pub struct Model {
     /// Divergence bound on speed, m/s.
     pub max_speed: f32,
     pub limits: TimeStepLimits,
+    /// Courant number the limits were computed with.
+    pub cfl: f32,
 
     // Per particle (index = particle).
     pub particle_body: Vec<u32>,
@@ -146,6 +170,68 @@ pub struct Model {
 }
 
 impl Model {
+    /// Change a body's viscosity μ (Pa·s) between steps (interactive tuning). Refused, leaving the model
+    /// as it was, when μ is negative or not finite, or when the fixed dt would exceed the viscous limit
+    /// h² ρ / (30 μ).
+    pub fn set_viscosity(&mut self, body: usize, mu: f32) -> Result<(), String> {
+        let b = self.bodies.get(body).ok_or_else(|| format!("no body #{body}"))?;
+        if !(mu.is_finite() && mu >= 0.0) {
+            return Err(format!("viscosity must be a non-negative number of Pa·s, got {mu}"));
+        }
+        let h = self.kernel.h;
+        if mu > 0.0 && b.state != MatterState::Static {
+            let limit = h * h * b.material.density / (30.0 * mu);
+            if self.dt > limit {
+                return Err(format!(
+                    "viscosity {mu} Pa·s of body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
+                    b.name, self.dt
+                ));
+            }
+        }
+        let range = b.particles.clone();
+        self.bodies[body].material.viscosity = mu;
+        self.viscosity[range].fill(mu);
+        self.update_limits();
+        Ok(())
+    }
+
+    /// Change a deformable body's Young's modulus (Pa) and Poisson ratio between steps. Refused, leaving
+    /// the model as it was, for a body that is not deformable, values out of range (E > 0, 0 ≤ ν < 0.5),
+    /// or when the fixed dt would exceed the elastic limit cfl · spacing / sqrt((λ + 2μ)/ρ).
+    pub fn set_elasticity(&mut self, body: usize, young_modulus: f32, poisson_ratio: f32) -> Result<(), String> {
+        let b = self.bodies.get(body).ok_or_else(|| format!("no body #{body}"))?;
+        if b.state != MatterState::Deformable {
+            return Err(format!("body \"{}\" is {}, not deformable", b.name, b.state.name()));
+        }
+        if !(young_modulus.is_finite() && young_modulus > 0.0) {
+            return Err(format!("Young's modulus must be a positive number of Pa, got {young_modulus}"));
+        }
+        if !(poisson_ratio.is_finite() && (0.0..0.5).contains(&poisson_ratio)) {
+            return Err(format!("Poisson ratio must be in [0, 0.5), got {poisson_ratio}"));
+        }
+        let (lambda, mu) = crate::build::lame(young_modulus, poisson_ratio);
+        let limit = self.cfl * self.spacing / ((lambda + 2.0 * mu) / b.material.density).sqrt();
+        if self.dt > limit {
+            return Err(format!(
+                "E = {young_modulus} Pa, ν = {poisson_ratio} for body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
+                b.name, self.dt
+            ));
+        }
+        let b = &mut self.bodies[body];
+        b.material.young_modulus = young_modulus;
+        b.material.poisson_ratio = poisson_ratio;
+        b.lame = (lambda, mu);
+        self.update_limits();
+        Ok(())
+    }
+
+    /// Recompute the elastic and viscous time step limits from the bodies' current materials.
+    fn update_limits(&mut self) {
+        let (elastic, viscous) = material_limits(&self.bodies, self.kernel.h, self.spacing, self.cfl);
+        self.limits.elastic = elastic;
+        self.limits.viscous = viscous;
+    }
+
     pub fn particle_count(&self) -> usize {
         self.particle_body.len()
     }

@@ -241,3 +241,41 @@ fn too_large_dt_is_refused_with_the_stable_limit() {
     w.dt = Some(expect);
     assert!(build(&SceneDesc { world: w, bodies: vec![stiff] }).is_ok());
 }
+
+/// Materials can be changed between steps (viewer sliders): the elastic force scales with E, and values
+/// the fixed time step cannot carry are refused without touching the model.
+#[test]
+fn materials_change_between_steps_within_the_stability_limits() {
+    let mut w = world(0.02);
+    w.gravity = Vec3::ZERO;
+    w.dt = Some(5.0e-4);
+    let (mut model, mut state) = build(&SceneDesc { world: w, bodies: vec![jelly(2.0e4)] }).unwrap();
+    let range = model.bodies[0].particles.clone();
+    let stretch = |model: &Model, state: &mut State| {
+        for i in range.clone() {
+            state.position[i] = model.rest_position[i] * Vec3::new(1.01, 1.0, 1.0);
+        }
+        step::compute_forces(model, state);
+        max_force(state, range.clone())
+    };
+    let f1 = stretch(&model, &mut state);
+    model.set_elasticity(0, 4.0e4, 0.3).unwrap();
+    let f2 = stretch(&model, &mut state);
+    assert!((f2 / f1 - 2.0).abs() < 1e-3, "twice the modulus, twice the force: {f1} -> {f2}");
+    // Too stiff for the world's dt, or out of range: refused, nothing changes.
+    let err = model.set_elasticity(0, 1.0e9, 0.3).unwrap_err();
+    assert!(err.contains("needs dt"), "{err}");
+    assert!(model.set_elasticity(0, 4.0e4, 0.5).is_err());
+    assert_eq!(model.bodies[0].material.young_modulus, 4.0e4);
+    // Viscosity: set on every particle of the body; an unstable value is refused.
+    model.set_viscosity(0, 3.0).unwrap();
+    assert!(model.viscosity[range.clone()].iter().all(|&m| m == 3.0));
+    assert!(model.set_viscosity(0, 1.0e6).unwrap_err().contains("needs dt"));
+    assert!(model.set_viscosity(0, -1.0).is_err());
+    assert!(model.viscosity[range].iter().all(|&m| m == 3.0));
+    // The reported limits follow the materials.
+    let (l, m) = tactus_core::build::lame(4.0e4, 0.3);
+    let expect = 0.4 * 0.02 / ((l + 2.0 * m) / 1000.0f32).sqrt();
+    assert!((model.limits.elastic.as_ref().unwrap().0 - expect).abs() < 1e-9);
+    assert!((model.limits.viscous.as_ref().unwrap().0 - 0.04f32 * 0.04 * 1000.0 / 90.0).abs() < 1e-6);
+}

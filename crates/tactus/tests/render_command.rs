@@ -1,7 +1,8 @@
 //! `tactus render` end to end: a small scene simulated and rendered headless (needs a Vulkan driver; on a
 //! machine without a GPU, Mesa's lavapipe from `mesa-vulkan-drivers`).
 
-use std::path::PathBuf;
+mod common;
+use common::{tactus, temp_dir};
 
 use tactus::render_cmd::render_scene;
 
@@ -27,13 +28,6 @@ position = [0.0, 0.08, 0.0]
 color = [0.2, 0.4, 0.9]
 material = { density = 1000.0, viscosity = 0.05 }
 "#;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tactus-render-cmd-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 #[test]
 fn render_writes_numbered_frames_and_a_preview() {
@@ -95,7 +89,7 @@ fn the_render_subcommand_writes_frames() {
     let scene = dir.join("drop.toml");
     std::fs::write(&scene, SCENE).unwrap();
     let out = dir.join("out");
-    let result = std::process::Command::new(env!("CARGO_BIN_EXE_tactus"))
+    let result = tactus()
         .arg("render")
         .arg(&scene)
         .arg("--out")
@@ -109,7 +103,7 @@ fn the_render_subcommand_writes_frames() {
         assert_eq!((img.width(), img.height()), (48, 32));
     }
     assert!(String::from_utf8_lossy(&result.stderr).contains("rendered 3 frames"));
-    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_tactus"))
+    let bad = tactus()
         .args(["render", "x.toml", "--out", "o", "--size", "12"])
         .output()
         .unwrap();

@@ -1,19 +1,8 @@
 //! `tactus run` end to end: outputs exist, parse, and say what happened; divergence is reported by body
 //! and step and never reaches the files as NaN.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn tactus() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tactus"))
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tactus-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{tactus, temp_dir, write};
 
 const SCENE: &str = r#"
 [world]
@@ -39,12 +28,6 @@ shape = { type = "sphere", radius = 0.06 }
 position = [0, 0.1, 0]
 material = { density = 800 }
 "#;
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 #[test]
 fn run_writes_forces_summary_and_frames() {

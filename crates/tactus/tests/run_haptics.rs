@@ -1,19 +1,9 @@
 //! `tactus run` with haptics: the simulated user by default when the scene has `[haptics]`, other
 //! devices with `--device`; haptics.csv and summary.json's `haptics` say what the loop did.
 
+mod common;
+use common::{summary, tactus, temp_dir};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn tactus() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_tactus"))
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tactus-haptics-run-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 const SCENE: &str = r#"
 [world]
@@ -52,13 +42,7 @@ position = [0, 0.03, 0]
 "#;
 
 fn scene(dir: &Path, text: &str) -> PathBuf {
-    let p = dir.join("probe.toml");
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn summary(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    common::write(dir, "probe.toml", text)
 }
 
 #[test]

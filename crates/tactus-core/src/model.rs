@@ -178,9 +178,8 @@ impl Model {
         if !(mu.is_finite() && mu >= 0.0) {
             return Err(format!("viscosity must be a non-negative number of Pa·s, got {mu}"));
         }
-        let h = self.kernel.h;
         if mu > 0.0 && b.state != MatterState::Static {
-            let limit = h * h * b.material.density / (30.0 * mu);
+            let limit = self.kernel.h * self.kernel.h * b.material.density / (30.0 * mu);
             if self.dt > limit {
                 return Err(format!(
                     "viscosity {mu} Pa·s of body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
@@ -223,6 +222,29 @@ impl Model {
         b.lame = (lambda, mu);
         self.update_limits();
         Ok(())
+    }
+
+    /// The largest viscosity (Pa·s) body `body` may take at the fixed dt: μ ≤ h² ρ / (30 dt), the
+    /// explicit limit of eq. 3 (infinite for static bodies, whose viscosity only enters their contacts).
+    pub fn max_stable_viscosity(&self, body: usize) -> f32 {
+        match self.bodies.get(body) {
+            Some(b) if b.state != MatterState::Static => self.kernel.h * self.kernel.h * b.material.density / (30.0 * self.dt),
+            Some(_) => f32::INFINITY,
+            None => 0.0,
+        }
+    }
+
+    /// The largest Young's modulus (Pa) deformable body `body` may take with Poisson ratio `nu` at the
+    /// fixed dt: the P-wave CFL limit dt ≤ cfl · spacing / sqrt((λ + 2μ)/ρ) solved for E, with
+    /// λ + 2μ = E (1 − ν) / ((1 + ν)(1 − 2ν)). Zero for bodies that are not deformable.
+    pub fn max_stable_young_modulus(&self, body: usize, nu: f32) -> f32 {
+        match self.bodies.get(body) {
+            Some(b) if b.state == MatterState::Deformable && (0.0..0.5).contains(&nu) => {
+                let c = self.cfl * self.spacing / self.dt;
+                b.material.density * c * c * (1.0 + nu) * (1.0 - 2.0 * nu) / (1.0 - nu)
+            }
+            _ => 0.0,
+        }
     }
 
     /// Recompute the elastic and viscous time step limits from the bodies' current materials.

@@ -278,4 +278,12 @@ fn materials_change_between_steps_within_the_stability_limits() {
     let expect = 0.4 * 0.02 / ((l + 2.0 * m) / 1000.0f32).sqrt();
     assert!((model.limits.elastic.as_ref().unwrap().0 - expect).abs() < 1e-9);
     assert!((model.limits.viscous.as_ref().unwrap().0 - 0.04f32 * 0.04 * 1000.0 / 90.0).abs() < 1e-6);
+    // The largest stable values (what the viewer's sliders offer) sit exactly on the edge of what the
+    // setters accept.
+    let e_max = model.max_stable_young_modulus(0, 0.3);
+    model.set_elasticity(0, e_max * 0.999, 0.3).unwrap();
+    assert!(model.set_elasticity(0, e_max * 1.001, 0.3).is_err());
+    let mu_max = model.max_stable_viscosity(0);
+    model.set_viscosity(0, mu_max * 0.999).unwrap();
+    assert!(model.set_viscosity(0, mu_max * 1.001).is_err());
 }

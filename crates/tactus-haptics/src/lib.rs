@@ -1,7 +1,7 @@
 //! tactus-haptics: 6-DoF haptic rendering with an SPH proxy (paper section 4.1).
 //!
 //! A rigid body of the scene is the proxy. A 6-DoF virtual coupling ([`coupling`]) joins it to a
-//! device ([`device::Device`]: the simulated user [`sim`], the network device [`udp`], or a vendor SDK
+//! device ([`device::Device`]: the simulated user [`sim`], the mouse [`pointer`], the network device [`udp`], or a vendor SDK
 //! loaded at run time, [`vendors`]). A haptic loop at 1 kHz ([`haptic_loop`]) computes the coupling from
 //! the newest proxy state, filters it for safety ([`safety`]), watches its passivity ([`passivity`]) and
 //! sends the opposite wrench to the device; the simulation applies the same coupling to the proxy each
@@ -14,6 +14,8 @@ pub mod device;
 #[path = "loop.rs"]
 pub mod haptic_loop;
 pub mod passivity;
+pub mod pointer;
+pub mod priority;
 pub mod report;
 pub mod safety;
 pub mod setup;
@@ -26,4 +28,5 @@ pub use coupling::{CouplingGains, GainOverrides, Workspace};
 pub use device::{Device, DeviceError, DeviceLimits, DeviceSpec, DeviceState, LimitOverrides, Pose, Twist, Wrench};
 pub use haptic_loop::{install_ctrlc_handler, interrupted, HapticConfig, HapticCore, HapticError, HapticReport, HapticSession, Mode};
 pub use report::{write_csv, HapticStats, LogRow};
+pub use pointer::{PointerDevice, PointerTarget};
 pub use safety::SafetyConfig;

@@ -201,6 +201,9 @@ pub struct HapticCore {
     max_torque: f64,
     last_pose: Pose,
     closed: bool,
+    /// Scheduling of the haptic thread (`fifo`, `nice`, `normal`; `lockstep` when ticked by the
+    /// simulation).
+    priority: &'static str,
 }
 
 impl HapticCore {
@@ -422,6 +425,7 @@ impl HapticSession {
             max_torque: 0.0,
             last_pose: initial.pose,
             closed: false,
+            priority: "lockstep",
         });
         let runner = match mode {
             Mode::Lockstep => {
@@ -481,6 +485,17 @@ impl HapticSession {
     /// The newest device sample (world frame) with what was sent to the device.
     pub fn device_sample(&mut self) -> DeviceSample {
         self.device_in.read().1
+    }
+
+    /// The newest device sample and the number of haptic ticks that published one so far (the loop's
+    /// rate is its growth over time).
+    pub fn device_ticks(&mut self) -> (u64, DeviceSample) {
+        self.device_in.read()
+    }
+
+    /// The name of the device (`mouse`, `udp`, `dhd`, ...).
+    pub fn device_name(&self) -> &str {
+        &self.device_name
     }
 
     /// The coupling wrench on the proxy from the newest device state and the proxy's current state,
@@ -591,6 +606,7 @@ impl HapticSession {
         };
         core.shutdown();
         stats.ticks = core.ticks;
+        stats.thread_priority = core.priority.to_string();
         stats.set_periods(&core.periods.to_vec(), core.first_tick.unwrap_or(0.0), core.last_tick.unwrap_or(0.0));
         let c = core.safety.counters;
         stats.watchdog_trips = c.watchdog_trips;
@@ -624,6 +640,7 @@ impl Drop for HapticSession {
 /// late by more than a period it skips ahead rather than bursting.
 fn spawn_haptic_thread(mut core: Box<HapticCore>, stop: Arc<AtomicBool>, epoch: Instant, period: f64) -> std::io::Result<JoinHandle<Box<HapticCore>>> {
     std::thread::Builder::new().name("tactus-haptic".into()).spawn(move || {
+        core.priority = crate::priority::raise_current_thread();
         let mut next = 0.0f64;
         while !stop.load(Ordering::Relaxed) {
             let now = epoch.elapsed().as_secs_f64();

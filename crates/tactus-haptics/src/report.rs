@@ -55,6 +55,9 @@ pub struct HapticStats {
     pub device: String,
     /// `realtime` (haptic thread on the wall clock) or `lockstep` (ticked on simulated time).
     pub mode: String,
+    /// Scheduling of the haptic thread: `fifo` (real-time), `nice` (raised time-sharing priority),
+    /// `normal`, or `lockstep`.
+    pub thread_priority: String,
     pub proxy: String,
     pub rate_hz: f64,
     pub achieved_rate_hz: f64,
@@ -111,8 +114,8 @@ impl HapticStats {
     pub fn summary_lines(&self) -> Vec<String> {
         let mut v = vec![
             format!(
-                "haptics: device {} ({}), proxy \"{}\": {} ticks at {:.1} Hz (nominal {:.0} Hz)",
-                self.device, self.mode, self.proxy, self.ticks, self.achieved_rate_hz, self.rate_hz
+                "haptics: device {} ({}, {} priority), proxy \"{}\": {} ticks at {:.1} Hz (nominal {:.0} Hz)",
+                self.device, self.mode, self.thread_priority, self.proxy, self.ticks, self.achieved_rate_hz, self.rate_hz
             ),
             format!(
                 "  period p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} deadline misses; {} watchdog trips",

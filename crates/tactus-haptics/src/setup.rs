@@ -10,6 +10,7 @@ use crate::coupling::{GainOverrides, Workspace};
 use crate::device::{Device, DeviceSpec, LimitOverrides, Pose};
 use crate::haptic_loop::{HapticConfig, HapticError, HapticSession, Mode};
 use crate::safety::SafetyConfig;
+use crate::pointer::{PointerDevice, PointerTarget};
 use crate::sim::{sim_limits, HandModel, Keyframe, SimDevice, Trajectory};
 use crate::udp::{UdpConfig, UdpDevice};
 use crate::vendors::dhd::{DhdConfig, DhdDevice};
@@ -51,15 +52,36 @@ fn only_rigid_body(model: &Model) -> Result<String, HapticError> {
     }
 }
 
+/// The haptic settings of a scene: its `[haptics]` table, or the defaults for its only rigid body.
+pub fn scene_config(model: &Model, desc: Option<&HapticsDesc>) -> Result<HapticConfig, HapticError> {
+    match desc {
+        Some(d) => Ok(config_from_desc(d)),
+        None => Ok(HapticConfig::new(&only_rigid_body(model)?)),
+    }
+}
+
+/// A real-time session in which the mouse drives the proxy ([`PointerDevice`], world coordinates:
+/// workspace scale 1, offset 0, whatever the scene's table says). `target` is set to the proxy's
+/// current pose first, so the session starts with zero coupling force. No per-tick log is kept (a
+/// viewer runs for as long as the user likes).
+pub fn open_pointer(model: &Model, state: &State, desc: Option<&HapticsDesc>, target: &PointerTarget) -> Result<HapticSession, HapticError> {
+    let mut config = scene_config(model, desc)?;
+    config.workspace_scale = 1.0;
+    config.workspace_offset = Some(DVec3::ZERO);
+    config.log = false;
+    let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
+    let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
+    let rs = &state.rigids[k];
+    target.set(Pose { position: rs.position, orientation: rs.orientation });
+    HapticSession::new(model, state, &config, Box::new(PointerDevice::new(target.clone())), Mode::RealTime)
+}
+
 /// Opens the device of `spec` and starts a session for the scene's haptics (or, without a table, for
 /// its only rigid body with the defaults). The simulated user follows the table's keyframes (world
 /// frame, mapped into device space by the workspace; offset 0 unless given), or holds the proxy's
 /// initial pose when there are none.
 pub fn open(model: &Model, state: &State, desc: Option<&HapticsDesc>, spec: &DeviceSpec) -> Result<HapticSession, HapticError> {
-    let mut config = match desc {
-        Some(d) => config_from_desc(d),
-        None => HapticConfig::new(&only_rigid_body(model)?),
-    };
+    let mut config = scene_config(model, desc)?;
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
     let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];

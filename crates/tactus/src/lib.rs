@@ -8,3 +8,4 @@ pub mod peer_salva;
 pub mod render_cmd;
 pub mod run;
 pub mod validate;
+pub mod view;

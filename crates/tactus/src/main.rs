@@ -119,6 +119,33 @@ enum Command {
         #[arg(long)]
         camera: Option<String>,
     },
+    /// Open a window on a scene: orbit, pan and zoom; pause, step and reset; live rates, force and
+    /// torque plots and material sliders; the mouse (or --device) drives the haptic proxy.
+    View {
+        /// Scene file (TOML, see docs/scenes.md).
+        scene: PathBuf,
+        /// Haptic device driving the proxy instead of the mouse (as for `tactus run --device`).
+        #[arg(long)]
+        device: Option<String>,
+        /// The rigid body the mouse or device drives (default: the scene's [haptics] proxy).
+        #[arg(long)]
+        proxy: Option<String>,
+        /// Window size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720", value_parser = tactus::render_cmd::parse_size)]
+        size: (u32, u32),
+        /// Camera as ex,ey,ez,tx,ty,tz[,fov_deg] (m, degrees); default: frames the whole scene.
+        #[arg(long)]
+        camera: Option<String>,
+        /// Start paused.
+        #[arg(long)]
+        paused: bool,
+        /// Close after this many seconds (for scripts and tests).
+        #[arg(long)]
+        exit_after: Option<f64>,
+        /// When closing, save the window's last frame as PNG.
+        #[arg(long)]
+        screenshot: Option<PathBuf>,
+    },
     /// The main job on defaults: the sphere-drop experiment of Figure 3 into ./out/.
     Demo,
 }
@@ -263,6 +290,31 @@ fn peer_salva(results: &[tactus::bench::CaseResult], spacing: f32, blocks: usize
     Ok(peers)
 }
 
+fn view(scene: PathBuf, opts: tactus::view::ViewOptions) -> Result<bool, String> {
+    if let Some(s) = opts.exit_after {
+        if !(s.is_finite() && s >= 0.0) {
+            return Err(format!("--exit-after must be a non-negative number of seconds, got {s}"));
+        }
+    }
+    let scene = tactus_scene::load(&scene).map_err(|e| e.to_string())?;
+    #[cfg(not(feature = "viewer"))]
+    {
+        let _ = scene;
+        return Err("tactus was built without the `viewer` feature; rebuild with default features".into());
+    }
+    #[cfg(feature = "viewer")]
+    let r = tactus::view::window::view(scene, &opts)?;
+    let t = r.totals;
+    println!(
+        "view: {} frames ({:.1} ms mean) on {}; {} simulation steps, {} haptic ticks, {} resets",
+        r.frames, r.mean_frame_ms, r.adapter, t.steps, t.haptic_ticks, t.resets
+    );
+    if let Some(p) = r.screenshot {
+        println!("screenshot: {}", p.display());
+    }
+    Ok(true)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -298,6 +350,9 @@ fn main() -> ExitCode {
         }
         Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, render: false } => {
             bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer)
+        }
+        Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot } => {
+            view(scene, tactus::view::ViewOptions { device, proxy, size, camera, paused, exit_after, screenshot })
         }
         Command::Demo => {
             let out = PathBuf::from("out");

@@ -57,6 +57,27 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+/// The camera of `--camera SPEC` (`"ex,ey,ez,tx,ty,tz[,fov_deg]"`), or by default one that frames all
+/// particles of `state`, seen from the front, right and above, raised as far as needed to look over
+/// static bodies such as tank walls at the moving ones.
+pub fn scene_camera(model: &Model, state: &State, aspect: f32, spec: Option<&str>) -> Result<Camera, String> {
+    let (lo, hi) = particle_bounds(&state.position);
+    match spec {
+        Some(spec) => Camera::parse(spec, (hi - lo).length() * 0.5),
+        None => {
+            let (mut focus, mut occluders) = (Vec::new(), Vec::new());
+            for (p, &b) in state.position.iter().zip(&model.particle_body) {
+                if model.bodies[b as usize].state == MatterState::Static {
+                    occluders.push(*p);
+                } else {
+                    focus.push(*p);
+                }
+            }
+            Ok(Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.spacing * 0.5))
+        }
+    }
+}
+
 /// Renders frames of a running simulation at a fixed frame rate of simulated time into `DIR/frame_NNNNN.png`,
 /// then an animated preview of them.
 pub struct FrameRecorder {
@@ -88,23 +109,7 @@ impl FrameRecorder {
         if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
             return Err(format!("--fps must be in (0, 1000], got {fps}"));
         }
-        let (lo, hi) = particle_bounds(&state.position);
-        let camera = match camera {
-            Some(spec) => Camera::parse(spec, (hi - lo).length() * 0.5)?,
-            None => {
-                // Frame everything; look over static walls into what moves.
-                let (mut focus, mut occluders) = (Vec::new(), Vec::new());
-                for (p, &b) in state.position.iter().zip(&model.particle_body) {
-                    if model.bodies[b as usize].state == MatterState::Static {
-                        occluders.push(*p);
-                    } else {
-                        focus.push(*p);
-                    }
-                }
-                let aspect = size.0 as f32 / size.1 as f32;
-                Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.spacing * 0.5)
-            }
-        };
+        let camera = scene_camera(model, state, size.0 as f32 / size.1 as f32, camera)?;
         let renderer = Renderer::new_headless(size.0, size.1).map_err(|e| e.to_string())?;
         std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let ffmpeg = ffmpeg_available();

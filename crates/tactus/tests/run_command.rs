@@ -119,3 +119,23 @@ fn run_with_render_writes_frames_beside_the_data() {
     assert!(out.join("render/preview.gif").exists() || out.join("render/preview.mp4").exists());
     assert!(out.join("forces.csv").exists() && out.join("summary.json").exists());
 }
+
+/// Every example scene in `scenes/` loads, builds and takes steps without diverging (the README and
+/// the docs point users at them).
+#[test]
+fn every_example_scene_loads_builds_and_steps() {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+    names.sort();
+    assert!(names.len() >= 5, "{names:?}");
+    for path in names {
+        let scene = tactus_scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let (model, mut state) = scene.build().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if let Some(h) = &scene.haptics {
+            assert!(model.body_index(&h.proxy).is_some(), "{}: proxy {}", path.display(), h.proxy);
+        }
+        for _ in 0..20 {
+            tactus_core::step(&model, &mut state, &tactus_core::Inputs::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+    }
+}

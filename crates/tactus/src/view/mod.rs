@@ -1,0 +1,50 @@
+//! `tactus view SCENE`: the interactive viewer (paper section 4.2 on screen, section 4.1 in the hand).
+//!
+//! Three threads: the window ([`window`], main thread: events, rendering, the egui panel), the
+//! simulation ([`session`]: steps in real time, obeys pause, step, reset and material changes) and the
+//! haptic loop (tactus-haptics, 1 kHz). Without `--device` the mouse is a 6-DoF pseudo-device
+//! ([`tactus_haptics::PointerDevice`]) whose target follows the gestures of [`gesture`], coupled to the
+//! proxy by the same virtual coupling as a real device.
+//!
+//! [`session`] and [`gesture`] need no window and are always built; the window needs the `viewer`
+//! feature (on by default).
+
+pub mod gesture;
+#[cfg(feature = "viewer")]
+pub mod panel;
+pub mod session;
+#[cfg(feature = "viewer")]
+pub mod window;
+
+use std::path::PathBuf;
+
+use session::SimTotals;
+
+/// Options of `tactus view`.
+#[derive(Clone, Debug)]
+pub struct ViewOptions {
+    /// `--device`: a real or network device drives the proxy; None: the mouse does (when there is a proxy).
+    pub device: Option<String>,
+    /// `--proxy`: the rigid body the mouse or device drives (default: the scene's `[haptics]` proxy).
+    pub proxy: Option<String>,
+    /// Inner size of the window, pixels.
+    pub size: (u32, u32),
+    pub camera: Option<String>,
+    /// Start paused.
+    pub paused: bool,
+    /// Close after this many wall seconds (with `screenshot`: the last frame is saved first).
+    pub exit_after: Option<f64>,
+    /// Save the window's last frame (scene and panel, as presented) as PNG.
+    pub screenshot: Option<PathBuf>,
+}
+
+/// What a closed viewer reports.
+#[derive(Clone, Debug)]
+pub struct ViewReport {
+    pub frames: u64,
+    pub mean_frame_ms: f64,
+    pub totals: SimTotals,
+    pub adapter: String,
+    pub screenshot: Option<PathBuf>,
+}
+

@@ -1,0 +1,565 @@
+//! The simulation thread of `tactus view`: steps the world in real time, drives the haptic session,
+//! obeys the window's commands (pause, single step, reset, material changes) and publishes snapshots
+//! for the window to draw.
+//!
+//! The two sides share only a [`Snapshot`] behind a mutex, and the simulation thread only ever
+//! `try_lock`s it: when the window holds it (copying positions for a frame), the publication is
+//! skipped and the step loop goes on. A slow frame therefore never slows the simulation, and the
+//! haptic loop runs on its own thread (tactus-haptics) and waits on neither.
+
+use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+use tactus_core::{step, Inputs, MatterState, Model, State};
+use tactus_haptics::{DeviceSpec, HapticSession, PointerTarget, Pose, Wrench};
+
+/// What the window asks of the simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// Pause (true) or run (false).
+    Pause(bool),
+    /// One step (while paused).
+    Step,
+    /// Rebuild the world from the scene file's description (materials back to the file's values).
+    Reset,
+    SetViscosity { body: usize, viscosity: f32 },
+    SetYoungModulus { body: usize, young_modulus: f32 },
+    Quit,
+}
+
+/// Who drives the proxy.
+#[derive(Clone, Debug)]
+pub enum ProxyDriver {
+    /// No proxy: the scene is only watched.
+    None,
+    /// The mouse, through a [`PointerTarget`] the window moves.
+    Pointer(PointerTarget),
+    /// A device from `--device`.
+    Device(DeviceSpec),
+}
+
+/// One body's material as the panel shows it, with the stable ranges at the world's dt.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyMaterial {
+    pub name: String,
+    pub state: MatterState,
+    pub particles: usize,
+    pub viscosity: f32,
+    pub max_viscosity: f32,
+    pub young_modulus: f32,
+    pub poisson_ratio: f32,
+    pub max_young_modulus: f32,
+}
+
+/// The proxy as the panel shows it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ProxyView {
+    pub body: usize,
+    pub pose: Pose,
+    /// Where the device (or the mouse's handle) holds it, world frame.
+    pub device_pose: Pose,
+    /// The wrench the user feels (sent to the device), N and N·m.
+    pub felt: Wrench,
+}
+
+/// One sample of the felt wrench for the panel's plots.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WrenchSample {
+    pub time: f64,
+    pub force: Vec3,
+    pub torque: Vec3,
+}
+
+/// Samples of the felt wrench kept for the plots (about 4 s at one per 1 ms step).
+pub const HISTORY: usize = 4096;
+
+/// A fixed-capacity ring of the newest samples (no allocation once full).
+#[derive(Clone, Debug, Default)]
+pub struct History {
+    samples: Vec<WrenchSample>,
+    next: usize,
+}
+
+impl History {
+    pub fn push(&mut self, s: WrenchSample) {
+        if self.samples.len() < HISTORY {
+            self.samples.push(s);
+        } else {
+            self.samples[self.next] = s;
+        }
+        self.next = (self.next + 1) % HISTORY;
+    }
+
+    pub fn clear(&mut self) {
+        self.samples.clear();
+        self.next = 0;
+    }
+
+    /// Samples oldest first.
+    pub fn iter(&self) -> impl Iterator<Item = &WrenchSample> {
+        let (a, b) = if self.samples.len() < HISTORY { (&self.samples[..], &self.samples[..0]) } else { (&self.samples[self.next..], &self.samples[..self.next]) };
+        a.iter().chain(b.iter())
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// Copies `other` into `self`, reusing the storage.
+    pub fn copy_from(&mut self, other: &History) {
+        self.samples.clear();
+        self.samples.extend_from_slice(&other.samples);
+        self.next = other.next;
+    }
+}
+
+/// What the simulation publishes for the window.
+#[derive(Clone, Debug, Default)]
+pub struct Snapshot {
+    /// Incremented at every reset (the window re-reads the materials then).
+    pub generation: u64,
+    /// Incremented at every publication.
+    pub serial: u64,
+    pub positions: Vec<Vec3>,
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub paused: bool,
+    /// Measured over the last half second of running.
+    pub steps_per_second: f64,
+    pub real_time_factor: f64,
+    /// Haptic ticks per second over the last half second; 0 without haptics.
+    pub haptic_rate_hz: f64,
+    pub haptic_ticks: u64,
+    pub device: Option<String>,
+    pub proxy: Option<ProxyView>,
+    pub materials: Vec<BodyMaterial>,
+    /// Particles per state: fluid, deformable, rigid, static.
+    pub counts: [usize; 4],
+    /// Why the simulation stopped (divergence, device error); it stays paused until a reset.
+    pub error: Option<String>,
+    /// The answer to the last material change that was refused.
+    pub refused: Option<String>,
+    pub history: History,
+}
+
+/// The window's end of the simulation thread.
+pub struct SimHandle {
+    commands: Sender<Command>,
+    pub snapshot: Arc<Mutex<Snapshot>>,
+    thread: Option<JoinHandle<SimTotals>>,
+}
+
+/// Totals over the whole session, for the viewer's last line.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimTotals {
+    pub steps: u64,
+    pub haptic_ticks: u64,
+    pub resets: u64,
+}
+
+impl SimHandle {
+    pub fn send(&self, c: Command) {
+        // The thread only goes away after Quit or when it failed to start a session; either way there is
+        // nobody left to obey.
+        let _ = self.commands.send(c);
+    }
+
+    /// Stops the thread (the haptic session sends zero wrench and closes the device) and returns the
+    /// totals.
+    pub fn stop(mut self) -> SimTotals {
+        self.stop_inner()
+    }
+
+    fn stop_inner(&mut self) -> SimTotals {
+        let _ = self.commands.send(Command::Quit);
+        self.thread.take().and_then(|t| t.join().ok()).unwrap_or_default()
+    }
+}
+
+impl Drop for SimHandle {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            self.stop_inner();
+        }
+    }
+}
+
+/// Publish at most this often while running (the window draws no faster anyway).
+const PUBLISH_EVERY: Duration = Duration::from_millis(15);
+/// Rates are measured over windows this long.
+const RATE_WINDOW: Duration = Duration::from_millis(500);
+/// Behind real time by more than this, the clock is re-anchored instead of catching up.
+const MAX_LAG: f64 = 0.05;
+
+/// Starts the simulation thread for `scene`, paused or running. The world is built (and the haptic
+/// session opened) before this returns, so a bad scene or device is reported here.
+pub fn spawn(scene: tactus_scene::Scene, driver: ProxyDriver, proxy: Option<String>, start_paused: bool) -> Result<SimHandle, String> {
+    let (tx, rx) = channel();
+    let snapshot = Arc::new(Mutex::new(Snapshot::default()));
+    let shared = snapshot.clone();
+    let (ready_tx, ready_rx) = channel::<Result<(), String>>();
+    // A real-time haptic thread gets a core of its own, as in `tactus run --device`.
+    let threads = match driver {
+        ProxyDriver::None => rayon::current_num_threads(),
+        _ => rayon::current_num_threads().saturating_sub(1).max(1),
+    };
+    let thread = std::thread::Builder::new()
+        .name("tactus-sim".into())
+        .spawn(move || {
+            let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                Ok(p) => p,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(format!("cannot start the simulation threads: {e}")));
+                    return SimTotals::default();
+                }
+            };
+            pool.install(|| {
+                let mut sim = match Sim::new(scene, driver, proxy, start_paused, shared) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return SimTotals::default();
+                    }
+                };
+                let _ = ready_tx.send(Ok(()));
+                sim.run(rx)
+            })
+        })
+        .map_err(|e| format!("cannot start the simulation thread: {e}"))?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(SimHandle { commands: tx, snapshot, thread: Some(thread) }),
+        Ok(Err(e)) => {
+            let _ = thread.join();
+            Err(e)
+        }
+        Err(_) => {
+            let _ = thread.join();
+            Err("the simulation thread stopped while starting".into())
+        }
+    }
+}
+
+/// The state of the simulation thread.
+struct Sim {
+    scene: tactus_scene::Scene,
+    driver: ProxyDriver,
+    proxy_name: Option<String>,
+    model: Model,
+    state: State,
+    haptics: Option<HapticSession>,
+    inputs: Inputs,
+    shared: Arc<Mutex<Snapshot>>,
+    paused: bool,
+    error: Option<String>,
+    refused: Option<String>,
+    generation: u64,
+    serial: u64,
+    history: History,
+    /// Real-time anchor: the wall instant that corresponds to simulated time `anchor_sim`.
+    anchor_wall: Instant,
+    anchor_sim: f64,
+    last_publish: Instant,
+    /// Start of the current rate window: wall instant, step, sim time, haptic ticks.
+    window: (Instant, u64, f64, u64),
+    steps_per_second: f64,
+    real_time_factor: f64,
+    haptic_rate_hz: f64,
+    haptic_ticks: u64,
+    totals: SimTotals,
+    proxy_view: Option<ProxyView>,
+}
+
+impl Sim {
+    fn new(scene: tactus_scene::Scene, driver: ProxyDriver, proxy_name: Option<String>, paused: bool, shared: Arc<Mutex<Snapshot>>) -> Result<Self, String> {
+        let (model, state) = scene.build().map_err(|e| e.to_string())?;
+        let now = Instant::now();
+        let mut sim = Sim {
+            scene,
+            driver,
+            proxy_name,
+            model,
+            state,
+            haptics: None,
+            inputs: Inputs::default(),
+            shared,
+            paused,
+            error: None,
+            refused: None,
+            generation: 0,
+            serial: 0,
+            history: History::default(),
+            anchor_wall: now,
+            anchor_sim: 0.0,
+            last_publish: now,
+            window: (now, 0, 0.0, 0),
+            steps_per_second: 0.0,
+            real_time_factor: 0.0,
+            haptic_rate_hz: 0.0,
+            haptic_ticks: 0,
+            totals: SimTotals::default(),
+            proxy_view: None,
+        };
+        sim.inputs.wrenches.reserve(1);
+        sim.open_haptics()?;
+        tactus_core::step::compute_forces(&sim.model, &mut sim.state);
+        sim.publish(true);
+        Ok(sim)
+    }
+
+    /// The scene's haptic settings with the proxy chosen by `--proxy`, if any.
+    fn haptics_desc(&self) -> Option<tactus_scene::HapticsDesc> {
+        match (&self.proxy_name, &self.scene.haptics) {
+            (Some(name), Some(d)) => Some(tactus_scene::HapticsDesc { proxy: name.clone(), ..d.clone() }),
+            (Some(name), None) => Some(tactus_scene::HapticsDesc::new(name)),
+            (None, d) => d.clone(),
+        }
+    }
+
+    fn open_haptics(&mut self) -> Result<(), String> {
+        let desc = self.haptics_desc();
+        self.haptics = match &self.driver {
+            ProxyDriver::None => None,
+            ProxyDriver::Pointer(target) => {
+                Some(tactus_haptics::setup::open_pointer(&self.model, &self.state, desc.as_ref(), target).map_err(|e| e.to_string())?)
+            }
+            ProxyDriver::Device(spec) => {
+                let _ = tactus_haptics::install_ctrlc_handler();
+                Some(tactus_haptics::setup::open(&self.model, &self.state, desc.as_ref(), spec).map_err(|e| e.to_string())?)
+            }
+        };
+        Ok(())
+    }
+
+    /// Ends the haptic session (zero wrench, device closed), keeping its tick count.
+    fn close_haptics(&mut self) {
+        if let Some(mut h) = self.haptics.take() {
+            self.totals.haptic_ticks += h.device_ticks().0;
+            self.haptic_ticks = 0;
+            drop(h.finish());
+        }
+    }
+
+    fn run(&mut self, rx: Receiver<Command>) -> SimTotals {
+        loop {
+            // Commands: block briefly while paused (nothing else to do), poll while running.
+            let mut step_once = false;
+            let first = if self.paused || self.error.is_some() {
+                match rx.recv_timeout(PUBLISH_EVERY) {
+                    Ok(c) => Some(c),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => Some(Command::Quit),
+                }
+            } else {
+                rx.try_recv().ok()
+            };
+            let mut next = first;
+            while let Some(c) = next.take() {
+                match c {
+                    Command::Quit => {
+                        self.close_haptics();
+                        self.totals.steps += self.state.step;
+                        return self.totals;
+                    }
+                    Command::Pause(p) => {
+                        self.paused = p;
+                        self.reanchor();
+                    }
+                    Command::Step => step_once = true,
+                    Command::Reset => self.reset(),
+                    Command::SetViscosity { body, viscosity } => {
+                        self.refused = self.model.set_viscosity(body, viscosity).err();
+                    }
+                    Command::SetYoungModulus { body, young_modulus } => {
+                        let nu = self.model.bodies.get(body).map_or(0.3, |b| b.material.poisson_ratio);
+                        self.refused = self.model.set_elasticity(body, young_modulus, nu).err();
+                    }
+                }
+                next = rx.try_recv().ok();
+            }
+            let running = !self.paused && self.error.is_none();
+            if running || (step_once && self.error.is_none()) {
+                self.advance();
+                if running {
+                    self.pace();
+                }
+            }
+            self.measure();
+            let due = step_once || self.last_publish.elapsed() >= PUBLISH_EVERY;
+            if due {
+                self.publish(false);
+            }
+        }
+    }
+
+    /// One step with the haptic coupling applied.
+    fn advance(&mut self) {
+        self.inputs.wrenches.clear();
+        if let Some(h) = &mut self.haptics {
+            self.inputs.wrenches.push(h.wrench(&self.state));
+        }
+        if let Err(e) = step(&self.model, &mut self.state, &self.inputs) {
+            // The world is left as it was before the failing step's outputs; haptics go to zero.
+            self.error = Some(format!("{e}; press Reset to start again"));
+            self.close_haptics();
+            self.proxy_view = None;
+            return;
+        }
+        if let Some(h) = &mut self.haptics {
+            h.publish(&self.state);
+            let (ticks, d) = h.device_ticks();
+            self.haptic_ticks = ticks;
+            let b = h.proxy_body();
+            let k = self.model.bodies[b].rigid.expect("the proxy is rigid");
+            let rs = &self.state.rigids[k];
+            self.proxy_view = Some(ProxyView {
+                body: b,
+                pose: Pose { position: rs.position, orientation: rs.orientation },
+                device_pose: d.pose,
+                felt: d.sent,
+            });
+            self.history.push(WrenchSample { time: self.state.time, force: d.sent.force.as_vec3(), torque: d.sent.torque.as_vec3() });
+            if tactus_haptics::interrupted() {
+                self.error = Some("interrupted (Ctrl-C): the device was sent zero wrench".into());
+                self.close_haptics();
+            }
+        }
+    }
+
+    /// Sleeps while the simulation is ahead of the wall clock; re-anchors when far behind (a slow
+    /// machine runs below real time rather than in bursts).
+    fn pace(&mut self) {
+        let ahead = (self.state.time - self.anchor_sim) - self.anchor_wall.elapsed().as_secs_f64();
+        if ahead > 1e-3 {
+            std::thread::sleep(Duration::from_secs_f64(ahead));
+        } else if ahead < -MAX_LAG {
+            self.reanchor();
+        }
+    }
+
+    fn reanchor(&mut self) {
+        self.anchor_wall = Instant::now();
+        self.anchor_sim = self.state.time;
+        self.window = (self.anchor_wall, self.state.step, self.state.time, self.haptic_ticks);
+    }
+
+    fn measure(&mut self) {
+        let (t0, s0, sim0, h0) = self.window;
+        let wall = t0.elapsed();
+        if wall >= RATE_WINDOW {
+            let w = wall.as_secs_f64();
+            self.steps_per_second = (self.state.step - s0) as f64 / w;
+            self.real_time_factor = (self.state.time - sim0) / w;
+            if let Some(h) = &mut self.haptics {
+                self.haptic_ticks = h.device_ticks().0;
+            }
+            self.haptic_rate_hz = if self.haptics.is_some() { self.haptic_ticks.saturating_sub(h0) as f64 / w } else { 0.0 };
+            self.window = (Instant::now(), self.state.step, self.state.time, self.haptic_ticks);
+        }
+    }
+
+    fn reset(&mut self) {
+        self.close_haptics();
+        self.totals.steps += self.state.step;
+        self.totals.resets += 1;
+        match self.scene.build() {
+            Ok((m, s)) => {
+                self.model = m;
+                self.state = s;
+            }
+            Err(e) => {
+                self.error = Some(e.to_string());
+                return;
+            }
+        }
+        self.error = None;
+        self.refused = None;
+        self.history.clear();
+        self.proxy_view = None;
+        self.haptic_ticks = 0;
+        if let Err(e) = self.open_haptics() {
+            self.error = Some(e);
+        }
+        tactus_core::step::compute_forces(&self.model, &mut self.state);
+        self.generation += 1;
+        self.reanchor();
+        self.publish(true);
+    }
+
+    fn materials(&self) -> Vec<BodyMaterial> {
+        self.model
+            .bodies
+            .iter()
+            .enumerate()
+            .map(|(i, b)| BodyMaterial {
+                name: b.name.clone(),
+                state: b.state,
+                particles: b.particles.len(),
+                viscosity: b.material.viscosity,
+                max_viscosity: self.model.max_stable_viscosity(i),
+                young_modulus: b.material.young_modulus,
+                poisson_ratio: b.material.poisson_ratio,
+                max_young_modulus: self.model.max_stable_young_modulus(i, b.material.poisson_ratio),
+            })
+            .collect()
+    }
+
+    /// Copies the world into the shared snapshot. `force`: wait for the lock (at start and reset);
+    /// otherwise skip when the window holds it.
+    fn publish(&mut self, force: bool) {
+        let mut guard = if force {
+            self.shared.lock().unwrap_or_else(|e| e.into_inner())
+        } else {
+            match self.shared.try_lock() {
+                Ok(g) => g,
+                Err(_) => return,
+            }
+        };
+        self.serial += 1;
+        let s = &mut *guard;
+        s.generation = self.generation;
+        s.serial = self.serial;
+        s.positions.clear();
+        s.positions.extend_from_slice(&self.state.position);
+        s.time = self.state.time;
+        s.step = self.state.step;
+        s.dt = self.model.dt as f64;
+        s.paused = self.paused;
+        s.steps_per_second = self.steps_per_second;
+        s.real_time_factor = self.real_time_factor;
+        s.haptic_rate_hz = self.haptic_rate_hz;
+        s.haptic_ticks = self.totals.haptic_ticks + self.haptic_ticks;
+        s.device = self.haptics.as_ref().map(|h| h.device_name().to_string());
+        s.proxy = self.proxy_view.or_else(|| self.initial_proxy_view());
+        if force || s.materials.len() != self.model.bodies.len() || s.materials.iter().zip(&self.model.bodies).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
+            s.materials = self.materials();
+        }
+        s.counts = self.model.particles_per_state();
+        s.error = self.error.clone();
+        s.refused = self.refused.clone();
+        s.history.copy_from(&self.history);
+        self.last_publish = Instant::now();
+    }
+
+    /// The proxy before the first step (at rest where the scene puts it).
+    fn initial_proxy_view(&self) -> Option<ProxyView> {
+        let h = self.haptics.as_ref()?;
+        let b = h.proxy_body();
+        let rs = &self.state.rigids[self.model.bodies[b].rigid?];
+        let pose = Pose { position: rs.position, orientation: rs.orientation };
+        Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
+    }
+}
+
+/// The default proxy of a scene for the mouse: its `[haptics]` proxy, or `--proxy`; none otherwise (a
+/// scene's single rigid body is not taken over unasked: it may be meant to fall).
+pub fn pointer_proxy(scene: &tactus_scene::Scene, proxy: Option<&str>) -> Option<String> {
+    proxy.map(str::to_string).or_else(|| scene.haptics.as_ref().map(|h| h.proxy.clone()))
+}

@@ -1,0 +1,539 @@
+//! The window of `tactus view`: winit events, the wgpu surface, the scene renderer, the egui panel and
+//! the mouse as a 6-DoF pseudo-device. Runs on the main thread; the simulation runs on its own thread
+//! ([`super::session`]) and the haptic loop on another (tactus-haptics), so a slow frame slows neither.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use tactus_haptics::{PointerTarget, Pose};
+use tactus_render::{wgpu, BodyTable, Camera, Orbit, RenderParticles, Renderer};
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{Key, ModifiersState, NamedKey};
+use winit::window::{Window, WindowId};
+
+use super::gesture;
+use super::panel::{self, Panel, PanelAction};
+use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
+use super::{ViewOptions, ViewReport};
+
+/// Opens the window on `scene` and runs until it is closed (or `exit_after` passes).
+pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport, String> {
+    let (model, state) = scene.build().map_err(|e| e.to_string())?;
+    let bodies = crate::render_cmd::body_table(&model);
+    let aspect = opts.size.0 as f32 / opts.size.1 as f32;
+    let camera = crate::render_cmd::scene_camera(&model, &state, aspect, opts.camera.as_deref())?;
+    let (lo, hi) = crate::render_cmd::particle_bounds(&state.position);
+    let orbit = Orbit::from_camera(&camera, (hi - lo).length() * 0.5);
+    let (driver, pointer) = match (&opts.device, session::pointer_proxy(&scene, opts.proxy.as_deref())) {
+        (Some(spec), _) => (ProxyDriver::Device(tactus_haptics::DeviceSpec::parse(spec).map_err(|e| e.to_string())?), None),
+        (None, Some(_)) => {
+            let target = PointerTarget::new(Pose::IDENTITY);
+            (ProxyDriver::Pointer(target.clone()), Some(target))
+        }
+        (None, None) => (ProxyDriver::None, None),
+    };
+    // The event loop first: without a display there is no point starting the simulation.
+    let event_loop = EventLoop::new().map_err(|e| {
+        format!("cannot open a window ({e}); is DISPLAY set? For output without a window use `tactus render`")
+    })?;
+    let sim = session::spawn(scene.clone(), driver, opts.proxy.clone(), opts.paused)?;
+    let title = format!("tactus view: {}", scene.path.display());
+    let mut app = App {
+        opts: opts.clone(),
+        title,
+        gfx: None,
+        sim: Some(sim),
+        bodies,
+        particle_body: model.particle_body.clone(),
+        spacing: model.spacing,
+        home: orbit,
+        orbit,
+        pointer,
+        target: Pose::IDENTITY,
+        panel: Panel::new(opts.device.is_none()),
+        snapshot: Snapshot::default(),
+        generation: u64::MAX,
+        mouse: MouseState::default(),
+        started: None,
+        frames: 0,
+        frame_ms: 0.0,
+        frame_ms_total: 0.0,
+        error: None,
+        screenshot_saved: None,
+    };
+    event_loop.set_control_flow(ControlFlow::Poll);
+    event_loop.run_app(&mut app).map_err(|e| format!("window event loop: {e}"))?;
+    let totals = app.sim.take().map(SimHandle::stop).unwrap_or_default();
+    if let Some(e) = app.error.take() {
+        return Err(e);
+    }
+    Ok(ViewReport {
+        frames: app.frames,
+        mean_frame_ms: app.frame_ms_total / app.frames.max(1) as f64,
+        totals,
+        adapter: app.gfx.as_ref().map(|g| g.adapter.clone()).unwrap_or_default(),
+        screenshot: app.screenshot_saved,
+    })
+}
+
+struct Gfx {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    renderer: Renderer,
+    egui_ctx: egui::Context,
+    egui_state: egui_winit::State,
+    egui_renderer: egui_wgpu::Renderer,
+    adapter: String,
+}
+
+#[derive(Default)]
+struct MouseState {
+    position: Option<(f64, f64)>,
+    left: bool,
+    right: bool,
+    middle: bool,
+    modifiers: ModifiersState,
+}
+
+struct App {
+    opts: ViewOptions,
+    title: String,
+    gfx: Option<Gfx>,
+    sim: Option<SimHandle>,
+    bodies: BodyTable,
+    particle_body: Vec<u32>,
+    spacing: f32,
+    /// The camera the view started with (key F returns to it).
+    home: Orbit,
+    orbit: Orbit,
+    /// The mouse's pseudo-device target (None when a device or nothing drives the proxy).
+    pointer: Option<PointerTarget>,
+    /// The window's copy of the pointer target.
+    target: Pose,
+    panel: Panel,
+    snapshot: Snapshot,
+    generation: u64,
+    mouse: MouseState,
+    started: Option<Instant>,
+    frames: u64,
+    frame_ms: f64,
+    frame_ms_total: f64,
+    error: Option<String>,
+    screenshot_saved: Option<PathBuf>,
+}
+
+impl App {
+    fn send(&self, c: Command) {
+        if let Some(s) = &self.sim {
+            s.send(c);
+        }
+    }
+
+    fn fail(&mut self, el: &ActiveEventLoop, e: String) {
+        self.error.get_or_insert(e);
+        el.exit();
+    }
+
+    fn camera(&self) -> Camera {
+        self.orbit.camera()
+    }
+
+    fn viewport_height(&self) -> f32 {
+        self.gfx.as_ref().map_or(self.opts.size.1, |g| g.config.height) as f32
+    }
+
+    /// Whether mouse gestures drive the proxy (else the camera).
+    fn drives_proxy(&self) -> bool {
+        self.pointer.is_some() && self.panel.mouse_drives_proxy && self.snapshot.proxy.is_some() && self.snapshot.error.is_none()
+    }
+
+    fn set_target(&mut self, pose: Pose) {
+        if let Some(p) = &self.pointer {
+            self.target = pose;
+            p.set(pose);
+        }
+    }
+
+    fn create_gfx(&mut self, el: &ActiveEventLoop) -> Result<Gfx, String> {
+        let attributes = Window::default_attributes()
+            .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.size.0, self.opts.size.1))
+            .with_title(self.title.clone());
+        let window = Arc::new(el.create_window(attributes).map_err(|e| format!("cannot create the window: {e}"))?);
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let surface = instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            compatible_surface: Some(&surface),
+            ..Default::default()
+        }))
+        .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("tactus-view"),
+            required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| format!("could not open the GPU device: {e}"))?;
+        let caps = surface.get_capabilities(&adapter);
+        use wgpu::TextureFormat as F;
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| matches!(f, F::Bgra8UnormSrgb | F::Rgba8UnormSrgb))
+            .or_else(|| caps.formats.iter().copied().find(|f| matches!(f, F::Bgra8Unorm | F::Rgba8Unorm)))
+            .ok_or_else(|| format!("the window offers no 8-bit RGBA format (it offers {:?})", caps.formats))?;
+        let mut usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        if self.opts.screenshot.is_some() {
+            if !caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
+                return Err("--screenshot: this window surface cannot be read back (no COPY_SRC usage)".into());
+            }
+            usage |= wgpu::TextureUsages::COPY_SRC;
+        }
+        let size = window.inner_size();
+        let (width, height) = (size.width.max(1), size.height.max(1));
+        let config = wgpu::SurfaceConfiguration {
+            usage,
+            format,
+            width,
+            height,
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps.alpha_modes.first().copied().unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+            color_space: Default::default(),
+        };
+        surface.configure(&device, &config);
+        let renderer = Renderer::from_device(&adapter, device.clone(), queue.clone(), width, height, format).map_err(|e| e.to_string())?;
+        let egui_ctx = egui::Context::default();
+        let egui_state = egui_winit::State::new(egui_ctx.clone(), egui::ViewportId::ROOT, &window, Some(window.scale_factor() as f32), None, None);
+        let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+        let info = adapter.get_info();
+        Ok(Gfx {
+            window,
+            surface,
+            device,
+            queue,
+            config,
+            renderer,
+            egui_ctx,
+            egui_state,
+            egui_renderer,
+            adapter: format!("{} ({:?})", info.name, info.backend),
+        })
+    }
+
+    /// Copies the newest snapshot (a short lock; the simulation never waits for it).
+    fn refresh(&mut self) {
+        let Some(sim) = &self.sim else { return };
+        {
+            let shared = sim.snapshot.lock().unwrap_or_else(|e| e.into_inner());
+            if shared.serial == self.snapshot.serial {
+                return;
+            }
+            self.snapshot.clone_from(&shared);
+        }
+        if self.snapshot.generation != self.generation {
+            // A new world (start or reset): the sliders show its materials, the pointer starts on the proxy.
+            self.generation = self.snapshot.generation;
+            self.panel.sync_materials(&self.snapshot.materials);
+            if let Some(p) = &self.pointer {
+                self.target = p.get();
+            }
+        }
+    }
+
+    fn handle_key(&mut self, el: &ActiveEventLoop, key: &Key) {
+        match key {
+            Key::Named(NamedKey::Space) => self.send(Command::Pause(!self.snapshot.paused)),
+            Key::Named(NamedKey::ArrowRight) => self.send(Command::Step),
+            Key::Named(NamedKey::Tab) => self.panel.mouse_drives_proxy = !self.panel.mouse_drives_proxy,
+            Key::Named(NamedKey::Escape) => el.exit(),
+            Key::Character(c) => match c.as_str() {
+                "n" | "N" => self.send(Command::Step),
+                "r" | "R" => self.send(Command::Reset),
+                "f" | "F" => self.orbit = self.home,
+                "q" | "Q" => el.exit(),
+                _ => {}
+            },
+            _ => {}
+        }
+    }
+
+    fn handle_drag(&mut self, dx: f32, dy: f32) {
+        let shift = self.mouse.modifiers.shift_key();
+        let alt = self.mouse.modifiers.alt_key();
+        let h = self.viewport_height();
+        let camera = self.camera();
+        if self.drives_proxy() && !alt {
+            if self.mouse.left && !shift {
+                let t = gesture::drag(&camera, h, self.target, dx, dy);
+                self.set_target(t);
+                return;
+            }
+            if self.mouse.right {
+                let t = gesture::rotate(&camera, self.target, dx, dy);
+                self.set_target(t);
+                return;
+            }
+            if self.mouse.middle {
+                if shift {
+                    self.orbit.pan(dx, dy, h);
+                } else {
+                    self.orbit.orbit(dx, dy);
+                }
+            }
+            return;
+        }
+        // Camera: left (or Alt+left) orbits, right, middle or Shift+left pans.
+        if (self.mouse.left && shift) || self.mouse.right || self.mouse.middle {
+            self.orbit.pan(dx, dy, h);
+        } else if self.mouse.left {
+            self.orbit.orbit(dx, dy);
+        }
+    }
+
+    fn handle_wheel(&mut self, notches: f32) {
+        let zoom = self.mouse.modifiers.control_key() || self.mouse.modifiers.shift_key();
+        if self.drives_proxy() && !zoom {
+            let t = gesture::wheel(&self.camera(), self.target, notches, gesture::wheel_step(self.spacing));
+            self.set_target(t);
+        } else {
+            self.orbit.zoom(notches);
+        }
+    }
+
+    fn redraw(&mut self, el: &ActiveEventLoop) {
+        self.refresh();
+        let started = *self.started.get_or_insert_with(Instant::now);
+        let finishing = self.opts.exit_after.is_some_and(|s| started.elapsed().as_secs_f64() >= s);
+        let camera = self.camera();
+        let overlay = panel::Overlay::new(&self.snapshot, &camera, self.pointer.as_ref().map(|_| self.target));
+        let frame_start = Instant::now();
+        let Some(g) = self.gfx.as_mut() else { return };
+        let frame = match g.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                g.window.request_redraw();
+                return;
+            }
+            _ => {
+                // Lost or outdated (resized underneath us): configure again and try next frame.
+                g.surface.configure(&g.device, &g.config);
+                g.window.request_redraw();
+                return;
+            }
+        };
+        let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let particles = RenderParticles { positions: &self.snapshot.positions, body: &self.particle_body };
+        if particles.positions.len() == particles.body.len() {
+            if let Err(e) = g.renderer.render_into(&view, &particles, &self.bodies, &camera) {
+                self.error = Some(format!("rendering: {e}"));
+                el.exit();
+                return;
+            }
+        }
+        // The panel and the overlay (proxy, device handle and the coupling spring between them).
+        let input = g.egui_state.take_egui_input(&g.window);
+        let mut actions: Vec<PanelAction> = Vec::new();
+        let (snapshot, panel_state, frame_ms, adapter) = (&self.snapshot, &mut self.panel, self.frame_ms, &g.adapter);
+        let size = (g.config.width, g.config.height);
+        let mut out = g.egui_ctx.run_ui(input, |ui| {
+            overlay.draw(ui, size);
+            actions = panel::show(ui, panel_state, snapshot, frame_ms, adapter);
+        });
+        g.egui_state.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
+        let jobs = g.egui_ctx.tessellate(std::mem::take(&mut out.shapes), out.pixels_per_point);
+        for (id, deltas) in &out.textures_delta.set {
+            for delta in deltas {
+                g.egui_renderer.update_texture(&g.device, &g.queue, *id, delta);
+            }
+        }
+        let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [g.config.width, g.config.height], pixels_per_point: out.pixels_per_point };
+        let mut encoder = g.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("egui") });
+        let extra = g.egui_renderer.update_buffers(&g.device, &g.queue, &mut encoder, &jobs, &screen);
+        {
+            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("egui"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+                })],
+                ..Default::default()
+            });
+            let mut pass = pass.forget_lifetime();
+            g.egui_renderer.render(&mut pass, &jobs, &screen);
+        }
+        let shot = if finishing { self.opts.screenshot.clone() } else { None };
+        let readback = shot.as_ref().map(|_| Readback::encode(&g.device, &mut encoder, &frame.texture));
+        g.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        for id in &out.textures_delta.free {
+            g.egui_renderer.free_texture(id);
+        }
+        if let (Some(path), Some(rb)) = (shot, readback) {
+            match rb.save(&g.device, g.config.format, &path) {
+                Ok(()) => self.screenshot_saved = Some(path),
+                Err(e) => self.error = Some(format!("--screenshot: {e}")),
+            }
+        }
+        g.window.pre_present_notify();
+        g.queue.present(frame);
+        let ms = frame_start.elapsed().as_secs_f64() * 1e3;
+        self.frames += 1;
+        self.frame_ms_total += ms;
+        self.frame_ms = if self.frames == 1 { ms } else { 0.9 * self.frame_ms + 0.1 * ms };
+        for a in actions {
+            match a {
+                PanelAction::Send(c) => self.send(c),
+                PanelAction::ResetCamera => self.orbit = self.home,
+            }
+        }
+        if finishing {
+            el.exit();
+        } else if let Some(g) = &self.gfx {
+            g.window.request_redraw();
+        }
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.gfx.is_some() {
+            return;
+        }
+        match self.create_gfx(el) {
+            Ok(g) => {
+                g.window.request_redraw();
+                self.gfx = Some(g);
+            }
+            Err(e) => self.fail(el, e),
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(g) = self.gfx.as_mut() else { return };
+        let consumed = g.egui_state.on_window_event(&g.window, &event).consumed;
+        let over_panel = g.egui_ctx.is_pointer_over_egui() || g.egui_ctx.egui_wants_pointer_input();
+        let typing = g.egui_ctx.egui_wants_keyboard_input();
+        match event {
+            WindowEvent::CloseRequested => el.exit(),
+            WindowEvent::Resized(size) => {
+                if size.width > 0 && size.height > 0 {
+                    g.config.width = size.width;
+                    g.config.height = size.height;
+                    g.surface.configure(&g.device, &g.config);
+                    if let Err(e) = g.renderer.resize(size.width, size.height) {
+                        self.fail(el, format!("resizing: {e}"));
+                        return;
+                    }
+                    g.window.request_redraw();
+                }
+            }
+            WindowEvent::RedrawRequested => self.redraw(el),
+            WindowEvent::ModifiersChanged(m) => self.mouse.modifiers = m.state(),
+            WindowEvent::KeyboardInput { event, .. } if !consumed && !typing && event.state == ElementState::Pressed && !event.repeat => {
+                self.handle_key(el, &event.logical_key);
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                let down = state == ElementState::Pressed;
+                // A press on the panel belongs to the panel; a release always ends our drag.
+                if down && (consumed || over_panel) {
+                    return;
+                }
+                match button {
+                    MouseButton::Left => self.mouse.left = down,
+                    MouseButton::Right => self.mouse.right = down,
+                    MouseButton::Middle => self.mouse.middle = down,
+                    _ => {}
+                }
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                let now = (position.x, position.y);
+                if let Some(last) = self.mouse.position.replace(now) {
+                    if self.mouse.left || self.mouse.right || self.mouse.middle {
+                        self.handle_drag((now.0 - last.0) as f32, (now.1 - last.1) as f32);
+                    }
+                }
+            }
+            WindowEvent::CursorLeft { .. } => self.mouse.position = None,
+            WindowEvent::MouseWheel { delta, .. } if !consumed && !over_panel => {
+                let notches = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
+                };
+                self.handle_wheel(notches);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// A copy of the presented frame into a buffer, for `--screenshot`.
+struct Readback {
+    buffer: wgpu::Buffer,
+    width: u32,
+    height: u32,
+    padded_row: u32,
+}
+
+impl Readback {
+    fn encode(device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) -> Readback {
+        let (width, height) = (texture.width(), texture.height());
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (width * 4).div_ceil(align) * align;
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("screenshot"),
+            size: padded_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded_row), rows_per_image: Some(height) },
+            },
+            wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        );
+        Readback { buffer, width, height, padded_row }
+    }
+
+    fn save(&self, device: &wgpu::Device, format: wgpu::TextureFormat, path: &std::path::Path) -> Result<(), String> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(|e| e.to_string())?;
+        rx.recv().map_err(|e| e.to_string())?.map_err(|e| format!("mapping the frame: {e}"))?;
+        let row = (self.width * 4) as usize;
+        let mut pixels = Vec::with_capacity(row * self.height as usize);
+        {
+            let mapped = self.buffer.get_mapped_range(..).map_err(|e| e.to_string())?;
+            for y in 0..self.height as usize {
+                let start = y * self.padded_row as usize;
+                pixels.extend_from_slice(&mapped[start..start + row]);
+            }
+        }
+        self.buffer.unmap();
+        if matches!(format, wgpu::TextureFormat::Bgra8UnormSrgb | wgpu::TextureFormat::Bgra8Unorm) {
+            for px in pixels.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
+        // The window is opaque whatever the surface's alpha says.
+        for px in pixels.chunks_exact_mut(4) {
+            px[3] = 255;
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        }
+        image::save_buffer(path, &pixels, self.width, self.height, image::ColorType::Rgba8).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+}

@@ -1,0 +1,134 @@
+//! `tactus view` in a real window: an X server without a screen (Xvfb) and Mesa's software Vulkan
+//! driver. The viewer runs a few seconds, saves the presented frame and exits; the test looks at the
+//! picture: the scene where the scene is, the panel where the panel is, text in the panel.
+#![cfg(feature = "viewer")]
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{tactus, temp_dir};
+
+/// An Xvfb server on a free display, killed on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        let found = Command::new("sh").args(["-c", "command -v Xvfb"]).output().map(|o| o.status.success()).unwrap_or(false);
+        assert!(found, "Xvfb is needed for the viewer test: apt-get install xvfb (.ci/test installs it)");
+        let base = 40 + (std::process::id() % 200);
+        let n = (base..base + 100).find(|n| !PathBuf::from(format!("/tmp/.X11-unix/X{n}")).exists() && !PathBuf::from(format!("/tmp/.X{n}-lock")).exists()).expect("a free X display");
+        let child = Command::new("Xvfb")
+            .args([format!(":{n}").as_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb starts");
+        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+        let start = Instant::now();
+        while !socket.exists() {
+            assert!(start.elapsed() < Duration::from_secs(20), "Xvfb :{n} did not come up");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Xvfb { child, display: format!(":{n}") }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn scene(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name)
+}
+
+#[test]
+fn the_viewer_window_shows_the_scene_and_the_panel() {
+    let x = Xvfb::start();
+    let dir = temp_dir("view-window");
+    let shot = dir.join("shot.png");
+    let (w, h) = (960u32, 600u32);
+    let out = tactus()
+        .args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--size", &format!("{w}x{h}"), "--exit-after", "3"])
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env("XDG_RUNTIME_DIR", &dir)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "tactus view failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    // "view: F frames (...) on ADAPTER; S simulation steps, H haptic ticks, 0 resets"
+    let line = stdout.lines().find(|l| l.starts_with("view: ")).expect("the summary line");
+    let number_before = |word: &str| -> u64 {
+        let i = line.find(word).unwrap_or_else(|| panic!("{word:?} in {line:?}"));
+        line[..i].split_whitespace().last().unwrap().parse().unwrap()
+    };
+    assert!(number_before(" frames") >= 2, "{line}");
+    assert!(number_before(" simulation steps") > 0, "{line}");
+    assert!(number_before(" haptic ticks") > 0, "the mouse pseudo-device's haptic loop ran: {line}");
+
+    let img = image::open(&shot).expect("the screenshot is a PNG").to_rgba8();
+    assert_eq!(img.dimensions(), (w, h), "the screenshot is the whole window");
+    let px = |x: u32, y: u32| img.get_pixel(x, y).0;
+    // The panel: a uniform dark fill on the right, with bright text on it.
+    let panel_x = w - 280..w - 10;
+    let mut fill = 0usize;
+    let mut bright = 0usize;
+    let mut total = 0usize;
+    for y in (0..h).step_by(2) {
+        for x in panel_x.clone().step_by(2) {
+            let [r, g, b, _] = px(x, y);
+            total += 1;
+            if r.abs_diff(g) < 6 && g.abs_diff(b) < 6 && r < 40 {
+                fill += 1;
+            }
+            if r > 150 && g > 150 && b > 150 {
+                bright += 1;
+            }
+        }
+    }
+    assert!(fill * 10 > total * 6, "the panel is mostly its dark fill: {fill} of {total}");
+    assert!(bright > 100, "the panel has text: {bright} bright samples");
+    // The scene: the background colour at the top-left corner, the jelly's pink and the ground's grey
+    // in the middle of the view.
+    let bg = px(5, 5);
+    assert!(bg[2] > bg[0] && (35..70).contains(&bg[0]), "background at the corner: {bg:?}");
+    let (mut pink, mut grey) = (0usize, 0usize);
+    for y in (0..h).step_by(2) {
+        for x in (0..w - 320).step_by(2) {
+            let [r, g, b, _] = px(x, y);
+            let (r, g, b) = (r as i32, g as i32, b as i32);
+            if r > g + 40 && r > b + 20 {
+                pink += 1;
+            }
+            if (r - g).abs() < 12 && (g - b).abs() < 12 && r > 110 {
+                grey += 1;
+            }
+        }
+    }
+    assert!(pink > 2000, "the jelly is drawn: {pink} pink samples");
+    assert!(grey > 500, "the ground is drawn: {grey} grey samples");
+}
+
+#[test]
+fn the_viewer_says_why_without_a_display() {
+    let out = tactus()
+        .args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--exit-after", "1"])
+        .env("DISPLAY", ":9999")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot open a window") && err.contains("tactus render"), "{err}");
+}

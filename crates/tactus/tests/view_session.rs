@@ -125,3 +125,17 @@ fn a_window_holding_the_snapshot_does_not_stop_the_simulation() {
     assert!(after.step > before + 50, "{before} -> {}", after.step);
     drop(h);
 }
+
+#[test]
+fn a_device_drives_the_proxy_instead_of_the_mouse() {
+    // `--device sim:realtime`: the simulated user follows the scene's keyframes on the wall clock,
+    // lowering the probe from y = 0.2 towards 0.12 m by t = 0.5 s.
+    let spec = tactus_haptics::DeviceSpec::parse("sim:realtime").unwrap();
+    let h = spawn(scene("haptic-probe.toml"), ProxyDriver::Device(spec), None, false).unwrap();
+    let s = wait_for(&h, "0.6 s simulated", |s| s.time > 0.6);
+    assert_eq!(s.device.as_deref(), Some("sim"));
+    let p = s.proxy.unwrap();
+    assert!(p.pose.position.y < 0.16, "the device lowered the probe: y = {}", p.pose.position.y);
+    assert!((p.pose.position.x).abs() < 0.01 && p.pose.position.z.abs() < 0.01);
+    drop(h);
+}

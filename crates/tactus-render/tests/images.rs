@@ -240,3 +240,46 @@ fn bad_input_is_an_error_not_a_frame() {
     r.resize(64, 48).unwrap();
     assert_eq!(r.render(&RenderParticles { positions: &[], body: &[] }, &bodies, &cam).unwrap().len(), 64 * 48 * 4);
 }
+
+#[test]
+fn refraction_shows_only_what_lies_behind_the_fluid() {
+    // A white sphere beside a ball of fluid (1 cm from it at its equator, not behind it): the fluid's
+    // pixels must look the same with and without it. The fluid's normals tilt towards its silhouette,
+    // so a refraction lookup that left the silhouette would pull the sphere's white into the fluid.
+    let mut r = renderer();
+    // A strong refraction (80 pixels at 720 rows) makes a stray lookup easy to see.
+    r.settings.refraction_pixels = 80.0;
+    let white = [1.0, 1.0, 1.0];
+    let bodies = table(&[(WATER, BodyKind::Fluid), (white, BodyKind::Opaque)]);
+    let cam = front_camera();
+    let mut alone = Scene::default();
+    let fluid_center = Vec3::new(0.0, 0.15, 0.0);
+    ball(fluid_center, 0.12, 0, &mut alone);
+    let reference = r.render(&alone.particles(), &bodies, &cam).unwrap();
+    let mut scene = alone.clone();
+    let center = fluid_center + Vec3::new(0.12 + 0.06 + 0.04, 0.0, 0.0);
+    ball(center, 0.06, 1, &mut scene);
+    let with = r.render(&scene.particles(), &bodies, &cam).unwrap();
+    save("fluid_beside_white_sphere", &with);
+    save("fluid_ball", &reference);
+    let bg = background_bytes(r.settings.background);
+    let (a, b) = (Image { pixels: &with }, Image { pixels: &reference });
+    // The sphere's outline on screen, with a margin of two pixels for its antialiased edge.
+    let (cx, cy) = project(&cam, center);
+    let (ex, _) = project(&cam, center + Vec3::new(0.06 + SPACING * 0.75, 0.0, 0.0));
+    let disc = ex - cx + 2.0;
+    let (mut compared, mut worst) = (0, 0i32);
+    for y in 0..HEIGHT {
+        for x in 0..WIDTH {
+            let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
+            if ((fx - cx).powi(2) + (fy - cy).powi(2)).sqrt() < disc || is_background(b.at(x, y), bg) {
+                continue;
+            }
+            let (p, q) = (a.at(x, y), b.at(x, y));
+            compared += 1;
+            worst = worst.max((0..3).map(|c| (p[c] as i32 - q[c] as i32).abs()).max().unwrap());
+        }
+    }
+    assert!(compared > 2000, "{compared} fluid pixels compared");
+    assert!(worst <= 8, "the sphere beside the fluid changes a fluid pixel by {worst}");
+}

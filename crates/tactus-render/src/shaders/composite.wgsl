@@ -112,7 +112,13 @@ fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
     // length of fluid the ray passes through.
     let size = vec2<i32>(textureDimensions(tex_a));
     let bend = g.fluid.y * clamp(length_in_fluid / g.fluid.x, 0.0, 1.0);
-    let q = clamp(px + vec2<i32>(vec2<f32>(n.x, -n.y) * bend), vec2<i32>(0), size - vec2<i32>(1));
+    var q = clamp(px + vec2<i32>(vec2<f32>(n.x, -n.y) * bend), vec2<i32>(0), size - vec2<i32>(1));
+    // Only what lies behind the fluid can be seen through it: an offset that leaves the fluid's
+    // silhouette would fetch an object beside or in front of it (a tank wall's rim), which shows up as
+    // bright streaks along the edges. There the unbent pixel is used.
+    if (textureLoad(tex_b, q, 0).r <= 0.0) {
+        q = px;
+    }
     let behind = textureLoad(tex_a, q, 0).rgb;
     let refracted = behind * transmit + scatter;
     // Fresnel (Schlick) mix with the reflected sky, plus a specular highlight.

@@ -309,6 +309,18 @@ fn view(scene: PathBuf, opts: tactus::view::ViewOptions) -> Result<bool, String>
         "view: {} frames ({:.1} ms mean) on {}; {} simulation steps, {} haptic ticks, {} resets",
         r.frames, r.mean_frame_ms, r.adapter, t.steps, t.haptic_ticks, t.resets
     );
+    if let Some((name, a, b)) = &r.proxy {
+        println!(
+            "view: proxy \"{name}\" moved {:.4} m, from ({:.4}, {:.4}, {:.4}) to ({:.4}, {:.4}, {:.4}) m",
+            (*b - *a).length(),
+            a.x,
+            a.y,
+            a.z,
+            b.x,
+            b.y,
+            b.z
+        );
+    }
     if let Some(p) = r.screenshot {
         println!("screenshot: {}", p.display());
     }

@@ -50,25 +50,114 @@ fn scene(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes").join(name)
 }
 
+/// Synthetic mouse input through the X server's XTest extension (libXtst, opened at run time).
+struct XTest {
+    _x11: libloading::Library,
+    _xtst: libloading::Library,
+    display: *mut std::ffi::c_void,
+    motion: unsafe extern "C" fn(*mut std::ffi::c_void, i32, i32, i32, u64) -> i32,
+    button: unsafe extern "C" fn(*mut std::ffi::c_void, u32, i32, u64) -> i32,
+    flush: unsafe extern "C" fn(*mut std::ffi::c_void) -> i32,
+}
+
+impl XTest {
+    fn open(display: &str) -> XTest {
+        // Safety: the symbols are declared with their C signatures from X11/Xlib.h and X11/extensions/XTest.h.
+        unsafe {
+            let x11 = libloading::Library::new("libX11.so.6").expect("libX11.so.6");
+            let xtst = libloading::Library::new("libXtst.so.6").expect("libXtst.so.6 (apt-get install libxtst6)");
+            let open: libloading::Symbol<unsafe extern "C" fn(*const std::ffi::c_char) -> *mut std::ffi::c_void> = x11.get(b"XOpenDisplay").unwrap();
+            let name = std::ffi::CString::new(display).unwrap();
+            let dpy = open(name.as_ptr());
+            assert!(!dpy.is_null(), "XOpenDisplay({display})");
+            let motion = *xtst.get(b"XTestFakeMotionEvent").unwrap();
+            let button = *xtst.get(b"XTestFakeButtonEvent").unwrap();
+            let flush = *x11.get(b"XFlush").unwrap();
+            XTest { _x11: x11, _xtst: xtst, display: dpy, motion, button, flush }
+        }
+    }
+
+    fn move_to(&self, x: i32, y: i32) {
+        // Safety: a valid display; screen -1 is the current one.
+        unsafe {
+            (self.motion)(self.display, -1, x, y, 0);
+            (self.flush)(self.display);
+        }
+    }
+
+    fn press(&self, button: u32, down: bool) {
+        // Safety: as above.
+        unsafe {
+            (self.button)(self.display, button, down as i32, 0);
+            (self.flush)(self.display);
+        }
+    }
+}
+
+/// `( x, y, z )` after `from` in the viewer's proxy line.
+fn vec_after(line: &str, word: &str) -> [f64; 3] {
+    let i = line.find(word).unwrap_or_else(|| panic!("{word:?} in {line:?}")) + word.len();
+    let rest = &line[i..];
+    let (a, b) = (rest.find('(').unwrap(), rest.find(')').unwrap());
+    let v: Vec<f64> = rest[a + 1..b].split(',').map(|t| t.trim().parse().unwrap()).collect();
+    [v[0], v[1], v[2]]
+}
+
 #[test]
-fn the_viewer_window_shows_the_scene_and_the_panel() {
+fn the_viewer_window_shows_the_scene_and_the_panel_and_the_mouse_drives_the_proxy() {
     let x = Xvfb::start();
     let dir = temp_dir("view-window");
     let shot = dir.join("shot.png");
     let (w, h) = (960u32, 600u32);
-    let out = tactus()
-        .args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--size", &format!("{w}x{h}"), "--exit-after", "3"])
+    let mut child = tactus()
+        .args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--size", &format!("{w}x{h}"), "--exit-after", "5"])
         .arg("--screenshot")
         .arg(&shot)
         .env("DISPLAY", &x.display)
         .env("XDG_RUNTIME_DIR", &dir)
         .env_remove("WAYLAND_DISPLAY")
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
+    // Wait for the first frame, then drag 120 pixels to the right over the scene (the window sits at
+    // the origin of a screen without a window manager).
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line.clone());
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    let start = Instant::now();
+    loop {
+        match rx.recv_timeout(Duration::from_secs(60)) {
+            Ok(line) if line.starts_with("view: window open") => break,
+            Ok(_) => {}
+            Err(_) => panic!("the viewer did not open its window within {:?}", start.elapsed()),
+        }
+    }
+    let xt = XTest::open(&x.display);
+    xt.move_to(300, 300);
+    std::thread::sleep(Duration::from_millis(100));
+    xt.press(1, true);
+    for i in 1..=12 {
+        std::thread::sleep(Duration::from_millis(40));
+        xt.move_to(300 + 10 * i, 300);
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    xt.press(1, false);
+    let out = child.wait_with_output().unwrap();
+    let errors = reader.join().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "tactus view failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "tactus view failed:\n{stdout}\n{errors}");
     // "view: F frames (...) on ADAPTER; S simulation steps, H haptic ticks, 0 resets"
-    let line = stdout.lines().find(|l| l.starts_with("view: ")).expect("the summary line");
+    let line = stdout.lines().find(|l| l.starts_with("view: ") && l.contains(" frames")).expect("the summary line");
     let number_before = |word: &str| -> u64 {
         let i = line.find(word).unwrap_or_else(|| panic!("{word:?} in {line:?}"));
         line[..i].split_whitespace().last().unwrap().parse().unwrap()
@@ -76,6 +165,14 @@ fn the_viewer_window_shows_the_scene_and_the_panel() {
     assert!(number_before(" frames") >= 2, "{line}");
     assert!(number_before(" simulation steps") > 0, "{line}");
     assert!(number_before(" haptic ticks") > 0, "the mouse pseudo-device's haptic loop ran: {line}");
+    // The drag moved the proxy sideways in the view plane: horizontally (the camera's right axis is
+    // horizontal), by several centimetres, through the virtual coupling.
+    let moved = stdout.lines().find(|l| l.contains("proxy \"probe\" moved")).expect("the proxy line");
+    eprintln!("{line}\n{moved}");
+    let (a, b) = (vec_after(moved, "from "), vec_after(moved, " to "));
+    let horizontal = ((b[0] - a[0]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+    assert!(horizontal > 0.03, "the drag moved the proxy only {horizontal} m: {moved}");
+    assert!((b[1] - a[1]).abs() < 0.25 * horizontal, "a horizontal drag moves it horizontally: {moved}");
 
     let img = image::open(&shot).expect("the screenshot is a PNG").to_rgba8();
     assert_eq!(img.dimensions(), (w, h), "the screenshot is the whole window");

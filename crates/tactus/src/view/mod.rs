@@ -46,5 +46,6 @@ pub struct ViewReport {
     pub totals: SimTotals,
     pub adapter: String,
     pub screenshot: Option<PathBuf>,
+    /// The proxy's name and its centre of mass in the first and the last frame drawn.
+    pub proxy: Option<(String, glam::DVec3, glam::DVec3)>,
 }
-

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
+use glam::DVec3;
 use tactus_haptics::{PointerTarget, Pose};
 use tactus_render::{wgpu, BodyTable, Camera, Orbit, RenderParticles, Renderer};
 use winit::application::ApplicationHandler;
@@ -63,6 +64,7 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
         frame_ms_total: 0.0,
         error: None,
         screenshot_saved: None,
+        proxy_path: None,
     };
     event_loop.set_control_flow(ControlFlow::Poll);
     event_loop.run_app(&mut app).map_err(|e| format!("window event loop: {e}"))?;
@@ -76,6 +78,7 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
         totals,
         adapter: app.gfx.as_ref().map(|g| g.adapter.clone()).unwrap_or_default(),
         screenshot: app.screenshot_saved,
+        proxy: app.proxy_path.map(|(b, start, end)| (model.bodies[b].name.clone(), start, end)),
     })
 }
 
@@ -126,6 +129,8 @@ struct App {
     frame_ms_total: f64,
     error: Option<String>,
     screenshot_saved: Option<PathBuf>,
+    /// The proxy's body and its centre of mass in the first and the latest frame.
+    proxy_path: Option<(usize, DVec3, DVec3)>,
 }
 
 impl App {
@@ -386,6 +391,13 @@ impl App {
         g.window.pre_present_notify();
         g.queue.present(frame);
         let ms = frame_start.elapsed().as_secs_f64() * 1e3;
+        if let Some(p) = &self.snapshot.proxy {
+            let start = self.proxy_path.map_or(p.pose.position, |(_, s, _)| s);
+            self.proxy_path = Some((p.body, start, p.pose.position));
+        }
+        if self.frames == 0 {
+            eprintln!("view: window open, {}x{} on {}", size.0, size.1, g.adapter);
+        }
         self.frames += 1;
         self.frame_ms_total += ms;
         self.frame_ms = if self.frames == 1 { ms } else { 0.9 * self.frame_ms + 0.1 * ms };

@@ -5,7 +5,7 @@ use glam::{DMat3, DQuat, DVec3, Mat3, Quat, Vec3};
 use crate::desc::{BodyDesc, MatterState, SceneDesc, WorldDesc};
 use crate::kernel::Kernel;
 use crate::math::outer;
-use crate::model::{Body, Bond, Model, RigidBody, TimeStepLimits};
+use crate::model::{Body, Bond, Model, RigidBody, TimeStepLimits, PAIR_BLOCK};
 use crate::neighbors::NeighborGrid;
 use crate::sampling;
 use crate::state::{RigidState, State};
@@ -292,6 +292,7 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         particle_state,
         own_number_density,
         fixed,
+        pair_block: pair_blocks(&bodies, n),
         pair_group,
         bond_gradient_sum: (0..n).map(|i| bonds[bond_start[i] as usize..bond_start[i + 1] as usize].iter().map(|b| b.g_ij).sum()).collect(),
         static_force: vec![false; desc.bodies.len()],
@@ -328,6 +329,20 @@ pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
         velocity,
     };
     Ok((model, state))
+}
+
+/// `Model::pair_block`: the aligned ranges of `PAIR_BLOCK` indices cut to each fluid body's particles;
+/// every other particle alone.
+fn pair_blocks(bodies: &[Body], n: usize) -> Vec<(u32, u32)> {
+    let mut blocks: Vec<(u32, u32)> = (0..n as u32).map(|i| (i, i + 1)).collect();
+    for b in bodies.iter().filter(|b| b.state == MatterState::Fluid) {
+        let r = b.particles.clone();
+        for (i, block) in blocks.iter_mut().enumerate().take(r.end).skip(r.start) {
+            let start = i / PAIR_BLOCK * PAIR_BLOCK;
+            *block = (start.max(r.start) as u32, (start + PAIR_BLOCK).min(r.end) as u32);
+        }
+    }
+    blocks
 }
 
 /// Reference neighbours of every deformable particle at rest, with corrected kernel gradients (eq. 4).

@@ -10,17 +10,24 @@
 //! pressure then responds only to contact, and the pressure forces stay the gradient of one energy: with
 //! the live own-body sum, a jelly's internal vibration would modulate its contact pressure without a
 //! reaction and pump energy into the contact. Static particles ignore other static bodies.
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
-use crate::model::Model;
+use crate::interaction::{first_lanes, lane_groups};
+use crate::kernel::Kernel;
+use crate::math::sqrt4;
+use crate::model::{Model, PAIR_BLOCK};
 use crate::state::State;
 
 const FLUID: u8 = MatterState::Fluid as u8;
 const STATIC: u8 = MatterState::Static as u8;
 
 /// Stage 2 (density): δ, ρ and the clamped linear equation of state P = max(0, B (δ/δ0 − 1)).
+///
+/// One task per pair block range (`Model::pair_block`): a pair of two fluid particles of one block is
+/// evaluated once, from its lower particle, and W_ij added to both sums (W is symmetric); every other
+/// listed pair is evaluated from both sides. The sums only depend on the lists, not on the threads.
 pub fn compute_density(model: &Model, state: &mut State) {
     let k = &model.kernel;
     let w0 = k.w(0.0);
@@ -31,35 +38,63 @@ pub fn compute_density(model: &Model, state: &mut State) {
     let (rest_density, own, body, kind) = (&model.rest_density, &model.own_number_density, &model.particle_body, &model.particle_state);
     state
         .number_density
-        .par_iter_mut()
-        .zip(state.density.par_iter_mut())
-        .zip(state.pressure.par_iter_mut())
+        .par_chunks_mut(PAIR_BLOCK)
+        .zip(state.density.par_chunks_mut(PAIR_BLOCK))
+        .zip(state.pressure.par_chunks_mut(PAIR_BLOCK))
         .enumerate()
-        .with_min_len(512)
-        .for_each(|(i, ((delta, rho), p))| {
-            let xi = pos[i];
-            let sum = if kind[i] == FLUID {
-                let mut sum = w0;
-                for &j in grid.neighbors(i) {
-                    sum += k.w_r2((xi - pos[j as usize]).length_squared());
-                }
-                sum
-            } else {
-                let (bi, fixed) = (body[i], kind[i] == STATIC);
-                let mut sum = own[i];
-                for &j in grid.neighbors(i) {
-                    let j = j as usize;
-                    if body[j] != bi && !(fixed && kind[j] == STATIC) {
-                        sum += k.w_r2((xi - pos[j]).length_squared());
+        .for_each(|(c, ((delta, rho), p))| {
+            let start = c * PAIR_BLOCK;
+            for (m, d) in delta.iter_mut().enumerate() {
+                let i = start + m;
+                *d = if kind[i] == FLUID { w0 } else { own[i] };
+            }
+            for m in 0..delta.len() {
+                let i = start + m;
+                let (xi, (nb, shared)) = (pos[i], grid.upper_neighbors(i));
+                let mut sum = 0.0;
+                if kind[i] == FLUID {
+                    // Pairs shared with the block (W_ij = W_ji), then the others.
+                    sum += kernel_sum(k, xi, pos, i, &nb[..shared], Some((start, &mut *delta)));
+                    sum += kernel_sum(k, xi, pos, i, &nb[shared..], None);
+                } else {
+                    // A block of its own: nothing shared.
+                    let (bi, fixed) = (body[i], kind[i] == STATIC);
+                    for &j in nb {
+                        let j = j as usize;
+                        if body[j] != bi && !(fixed && kind[j] == STATIC) {
+                            sum += k.w_r2((xi - pos[j]).length_squared());
+                        }
                     }
                 }
-                sum
-            };
-            *delta = sum;
-            let ratio = sum * inv_d0;
-            *rho = rest_density[i] * ratio;
-            *p = (b * (ratio - 1.0)).max(0.0);
+                delta[m] += sum;
+            }
+            for (m, ((d, rho), p)) in delta.iter().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
+                let ratio = d * inv_d0;
+                *rho = rest_density[start + m] * ratio;
+                *p = (b * (ratio - 1.0)).max(0.0);
+            }
         });
+}
+
+/// Σ_j W(|x_i − x_j|) over the neighbours `nb` of i, four at a time (lanes; the operations of
+/// `Kernel::w_r2`, so the same terms in another summation order). With `shared = (start, delta)`, each
+/// W_ij is also added to j's sum `delta[j − start]`.
+#[inline(always)]
+fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
+    let mut acc = Vec4::ZERO;
+    for (j, n) in lane_groups(nb, i) {
+        let x = j.map(|j| pos[j]);
+        let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
+        let w = k.w4(sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
+        let w = Vec4::select(first_lanes(n), w, Vec4::ZERO);
+        acc += w;
+        if let Some((start, delta)) = shared.as_mut() {
+            for (l, &j) in j.iter().enumerate().take(n) {
+                delta[j - *start] += w[l];
+            }
+        }
+    }
+    acc.element_sum()
 }
 
 /// Pressure force on i from j (eq. 2 for one pair), in its variationally consistent number-density form

@@ -4,7 +4,7 @@
 //! ∇²W for viscosity (eq. 3): the Müller et al. (2003) viscosity kernel Laplacian 45/(π h⁶)(h − r),
 //! which is positive on the whole support so viscosity always damps relative motion.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use std::f32::consts::PI;
 
 /// Kernel constants precomputed for one support radius.
@@ -65,6 +65,30 @@ impl Kernel {
     #[inline(always)]
     pub fn laplacian(&self, r: f32) -> f32 {
         self.lap * (self.h - r).max(0.0)
+    }
+
+    /// W of four distances at once, with the same operations as [`Kernel::w`] (so the same values).
+    #[inline(always)]
+    pub fn w4(&self, r: Vec4) -> Vec4 {
+        let q = r * self.inv_h;
+        let a = (Vec4::ONE - q).max(Vec4::ZERO);
+        let b = (Vec4::splat(0.5) - q).max(Vec4::ZERO);
+        (Vec4::splat(2.0) * a * a * a - Vec4::splat(8.0) * b * b * b) * self.sigma
+    }
+
+    /// [`Kernel::grad_scale`] of four distances at once, with the same operations.
+    #[inline(always)]
+    pub fn grad_scale4(&self, r: Vec4) -> Vec4 {
+        let q = r * self.inv_h;
+        let a = (Vec4::ONE - q).max(Vec4::ZERO);
+        let b = (Vec4::splat(0.5) - q).max(Vec4::ZERO);
+        (Vec4::splat(24.0) * b * b - Vec4::splat(6.0) * a * a) * (self.sigma * self.inv_h) / r.max(Vec4::splat(1e-12))
+    }
+
+    /// [`Kernel::laplacian`] of four distances at once, with the same operations.
+    #[inline(always)]
+    pub fn laplacian4(&self, r: Vec4) -> Vec4 {
+        (Vec4::splat(self.h) - r).max(Vec4::ZERO) * self.lap
     }
 
     /// Σ_j W(x_i − x_j) over a cubic lattice of step `spacing`, self included: the rest number density δ0.
@@ -151,6 +175,21 @@ mod tests {
                 let fd = (wd(hi) - wd(lo)) / (2.0 * e);
                 let ga = g[a] as f64;
                 assert!((fd - ga).abs() <= 1e-3 * fd.abs().max(1.0), "axis {a} at {d}: fd {fd} vs {ga}");
+            }
+        }
+    }
+
+    #[test]
+    fn lane_kernels_equal_the_scalar_ones_bit_for_bit() {
+        let k = Kernel::new(0.04);
+        for n in 0..2000 {
+            let r = Vec4::new(0.0, 0.021, 0.0399, 0.05) + Vec4::splat(n as f32 * 2.3e-5);
+            let (w, g, l) = (k.w4(r), k.grad_scale4(r), k.laplacian4(r));
+            for c in 0..4 {
+                assert_eq!(w[c].to_bits(), k.w(r[c]).to_bits());
+                assert_eq!(g[c].to_bits(), k.grad_scale(r[c]).to_bits());
+                assert_eq!(l[c].to_bits(), k.laplacian(r[c]).to_bits());
+                assert_eq!(crate::math::sqrt4(r * r)[c].to_bits(), (r[c] * r[c]).sqrt().to_bits());
             }
         }
     }

@@ -1,6 +1,6 @@
 //! Small linear-algebra helpers the paper's formulas need.
 
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Quat, Vec3, Vec4};
 
 /// Rotation part of `a` by the iterative method of Müller, Bender, Chentanez and Macklin (2016),
 /// warm-started from `q` (the previous step's rotation). Robust for inverted and degenerate matrices:
@@ -22,6 +22,20 @@ pub fn extract_rotation(a: &Mat3, mut q: Quat, iterations: usize) -> Quat {
         }
     }
     q
+}
+
+/// Square root of each lane (one vector instruction where there is one; the same values as f32::sqrt).
+#[inline(always)]
+pub fn sqrt4(v: Vec4) -> Vec4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        // SAFETY: SSE2 is enabled for this target (checked by the cfg above).
+        unsafe { Vec4::from(std::arch::x86_64::_mm_sqrt_ps(v.into())) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        Vec4::new(v.x.sqrt(), v.y.sqrt(), v.z.sqrt(), v.w.sqrt())
+    }
 }
 
 /// Outer product a ⊗ b = a bᵀ.

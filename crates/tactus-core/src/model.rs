@@ -7,6 +7,11 @@ use std::ops::Range;
 use crate::desc::{MaterialDesc, MatterState};
 use crate::kernel::Kernel;
 
+/// Particles per pair block (see `Model::pair_block`): the density and force passes hand out one block
+/// range `k·PAIR_BLOCK..(k+1)·PAIR_BLOCK` of particles per task, and evaluate each pair inside a block
+/// once. Larger blocks leave fewer pairs across blocks (evaluated from both sides), smaller ones more tasks.
+pub const PAIR_BLOCK: usize = 1024;
+
 /// One body: a contiguous range of particles in one state of matter.
 #[derive(Clone, Debug)]
 pub struct Body {
@@ -154,6 +159,10 @@ pub struct Model {
     pub pair_group: Vec<u32>,
     /// Static particles (they never move: the neighbour search sorts them once).
     pub fixed: Vec<bool>,
+    /// Index range of the pair block of each particle: a fluid body's particles are cut into blocks of
+    /// the aligned index ranges of [`PAIR_BLOCK`] particles, and a pair inside a block is evaluated once,
+    /// for both particles (`NeighborGrid::update_blocked`). Other particles are blocks of their own.
+    pub pair_block: Vec<(u32, u32)>,
     /// Rest positions x⁰ (deformable reference shape; initial positions for all).
     pub rest_position: Vec<Vec3>,
     /// Rigid particles: offset from the centre of mass in the body frame, m.

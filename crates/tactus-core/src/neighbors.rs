@@ -16,6 +16,11 @@
 //! The stepper puts each rigid body's and all static particles in a group, since no pass uses those pairs;
 //! cells holding a single group are then skipped whole, so the inside of a rigid body or a wall costs
 //! almost nothing.
+//!
+//! Pair blocks (`update_blocked`): disjoint index ranges; each list is then ordered as the neighbours in
+//! the particle's block above it, those outside its block, and those in its block below it, so that the
+//! density and force passes evaluate a pair inside a block once, from its lower particle, and apply it to
+//! both (the stepper's blocks are aligned index ranges of a fluid body, `Model::pair_block`).
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -36,6 +41,10 @@ pub struct NeighborGrid {
     /// Radius and particle count the fixed table was built for.
     fixed_for: Option<(f32, usize)>,
     counts: Vec<u32>,
+    /// Per particle: how many of its neighbours come first in its list as its upper neighbours, and how
+    /// many of those are in its block (see [`NeighborGrid::upper_neighbors`]).
+    upper: Vec<u32>,
+    shared: Vec<u32>,
     capacity: usize,
     list: Vec<u32>,
     pairs: usize,
@@ -96,6 +105,18 @@ impl GridFrame {
             self.table as u32
         }
     }
+}
+
+/// Move the elements with `first` to the front of `v` (branch-free, not stable); returns their count.
+#[inline(always)]
+fn partition(v: &mut [u32], first: impl Fn(u32) -> bool) -> usize {
+    let mut n = 0;
+    for k in 0..v.len() {
+        let x = v[k];
+        v.swap(k, n);
+        n += first(x) as usize;
+    }
+    n
 }
 
 /// A raw pointer that may be shared between rayon tasks writing disjoint ranges.
@@ -252,6 +273,16 @@ impl NeighborGrid {
         &self.list[at..at + self.counts[i] as usize]
     }
 
+    /// The first part of `neighbors(i)`, its upper neighbours: those in i's block above i (the first
+    /// `shared` of them), then those outside i's block (see [`NeighborGrid::update_blocked`]; without
+    /// blocks, all neighbours, none shared). Each pair inside a block is an upper pair of exactly one of its
+    /// two particles; the rest of `neighbors(i)` are the neighbours below i in its block.
+    #[inline(always)]
+    pub fn upper_neighbors(&self, i: usize) -> (&[u32], usize) {
+        let at = i * (self.capacity + 1);
+        (&self.list[at..at + self.upper[i] as usize], self.shared[i] as usize)
+    }
+
     /// Total number of (ordered) neighbour pairs.
     pub fn pair_count(&self) -> usize {
         self.pairs
@@ -260,6 +291,18 @@ impl NeighborGrid {
     /// Indices of the moving particles in cell order (for cache-coherent traversals and reordering).
     pub fn cell_order(&self) -> &[u32] {
         &self.moving.sorted
+    }
+
+    /// `CellTable::scan` of the moving particles, then of the fixed ones unless i is fixed; nothing for a
+    /// non-finite position.
+    #[inline(always)]
+    fn scan_all(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, fixed_i: bool, f: &mut impl FnMut(u32, bool)) {
+        if p.is_finite() {
+            self.moving.scan(p, i, gi, groups, f);
+            if !fixed_i {
+                self.fixed.scan(p, i, gi, groups, f);
+            }
+        }
     }
 
     /// Rebuild all neighbour lists for `positions` and search `radius`. Non-finite positions are treated
@@ -272,6 +315,22 @@ impl NeighborGrid {
     /// flagged in `fixed` kept in a cell table built once (they must not move between calls with the same
     /// particle count and radius, and must share one group; see the module doc).
     pub fn update_grouped(&mut self, positions: &[Vec3], radius: f32, groups: Option<&[u32]>, fixed: Option<&[bool]>) {
+        self.update_blocked(positions, radius, groups, fixed, None);
+    }
+
+    /// As `update_grouped`, with each list ordered by `blocks`: `blocks[i]` is the index range of the
+    /// block of particle i (which contains i; blocks are disjoint). Each list then holds the neighbours in
+    /// i's block above i, those outside the block, and those in the block below i, in this order
+    /// ([`NeighborGrid::upper_neighbors`]), so that a pass can evaluate each pair of a block once, from its
+    /// lower particle.
+    pub fn update_blocked(
+        &mut self,
+        positions: &[Vec3],
+        radius: f32,
+        groups: Option<&[u32]>,
+        fixed: Option<&[bool]>,
+        blocks: Option<&[(u32, u32)]>,
+    ) {
         let n = positions.len();
         let key = (radius, n);
         if self.fixed_for != Some(key) || fixed.is_none() && !self.fixed_idx.is_empty() {
@@ -292,12 +351,14 @@ impl NeighborGrid {
 
         // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
         self.counts.resize(n, 0);
+        self.upper.resize(n, 0);
+        self.shared.resize(n, 0);
         if self.capacity == 0 {
             self.capacity = INITIAL_CAPACITY;
         }
         loop {
-            // Each particle owns cap + 1 slots: the last one takes the branch-free writes of rejected
-            // candidates (and of accepted ones past the capacity).
+            // Each particle owns cap + 1 slots, so that the branch-free writes of rejected candidates (and
+            // of accepted ones past the capacity) stay in them.
             let cap = self.capacity;
             let stride = cap + 1;
             if self.list.len() < n * stride {
@@ -306,26 +367,39 @@ impl NeighborGrid {
             let this = &*self;
             let list = SharedMut(this.list.as_ptr() as *mut u32);
             let counts = SharedMut(this.counts.as_ptr() as *mut u32);
+            let upper = SharedMut(this.upper.as_ptr() as *mut u32);
+            let shared = SharedMut(this.shared.as_ptr() as *mut u32);
             let needed = (0..n)
                 .into_par_iter()
                 .with_min_len(256)
                 .map(|i| {
                     let (p, gi) = (positions[i], groups.map_or(NO_GROUP, |g| g[i]));
-                    let mut c = 0usize;
-                    if p.is_finite() {
-                        let mut write = |j: u32, keep: bool| {
-                            // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
-                            unsafe { *list.ptr().add(i * stride + c.min(cap)) = j };
-                            c += keep as usize;
-                        };
-                        this.moving.scan(p, i, gi, groups, &mut write);
-                        if !is_fixed(i) {
-                            this.fixed.scan(p, i, gi, groups, &mut write);
-                        }
+                    let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
+                    // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
+                    // below i when j − lo < i − lo.
+                    let (above, below) = (hi - i as u32 - 1, i as u32 - lo);
+                    let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
+                    let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= below);
+                    // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
+                    let slots = unsafe { std::slice::from_raw_parts_mut(list.ptr().add(i * stride), stride) };
+                    let mut total = 0usize;
+                    this.scan_all(p, i, gi, groups, is_fixed(i), &mut |j: u32, keep: bool| {
+                        slots[total.min(cap)] = j;
+                        total += keep as usize;
+                    });
+                    // Order by block: in i's block above i, outside it, below i in it.
+                    let (mut shared_n, mut upper_n) = (0, total.min(cap));
+                    if total <= cap && (above > 0 || below > 0) {
+                        shared_n = partition(&mut slots[..total], in_block_above);
+                        upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
                     }
                     // SAFETY: each i is written by exactly one task.
-                    unsafe { *counts.ptr().add(i) = c.min(cap) as u32 };
-                    c
+                    unsafe {
+                        *counts.ptr().add(i) = total.min(cap) as u32;
+                        *upper.ptr().add(i) = upper_n as u32;
+                        *shared.ptr().add(i) = shared_n as u32;
+                    }
+                    total
                 })
                 .max()
                 .unwrap_or(0);
@@ -505,6 +579,36 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn blocked_lists_give_each_block_pair_to_its_lower_particle() {
+        // Blocks of 64 consecutive indices over a random cloud: same neighbour sets as without blocks,
+        // ordered as (in block above i | outside block | in block below i).
+        let mut rng = Rng(21);
+        let pts: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.25).collect();
+        let blocks: Vec<(u32, u32)> = (0..pts.len() as u32).map(|i| (i / 64 * 64, (i / 64 * 64 + 64).min(pts.len() as u32))).collect();
+        let mut g = NeighborGrid::new();
+        g.update_blocked(&pts, 0.04, None, None, Some(&blocks));
+        let mut upper_pairs = std::collections::HashSet::new();
+        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
+            let (lo, hi) = blocks[i];
+            let mut got = g.neighbors(i).to_vec();
+            got.sort();
+            assert_eq!(&got, e, "particle {i}");
+            let (upper, shared) = g.upper_neighbors(i);
+            assert_eq!(upper, &g.neighbors(i)[..upper.len()]);
+            let in_block = |j: u32| (lo..hi).contains(&j);
+            assert!(upper[..shared].iter().all(|&j| in_block(j) && j as usize > i));
+            assert!(upper[shared..].iter().all(|&j| !in_block(j)));
+            assert!(g.neighbors(i)[upper.len()..].iter().all(|&j| in_block(j) && (j as usize) < i));
+            for &j in &upper[..shared] {
+                assert!(upper_pairs.insert((i, j as usize)));
+            }
+        }
+        // Every pair inside a block is shared exactly once, from its lower particle.
+        let inside: usize = (0..pts.len()).map(|i| g.neighbors(i).iter().filter(|&&j| blocks[i] == blocks[j as usize]).count()).sum();
+        assert_eq!(2 * upper_pairs.len(), inside);
     }
 
     #[test]

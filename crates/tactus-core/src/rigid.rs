@@ -96,6 +96,12 @@ pub fn set_particle_velocities(model: &Model, rb: &RigidBody, rs: &RigidState, p
 /// Interaction force and torque on every body (probe signal), and the rigid sums of eq. 8-9.
 pub fn body_wrenches(model: &Model, state: &mut State) {
     for (b, body) in model.bodies.iter().enumerate() {
+        if body.state == crate::desc::MatterState::Static && !model.static_force[b] {
+            // Its particles get no force (see `interaction::compute_forces`): nothing to sum.
+            state.body_force[b] = DVec3::ZERO;
+            state.body_torque[b] = DVec3::ZERO;
+            continue;
+        }
         let centre = match body.rigid {
             Some(k) => state.rigids[k].position,
             None => {

@@ -107,7 +107,7 @@ pub const REORDER_EVERY: u64 = 16;
 
 /// Rebuild the neighbour lists if the skin no longer covers the motion since the last build.
 /// Pairs that no pass uses are left out: two particles of one rigid or deformable body, two static
-/// particles (see `Model::pair_group`).
+/// particles (see `Model::pair_group`); the lists are ordered by pair block (`Model::pair_block`).
 fn update_neighbors(model: &Model, state: &mut State) {
     let skin = SKIN * model.kernel.h;
     let limit2 = 0.25 * skin * skin;
@@ -126,7 +126,8 @@ fn update_neighbors(model: &Model, state: &mut State) {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
             crate::reorder::reorder_fluids(model, state, model.kernel.h);
         }
-        state.grid.update_grouped(&state.position, model.kernel.h + skin, Some(&model.pair_group), Some(&model.fixed));
+        let (groups, fixed, blocks) = (Some(&model.pair_group[..]), Some(&model.fixed[..]), Some(&model.pair_block[..]));
+        state.grid.update_blocked(&state.position, model.kernel.h + skin, groups, fixed, blocks);
         state.neighbor_anchor.copy_from_slice(&state.position);
         state.grid_valid = true;
         state.neighbor_rebuilds += 1;

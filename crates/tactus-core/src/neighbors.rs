@@ -305,6 +305,38 @@ impl NeighborGrid {
         }
     }
 
+    /// The lists of the fixed particles, from those of the moving ones: a fixed j is a neighbour of a moving
+    /// i exactly when i is one of j's (the same distance test; fixed-fixed pairs are never listed), so j's
+    /// list is the moving particles that list j, in index order. Scanning the cells around every fixed
+    /// particle instead costs most of a rebuild in a scene whose walls dwarf what moves (a tank of 11,000
+    /// static particles around 1,000 moving ones), almost all of it on empty cells. Returns the longest
+    /// list (the caller grows the capacity and rebuilds when it exceeds it).
+    fn transpose_to_fixed(&mut self, fixed: &[bool]) -> usize {
+        let stride = self.capacity + 1;
+        let cap = self.capacity;
+        for &i in &self.moving_idx {
+            let i = i as usize;
+            let at = i * stride;
+            for k in 0..self.counts[i] as usize {
+                let j = self.list[at + k] as usize;
+                if fixed[j] {
+                    let c = self.counts[j] as usize;
+                    self.list[j * stride + c.min(cap)] = i as u32;
+                    self.counts[j] = c as u32 + 1;
+                }
+            }
+        }
+        let mut longest = 0usize;
+        for &j in &self.fixed_idx {
+            let j = j as usize;
+            let c = self.counts[j] as usize;
+            longest = longest.max(c);
+            self.counts[j] = c.min(cap) as u32;
+            self.upper[j] = c.min(cap) as u32;
+        }
+        longest
+    }
+
     /// Rebuild all neighbour lists for `positions` and search `radius`. Non-finite positions are treated
     /// as having no neighbours (the stepper reports them as divergence).
     pub fn update(&mut self, positions: &[Vec3], radius: f32) {
@@ -383,7 +415,17 @@ impl NeighborGrid {
                     // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
                     let slots = unsafe { std::slice::from_raw_parts_mut(list.ptr().add(i * stride), stride) };
                     let mut total = 0usize;
-                    this.scan_all(p, i, gi, groups, is_fixed(i), &mut |j: u32, keep: bool| {
+                    if is_fixed(i) {
+                        // Listed below from the moving particles' lists (the pairs are symmetric).
+                        // SAFETY: each i is written by exactly one task.
+                        unsafe {
+                            *counts.ptr().add(i) = 0;
+                            *upper.ptr().add(i) = 0;
+                            *shared.ptr().add(i) = 0;
+                        }
+                        return 0;
+                    }
+                    this.scan_all(p, i, gi, groups, false, &mut |j: u32, keep: bool| {
                         slots[total.min(cap)] = j;
                         total += keep as usize;
                     });
@@ -403,6 +445,10 @@ impl NeighborGrid {
                 })
                 .max()
                 .unwrap_or(0);
+            let needed = match (needed <= cap, fixed) {
+                (true, Some(f)) => needed.max(self.transpose_to_fixed(f)),
+                _ => needed,
+            };
             if needed <= cap {
                 break;
             }

@@ -297,13 +297,17 @@ fn view(scene: PathBuf, opts: tactus::view::ViewOptions) -> Result<bool, String>
         }
     }
     let scene = tactus_scene::load(&scene).map_err(|e| e.to_string())?;
-    #[cfg(not(feature = "viewer"))]
-    {
-        let _ = scene;
-        return Err("tactus was built without the `viewer` feature; rebuild with default features".into());
-    }
-    #[cfg(feature = "viewer")]
-    let r = tactus::view::window::view(scene, &opts)?;
+    open_viewer(scene, &opts)
+}
+
+#[cfg(not(feature = "viewer"))]
+fn open_viewer(_scene: tactus_scene::Scene, _opts: &tactus::view::ViewOptions) -> Result<bool, String> {
+    Err("tactus was built without the `viewer` feature; rebuild with the default features".into())
+}
+
+#[cfg(feature = "viewer")]
+fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> Result<bool, String> {
+    let r = tactus::view::window::view(scene, opts)?;
     let t = r.totals;
     println!(
         "view: {} frames ({:.1} ms mean) on {}; {} simulation steps, {} haptic ticks, {} resets",

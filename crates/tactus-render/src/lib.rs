@@ -14,10 +14,12 @@
 pub mod bench;
 mod camera;
 mod orbit;
+mod readback;
 mod renderer;
 
 pub use camera::Camera;
 pub use orbit::Orbit;
+pub use readback::Readback;
 /// The wgpu this crate draws with (for [`Renderer::from_device`] and [`Renderer::render_into`]).
 pub use wgpu;
 pub use renderer::{Renderer, RendererInfo};

@@ -14,11 +14,11 @@
 //! 7. **fluid composite** into the output: normals from the smoothed depth, Fresnel (Schlick) mix of the
 //!    reflected sky and the refracted scene behind, absorbed by thickness (Beer-Lambert).
 
-use std::sync::mpsc;
 
 use bytemuck::{Pod, Zeroable};
 use glam::{Vec3, Vec4};
 
+use crate::readback::Readback;
 use crate::{BodyKind, BodyTable, Camera, RenderError, RenderOutput, RenderParticles, RenderSettings};
 
 const COMMON_WGSL: &str = include_str!("shaders/common.wgsl");
@@ -177,8 +177,7 @@ pub struct Renderer {
     deformable: InstanceBuffer,
     fluid: InstanceBuffer,
     targets: Targets,
-    readback: wgpu::Buffer,
-    padded_row: u32,
+    readback: Readback,
     scratch: [Vec<Instance>; 3],
 }
 
@@ -266,7 +265,7 @@ impl Renderer {
         });
         let uniforms = Uniforms { globals, filter_h, filter_v };
         let targets = Targets::new(&device, &pipelines, &uniforms, width, height, output_format);
-        let (readback, padded_row) = create_readback(&device, width, height);
+        let readback = Readback::new(&device, width, height);
         Ok(Self {
             opaque: InstanceBuffer::new(&device, "opaque instances"),
             deformable: InstanceBuffer::new(&device, "deformable instances"),
@@ -283,7 +282,6 @@ impl Renderer {
             splat_bind,
             targets,
             readback,
-            padded_row,
             scratch: [Vec::new(), Vec::new(), Vec::new()],
         })
     }
@@ -304,9 +302,7 @@ impl Renderer {
         }
         self.targets =
             Targets::new(&self.device, &self.pipelines, &self.uniforms, width, height, self.output_format);
-        let (readback, padded_row) = create_readback(&self.device, width, height);
-        self.readback = readback;
-        self.padded_row = padded_row;
+        self.readback = Readback::new(&self.device, width, height);
         self.width = width;
         self.height = height;
         Ok(())
@@ -323,23 +319,12 @@ impl Renderer {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         self.encode_passes(&mut encoder, &self.targets.output);
-        encoder.copy_texture_to_buffer(
-            whole(&self.targets.output_tex),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
-                },
-            },
-            wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 },
-        );
+        self.readback.encode_copy(&mut encoder, &self.targets.output_tex);
         self.queue.submit([encoder.finish()]);
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Gpu(error.to_string()));
         }
-        self.read_back()
+        self.readback.read(&self.device, self.output_format)
     }
 
     /// Draws one frame into `target` (a view of the renderer's output format and size, e.g. a window
@@ -611,35 +596,6 @@ impl Renderer {
         pass.set_bind_group(0, source, &[]);
         pass.draw(0..3, 0..1);
     }
-
-    fn read_back(&self) -> Result<Vec<u8>, RenderError> {
-        let (tx, rx) = mpsc::channel();
-        self.readback.map_async(wgpu::MapMode::Read, .., move |result| {
-            let _ = tx.send(result);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
-            .map_err(|e| RenderError::Gpu(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| RenderError::Gpu(e.to_string()))?
-            .map_err(|e| RenderError::Gpu(format!("mapping the read-back buffer: {e}")))?;
-        let row = (self.width * 4) as usize;
-        let mut pixels = Vec::with_capacity(row * self.height as usize);
-        {
-            let mapped = self.readback.get_mapped_range(..).map_err(|e| RenderError::Gpu(e.to_string()))?;
-            for y in 0..self.height as usize {
-                let start = y * self.padded_row as usize;
-                pixels.extend_from_slice(&mapped[start..start + row]);
-            }
-        }
-        if matches!(self.output_format, wgpu::TextureFormat::Bgra8UnormSrgb | wgpu::TextureFormat::Bgra8Unorm) {
-            for px in pixels.chunks_exact_mut(4) {
-                px.swap(0, 2);
-            }
-        }
-        self.readback.unmap();
-        Ok(pixels)
-    }
 }
 
 fn whole(texture: &wgpu::Texture) -> wgpu::TexelCopyTextureInfo<'_> {
@@ -692,18 +648,6 @@ fn srgb_to_linear(c: [f32; 3]) -> [f32; 3] {
 
 fn to_byte(v: f32) -> u8 {
     (v.clamp(0.0, 1.0) * 255.0).round() as u8
-}
-
-fn create_readback(device: &wgpu::Device, width: u32, height: u32) -> (wgpu::Buffer, u32) {
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let padded_row = (width * 4).div_ceil(align) * align;
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("read-back"),
-        size: padded_row as u64 * height as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    (buffer, padded_row)
 }
 
 fn texture(

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use glam::DVec3;
 use tactus_haptics::{PointerTarget, Pose};
-use tactus_render::{wgpu, BodyTable, Camera, Orbit, RenderParticles, Renderer};
+use tactus_render::{wgpu, BodyTable, Camera, Orbit, Readback, RenderParticles, Renderer};
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
@@ -377,13 +377,17 @@ impl App {
             g.egui_renderer.render(&mut pass, &jobs, &screen);
         }
         let shot = if finishing { self.opts.screenshot.clone() } else { None };
-        let readback = shot.as_ref().map(|_| Readback::encode(&g.device, &mut encoder, &frame.texture));
+        let readback = shot.as_ref().map(|_| {
+            let rb = Readback::new(&g.device, frame.texture.width(), frame.texture.height());
+            rb.encode_copy(&mut encoder, &frame.texture);
+            rb
+        });
         g.queue.submit(extra.into_iter().chain([encoder.finish()]));
         for id in &out.textures_delta.free {
             g.egui_renderer.free_texture(id);
         }
         if let (Some(path), Some(rb)) = (shot, readback) {
-            match rb.save(&g.device, g.config.format, &path) {
+            match rb.read(&g.device, g.config.format).map_err(|e| e.to_string()).and_then(|px| save_png(&path, px, rb.size())) {
                 Ok(()) => self.screenshot_saved = Some(path),
                 Err(e) => self.error = Some(format!("--screenshot: {e}")),
             }
@@ -487,65 +491,13 @@ impl ApplicationHandler for App {
     }
 }
 
-/// A copy of the presented frame into a buffer, for `--screenshot`.
-struct Readback {
-    buffer: wgpu::Buffer,
-    width: u32,
-    height: u32,
-    padded_row: u32,
-}
-
-impl Readback {
-    fn encode(device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) -> Readback {
-        let (width, height) = (texture.width(), texture.height());
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let padded_row = (width * 4).div_ceil(align) * align;
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("screenshot"),
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded_row), rows_per_image: Some(height) },
-            },
-            wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-        );
-        Readback { buffer, width, height, padded_row }
+/// Writes the pixels of a screenshot (RGBA8, the window is opaque whatever the surface's alpha says).
+fn save_png(path: &std::path::Path, mut pixels: Vec<u8>, (width, height): (u32, u32)) -> Result<(), String> {
+    for px in pixels.chunks_exact_mut(4) {
+        px[3] = 255;
     }
-
-    fn save(&self, device: &wgpu::Device, format: wgpu::TextureFormat, path: &std::path::Path) -> Result<(), String> {
-        let (tx, rx) = std::sync::mpsc::channel();
-        self.buffer.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).map_err(|e| e.to_string())?;
-        rx.recv().map_err(|e| e.to_string())?.map_err(|e| format!("mapping the frame: {e}"))?;
-        let row = (self.width * 4) as usize;
-        let mut pixels = Vec::with_capacity(row * self.height as usize);
-        {
-            let mapped = self.buffer.get_mapped_range(..).map_err(|e| e.to_string())?;
-            for y in 0..self.height as usize {
-                let start = y * self.padded_row as usize;
-                pixels.extend_from_slice(&mapped[start..start + row]);
-            }
-        }
-        self.buffer.unmap();
-        if matches!(format, wgpu::TextureFormat::Bgra8UnormSrgb | wgpu::TextureFormat::Bgra8Unorm) {
-            for px in pixels.chunks_exact_mut(4) {
-                px.swap(0, 2);
-            }
-        }
-        // The window is opaque whatever the surface's alpha says.
-        for px in pixels.chunks_exact_mut(4) {
-            px[3] = 255;
-        }
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        }
-        image::save_buffer(path, &pixels, self.width, self.height, image::ColorType::Rgba8).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
+    image::save_buffer(path, &pixels, width, height, image::ColorType::Rgba8).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

@@ -24,10 +24,16 @@ use super::{ViewOptions, ViewReport};
 pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport, String> {
     let (model, state) = scene.build().map_err(|e| e.to_string())?;
     let bodies = crate::render_cmd::body_table(&model);
-    let aspect = opts.size.0 as f32 / opts.size.1 as f32;
+    // Frame the scene in the part of the window the panel leaves free, then shift it there.
+    let (width, height) = (opts.size.0 as f32, opts.size.1 as f32);
+    let free = (width - panel::PANEL_WIDTH).max(width * 0.5);
+    let aspect = free / height;
     let camera = crate::render_cmd::scene_camera(&model, &state, aspect, opts.camera.as_deref())?;
     let (lo, hi) = crate::render_cmd::particle_bounds(&state.position);
-    let orbit = Orbit::from_camera(&camera, (hi - lo).length() * 0.5);
+    let mut orbit = Orbit::from_camera(&camera, (hi - lo).length() * 0.5);
+    if opts.camera.is_none() {
+        orbit.pan(-(width - free) * 0.5, 0.0, height);
+    }
     let (driver, pointer) = match (&opts.device, session::pointer_proxy(&scene, opts.proxy.as_deref())) {
         (Some(spec), _) => (ProxyDriver::Device(tactus_haptics::DeviceSpec::parse(spec).map_err(|e| e.to_string())?), None),
         (None, Some(_)) => {

@@ -9,20 +9,25 @@ use std::ops::Range;
 use crate::model::{Model, RigidBody};
 use crate::state::{RigidState, State};
 
-/// Sum of `force` over `range` and its torque about `centre`, in f64.
+/// Sum of `force` over `range` and its torque about `centre`, in f64 (in a fixed order: `math::tree_sum`).
 pub fn force_and_torque(pos: &[Vec3], force: &[Vec3], range: Range<usize>, centre: DVec3) -> (DVec3, DVec3) {
-    pos[range.clone()]
-        .par_iter()
-        .zip(force[range].par_iter())
-        .with_min_len(1024)
-        .fold(
-            || (DVec3::ZERO, DVec3::ZERO),
-            |(f, t), (&x, &fi)| {
-                let fi = fi.as_dvec3();
-                (f + fi, t + (x.as_dvec3() - centre).cross(fi))
-            },
-        )
-        .reduce(|| (DVec3::ZERO, DVec3::ZERO), |a, b| (a.0 + b.0, a.1 + b.1))
+    let term = |i: usize| {
+        let fi = force[i].as_dvec3();
+        Pair(fi, (pos[i].as_dvec3() - centre).cross(fi))
+    };
+    let Pair(f, t) = crate::math::tree_sum(range, Pair(DVec3::ZERO, DVec3::ZERO), &term);
+    (f, t)
+}
+
+/// A force and a torque, added together (for `tree_sum`).
+#[derive(Clone, Copy)]
+struct Pair(DVec3, DVec3);
+
+impl std::ops::Add for Pair {
+    type Output = Pair;
+    fn add(self, o: Pair) -> Pair {
+        Pair(self.0 + o.0, self.1 + o.1)
+    }
 }
 
 /// World-frame inverse inertia I_w⁻¹ = R I_b⁻¹ Rᵀ.
@@ -106,7 +111,7 @@ pub fn body_wrenches(model: &Model, state: &mut State) {
             Some(k) => state.rigids[k].position,
             None => {
                 let r = body.particles.clone();
-                let sum = state.position[r.clone()].par_iter().map(|p| p.as_dvec3()).reduce(|| DVec3::ZERO, |a, b| a + b);
+                let sum = crate::math::tree_sum(r.clone(), DVec3::ZERO, &|i| state.position[i].as_dvec3());
                 sum / r.len().max(1) as f64
             }
         };

@@ -2,6 +2,7 @@
 //!
 //! Pure computation: no files, no clocks, no threads of its own beyond rayon.
 
+pub mod backend;
 pub mod build;
 pub mod checks;
 pub mod density_diffusion;
@@ -20,6 +21,7 @@ pub mod sampling;
 pub mod state;
 pub mod step;
 
+pub use backend::{Backend, CpuBackend};
 pub use build::{build, build_with};
 pub use checks::Limits;
 pub use desc::*;

@@ -1,0 +1,71 @@
+//! The seam between whatever drives a world (the `tactus` driver loop, the Python API) and whatever
+//! advances it: the CPU step of this crate, or another backend (a GPU one, `crates/tactus-gpu`).
+//!
+//! A backend owns the model and the state. Its host [`State`] is always current in the cheap parts the
+//! haptic loop and the probes read every step (`time`, `step`, `rigids`, `body_force`, `body_torque`);
+//! the particle arrays (positions, velocities, densities, ...) are current after [`Backend::sync`], which
+//! an observer calls only when it needs them (a frame to write or draw). On the CPU they always are.
+
+use crate::model::Model;
+use crate::state::State;
+use crate::step::{step_observed, Inputs, Stage, StepError};
+
+/// Something that advances a world by one step of `model().dt`.
+pub trait Backend: Send {
+    /// What runs the step, for reports: `cpu`, or the GPU adapter's name.
+    fn name(&self) -> String;
+    /// The model being simulated (never changes during a run).
+    fn model(&self) -> &Model;
+    /// One step with `inputs` (the external wrenches of the haptic coupling); `done(stage)` is called as
+    /// each stage of the step finishes (profiling).
+    fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError>;
+    /// The host state: time, step, rigid bodies and body wrenches current; particle arrays as of the last
+    /// [`Backend::sync`].
+    fn state(&self) -> &State;
+    /// Bring the host copy of the particle arrays up to date (a read-back on a GPU; nothing on the CPU).
+    fn sync(&mut self);
+    /// The host state for editing between steps (the viewer's reset); a device backend uploads it again
+    /// before its next step. Call [`Backend::sync`] first to edit current particle data.
+    fn state_mut(&mut self) -> &mut State;
+}
+
+/// The CPU step of this crate ([`step_observed`]), parallel with rayon.
+pub struct CpuBackend {
+    model: Model,
+    state: State,
+}
+
+impl CpuBackend {
+    pub fn new(model: Model, state: State) -> Self {
+        CpuBackend { model, state }
+    }
+
+    /// Give back the model and the state.
+    pub fn into_parts(self) -> (Model, State) {
+        (self.model, self.state)
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> String {
+        "cpu".into()
+    }
+
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
+    fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
+        step_observed(&self.model, &mut self.state, inputs, done)
+    }
+
+    fn state(&self) -> &State {
+        &self.state
+    }
+
+    fn sync(&mut self) {}
+
+    fn state_mut(&mut self) -> &mut State {
+        &mut self.state
+    }
+}

@@ -35,6 +35,7 @@ use crate::passivity::PassivityObserver;
 use crate::priority::Scheduling;
 use crate::report::{HapticStats, LogRow, PeriodHistogram};
 use crate::safety::{SafetyConfig, SafetyFilter};
+use crate::sim::Keyframe;
 use crate::slots::{slot, SlotReader, SlotWriter};
 
 /// How the haptic loop is clocked.
@@ -44,7 +45,8 @@ pub enum Mode {
     Lockstep,
 }
 
-/// Haptic settings of a run. Build with [`HapticConfig::new`] and adjust.
+/// Haptic settings of a run: the crate's one configuration (a scene's `[haptics]` table becomes one,
+/// tactus-scene). Build with [`HapticConfig::new`] and adjust.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HapticConfig {
     /// Name of the proxy body (a rigid body of the scene).
@@ -73,6 +75,9 @@ pub struct HapticConfig {
     pub log: HapticLog,
     /// Pin the haptic thread to this CPU (real-time mode). Default none.
     pub cpu: Option<usize>,
+    /// The simulated user's target trajectory (world frame, [`crate::sim`]); empty: it holds the
+    /// proxy's initial pose. Other devices ignore it.
+    pub keyframes: Vec<Keyframe>,
 }
 
 /// Where the per-tick log goes.
@@ -102,6 +107,7 @@ impl HapticConfig {
             local_model: true,
             log: HapticLog::Memory,
             cpu: None,
+            keyframes: Vec::new(),
         }
     }
 }

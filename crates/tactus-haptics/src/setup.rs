@@ -1,45 +1,19 @@
-//! From a scene's `[haptics]` table and a `--device` spec to an open device and a
-//! [`HapticConfig`]: what `tactus run` calls.
+//! From a scene's haptic settings (its `[haptics]` table as a [`HapticConfig`], read by tactus-scene)
+//! and a `--device` spec to a running [`HapticSession`]: what `tactus run` calls.
 
 use glam::DVec3;
 
 use tactus_core::{MatterState, Model, State};
-use tactus_scene::HapticsDesc;
 
-use crate::coupling::{GainOverrides, Workspace};
-use crate::device::{Device, DeviceSpec, LimitOverrides, Pose};
+use crate::coupling::Workspace;
+use crate::device::{Device, DeviceSpec, Pose};
 use crate::haptic_loop::{HapticConfig, HapticError, HapticLog, HapticSession, Mode};
-use crate::safety::SafetyConfig;
 use crate::pointer::{PointerDevice, PointerTarget};
-use crate::sim::{sim_limits, HandModel, Keyframe, SimDevice, Trajectory};
+use crate::sim::{sim_limits, HandModel, SimDevice, Trajectory};
 use crate::udp::{UdpConfig, UdpDevice};
 use crate::vendors::dhd::{DhdConfig, DhdDevice};
 use crate::vendors::openhaptics::{OpenHapticsConfig, OpenHapticsDevice};
 use crate::vendors::virtuose::{VirtuoseConfig, VirtuoseDevice};
-
-/// The haptic settings of a scene table (the simulated user's trajectory is handled by [`open`]).
-pub fn config_from_desc(d: &HapticsDesc) -> HapticConfig {
-    HapticConfig {
-        proxy: d.proxy.clone(),
-        rate_hz: d.rate_hz,
-        safety: SafetyConfig { watchdog_s: d.watchdog_ms * 1e-3, ramp_s: d.soft_start_ms * 1e-3, ..SafetyConfig::default() },
-        workspace_scale: d.workspace_scale,
-        workspace_offset: d.workspace_offset,
-        limits: LimitOverrides {
-            max_force: d.max_force,
-            max_torque: d.max_torque,
-            max_stiffness: d.max_stiffness,
-            max_force_rate: d.max_force_rate,
-            max_torque_rate: d.max_torque_rate,
-        },
-        gains: GainOverrides { k_t: d.stiffness, b_t: d.damping, k_r: d.angular_stiffness, b_r: d.angular_damping },
-        passivity_controller: d.passivity_controller,
-        gravity_compensation: d.gravity_compensation,
-        local_model: true,
-        log: HapticLog::Memory,
-        cpu: None,
-    }
-}
 
 /// The proxy when the scene has no `[haptics]` table: its only rigid body.
 fn only_rigid_body(model: &Model) -> Result<String, HapticError> {
@@ -55,9 +29,9 @@ fn only_rigid_body(model: &Model) -> Result<String, HapticError> {
 }
 
 /// The haptic settings of a scene: its `[haptics]` table, or the defaults for its only rigid body.
-pub fn scene_config(model: &Model, desc: Option<&HapticsDesc>) -> Result<HapticConfig, HapticError> {
-    match desc {
-        Some(d) => Ok(config_from_desc(d)),
+pub fn scene_config(model: &Model, scene: Option<&HapticConfig>) -> Result<HapticConfig, HapticError> {
+    match scene {
+        Some(c) => Ok(c.clone()),
         None => Ok(HapticConfig::new(&only_rigid_body(model)?)),
     }
 }
@@ -66,8 +40,8 @@ pub fn scene_config(model: &Model, desc: Option<&HapticsDesc>) -> Result<HapticC
 /// workspace scale 1, offset 0, whatever the scene's table says). `target` is set to the proxy's
 /// current pose first, so the session starts with zero coupling force. No per-tick log is kept (a
 /// viewer runs for as long as the user likes).
-pub fn open_pointer(model: &Model, state: &State, desc: Option<&HapticsDesc>, target: &PointerTarget) -> Result<HapticSession, HapticError> {
-    let mut config = scene_config(model, desc)?;
+pub fn open_pointer(model: &Model, state: &State, scene: Option<&HapticConfig>, target: &PointerTarget) -> Result<HapticSession, HapticError> {
+    let mut config = scene_config(model, scene)?;
     config.workspace_scale = 1.0;
     config.workspace_offset = Some(DVec3::ZERO);
     config.log = HapticLog::Off;
@@ -82,8 +56,8 @@ pub fn open_pointer(model: &Model, state: &State, desc: Option<&HapticsDesc>, ta
 /// its only rigid body with the defaults). The simulated user follows the table's keyframes (world
 /// frame, mapped into device space by the workspace; offset 0 unless given), or holds the proxy's
 /// initial pose when there are none.
-pub fn open(model: &Model, state: &State, desc: Option<&HapticsDesc>, spec: &DeviceSpec) -> Result<HapticSession, HapticError> {
-    open_with(model, state, desc, spec, |_| {})
+pub fn open(model: &Model, state: &State, scene: Option<&HapticConfig>, spec: &DeviceSpec) -> Result<HapticSession, HapticError> {
+    open_with(model, state, scene, spec, |_| {})
 }
 
 /// [`open`], with `adjust` given the settings before the session starts (`tactus run` streams the log
@@ -91,11 +65,11 @@ pub fn open(model: &Model, state: &State, desc: Option<&HapticsDesc>, spec: &Dev
 pub fn open_with(
     model: &Model,
     state: &State,
-    desc: Option<&HapticsDesc>,
+    scene: Option<&HapticConfig>,
     spec: &DeviceSpec,
     adjust: impl FnOnce(&mut HapticConfig),
 ) -> Result<HapticSession, HapticError> {
-    let mut config = scene_config(model, desc)?;
+    let mut config = scene_config(model, scene)?;
     adjust(&mut config);
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
     let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
@@ -104,13 +78,10 @@ pub fn open_with(
         DeviceSpec::Sim { realtime } => {
             let offset = *config.workspace_offset.get_or_insert(DVec3::ZERO);
             let ws = Workspace { scale: config.workspace_scale, offset };
-            let keys: Vec<Keyframe> = desc
-                .map(|d| d.keyframes.iter().map(|k| Keyframe { time: k.time, position: k.position, orientation: k.orientation }).collect())
-                .unwrap_or_default();
-            let world = if keys.is_empty() {
+            let world = if config.keyframes.is_empty() {
                 Trajectory::hold(Pose { position: rs.position, orientation: rs.orientation })
             } else {
-                Trajectory::new(keys)?
+                Trajectory::new(config.keyframes.clone())?
             };
             let traj = world.map(|p| ws.pose_to_device(&p));
             (Box::new(SimDevice::new(traj, HandModel::default(), sim_limits())), if *realtime { Mode::RealTime } else { Mode::Lockstep })

@@ -179,50 +179,6 @@ fn pausing_the_simulation_fades_the_force() {
     check_limits(&report);
 }
 
-/// A scene file's `[haptics]` table through `setup::open` with the simulated user: keyframes in the
-/// world drive the proxy there, and the report carries the statistics.
-#[test]
-fn scene_table_drives_the_proxy() {
-    let src = r#"[world]
-spacing = 0.02
-domain = { min = [-1, -1, -1], max = [1, 1, 1] }
-
-[[body]]
-name = "probe"
-state = "rigid"
-shape = { type = "sphere", radius = 0.04 }
-position = [0.0, 0.3, 0.0]
-material = { density = 1000 }
-
-[haptics]
-proxy = "probe"
-coupling = { stiffness = 1500 }
-
-[[haptics.keyframe]]
-time = 0.0
-position = [0.0, 0.3, 0.0]
-
-[[haptics.keyframe]]
-time = 0.3
-position = [0.05, 0.3, 0.0]
-"#;
-    let scene = tactus_scene::parse(src, std::path::Path::new("test.toml")).unwrap();
-    let (model, mut state) = scene.build().unwrap();
-    let spec = tactus_haptics::DeviceSpec::parse("sim").unwrap();
-    let mut session = tactus_haptics::setup::open(&model, &state, scene.haptics.as_ref(), &spec).unwrap();
-    assert_eq!(session.gains().k_t, 1500.0);
-    run(&model, &mut state, &mut session, 0.8, |_, _, _| {});
-    let x = state.rigids[0].position.x;
-    assert!((x - 0.05).abs() < 0.005, "the proxy follows the keyframes to x = 0.05, at {x}");
-    let report = session.finish();
-    assert_eq!(report.stats.mode, "lockstep");
-    assert_eq!(report.stats.proxy, "probe");
-    assert!((report.stats.achieved_rate_hz - 1000.0).abs() < 1.0);
-    assert_eq!(report.stats.deadline_misses, 0);
-    assert_eq!(report.log.len() as u64, report.stats.ticks);
-    check_limits_and_passivity(&report, 1e-9);
-}
-
 /// An undamped coupling (b_t = b_r = 0) is not passive in sampled time: the observer sees energy
 /// generated. The passivity controller dissipates it: the energy stays non-negative.
 #[test]

@@ -77,7 +77,7 @@ impl Haptics {
         }
         let mut desc = e.haptics_desc.clone();
         if let Some(p) = proxy {
-            desc.get_or_insert_with(|| tactus_scene::HapticsDesc::new(&p)).proxy = p.clone();
+            desc.get_or_insert_with(|| tactus_haptics::HapticConfig::new(&p)).proxy = p.clone();
         }
         let (session, target, realtime) = if device == "target" {
             let target = PointerTarget::new(Pose::IDENTITY);

@@ -10,8 +10,7 @@ use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use tactus_core::{step, ExternalWrench, Inputs, Model, State, StepError};
-use tactus_haptics::HapticSession;
-use tactus_scene::HapticsDesc;
+use tactus_haptics::{HapticConfig, HapticSession};
 
 use crate::body::Body;
 use crate::errors::step_error;
@@ -34,12 +33,12 @@ pub struct Engine {
     pub applied: Vec<Option<ExternalWrench>>,
     pub haptics: Option<Attached>,
     /// The scene's `[haptics]` table, for `tactus.Haptics`.
-    pub haptics_desc: Option<HapticsDesc>,
+    pub haptics_desc: Option<HapticConfig>,
     inputs: Inputs,
 }
 
 impl Engine {
-    pub fn new(model: Model, state: State, haptics_desc: Option<HapticsDesc>) -> Self {
+    pub fn new(model: Model, state: State, haptics_desc: Option<HapticConfig>) -> Self {
         let applied = vec![None; model.bodies.len()];
         // Room for every applied wrench and the haptic one: the step loop never allocates.
         let inputs = Inputs { wrenches: Vec::with_capacity(model.bodies.len() + 1) };

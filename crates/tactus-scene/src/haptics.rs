@@ -1,12 +1,14 @@
 //! The `[haptics]` table: the proxy, the device's limits, the coupling, the haptic loop and the
-//! simulated user's trajectory (docs/scenes.md, docs/haptics.md). A child of the reader: it uses its
+//! simulated user's trajectory (docs/scenes.md, docs/haptics.md), read into tactus-haptics'
+//! [`HapticConfig`] (its defaults where a key is not given). A child of the reader: it uses its
 //! checked value readers and error priorities.
 
 use glam::{DQuat, DVec3};
 use toml::de::DeValue;
 
 use super::{did_you_mean, join, Cx, Table, Val, MISSING, VALUE};
-use crate::{HapticKeyframe, HapticsDesc};
+use tactus_haptics::sim::Keyframe;
+use tactus_haptics::HapticConfig;
 
 pub(crate) const HAPTICS_KEYS: &[&str] = &[
     "proxy",
@@ -55,11 +57,11 @@ impl Cx<'_> {
     }
 
     /// `[haptics]`. `top` is the whole file; the proxy is checked against the bodies as written.
-    pub(super) fn haptics(&mut self, top: &Table<'_, '_>) -> Option<HapticsDesc> {
+    pub(super) fn haptics(&mut self, top: &Table<'_, '_>) -> Option<HapticConfig> {
         let v = self.get(top, "haptics")?;
         let t = self.table(v, "[haptics]".into(), "haptics".into(), None, "haptics".into())?;
         self.check_keys(&t, HAPTICS_KEYS);
-        let mut h = HapticsDesc::new("");
+        let mut h = HapticConfig::new("");
         if let Some(pv) = self.required(&t, "proxy", "the name of the rigid body the device holds") {
             if let Some(name) = self.string(pv, "haptics.proxy", "a body name (string)") {
                 self.check_proxy(top, pv, name);
@@ -73,12 +75,12 @@ impl Cx<'_> {
         }
         if let Some(v) = self.get(&t, "watchdog_ms") {
             if let Some(x) = self.real64(v, "haptics.watchdog_ms", "a positive number (ms)", |x| x > 0.0) {
-                h.watchdog_ms = x;
+                h.safety.watchdog_s = x * 1e-3;
             }
         }
         if let Some(v) = self.get(&t, "soft_start_ms") {
             if let Some(x) = self.real64(v, "haptics.soft_start_ms", "a number ≥ 0 (ms)", |x| x >= 0.0) {
-                h.soft_start_ms = x;
+                h.safety.ramp_s = x * 1e-3;
             }
         }
         if let Some(v) = self.get(&t, "passivity_controller") {
@@ -115,7 +117,8 @@ impl Cx<'_> {
                         out[i] = self.real64(v, &field, &format!("a positive number ({})", units[i]), |x| x > 0.0);
                     }
                 }
-                [h.max_force, h.max_torque, h.max_stiffness, h.max_force_rate, h.max_torque_rate] = out;
+                let l = &mut h.limits;
+                [l.max_force, l.max_torque, l.max_stiffness, l.max_force_rate, l.max_torque_rate] = out;
             }
         }
         if let Some(v) = self.get(&t, "coupling") {
@@ -129,7 +132,8 @@ impl Cx<'_> {
                         out[i] = self.real64(v, &field, &format!("a number ≥ 0 ({})", units[i]), |x| x >= 0.0);
                     }
                 }
-                [h.stiffness, h.damping, h.angular_stiffness, h.angular_damping] = out;
+                let g = &mut h.gains;
+                [g.k_t, g.b_t, g.k_r, g.b_r] = out;
             }
         }
         let keyframes = self.get(&t, "keyframe");
@@ -143,10 +147,7 @@ impl Cx<'_> {
                 let path = self.dir.join(file);
                 match std::fs::read_to_string(&path) {
                     Ok(text) => match parse_trajectory_csv(&text) {
-                        Ok(keys) => {
-                            h.keyframes = keys;
-                            h.trajectory = Some(path);
-                        }
+                        Ok(keys) => h.keyframes = keys,
                         Err(m) => self.err(VALUE, tv.span(), "haptics.trajectory", format!("{}: {m}", path.display())),
                     },
                     Err(e) => self.err(VALUE, tv.span(), "haptics.trajectory", format!("cannot read {}: {e}", path.display())),
@@ -190,13 +191,13 @@ impl Cx<'_> {
         }
     }
 
-    fn keyframes(&mut self, v: &Val<'_>) -> Vec<HapticKeyframe> {
+    fn keyframes(&mut self, v: &Val<'_>) -> Vec<Keyframe> {
         let DeValue::Array(items) = v.get_ref() else {
             let got = self.describe(v);
             self.err(VALUE, v.span(), "haptics.keyframe", format!("expected `[[haptics.keyframe]]` tables (double brackets), got {got}"));
             return Vec::new();
         };
-        let mut out: Vec<HapticKeyframe> = Vec::new();
+        let mut out: Vec<Keyframe> = Vec::new();
         for (i, item) in items.iter().enumerate() {
             let field = format!("haptics.keyframe[{i}]");
             let Some(k) = self.table(item, "[[haptics.keyframe]]".into(), field.clone(), None, field.clone()) else { continue };
@@ -221,7 +222,7 @@ impl Cx<'_> {
                     continue;
                 }
             }
-            out.push(HapticKeyframe { time, position, orientation: euler_xyz_degrees_f64(rotation) });
+            out.push(Keyframe { time, position, orientation: euler_xyz_degrees_f64(rotation) });
         }
         if items.is_empty() {
             self.err(MISSING, v.span(), "haptics.keyframe", "needs at least one `[[haptics.keyframe]]`");
@@ -232,8 +233,8 @@ impl Cx<'_> {
 
 /// A trajectory CSV: `time, x, y, z, rx, ry, rz` per line (s, m, XYZ Euler degrees); a first line that
 /// is not numbers is a header; `#` lines are comments; times increase.
-pub fn parse_trajectory_csv(text: &str) -> Result<Vec<HapticKeyframe>, String> {
-    let mut keys: Vec<HapticKeyframe> = Vec::new();
+pub fn parse_trajectory_csv(text: &str) -> Result<Vec<Keyframe>, String> {
+    let mut keys: Vec<Keyframe> = Vec::new();
     let mut first = true;
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -258,7 +259,7 @@ pub fn parse_trajectory_csv(text: &str) -> Result<Vec<HapticKeyframe>, String> {
                 return Err(format!("line {}: times must increase, but {} s follows {} s", n + 1, nums[0], prev.time));
             }
         }
-        keys.push(HapticKeyframe {
+        keys.push(Keyframe {
             time: nums[0],
             position: DVec3::new(nums[1], nums[2], nums[3]),
             orientation: euler_xyz_degrees_f64(DVec3::new(nums[4], nums[5], nums[6])),

@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3};
 
-use crate::{parse, HapticsDesc, Scene, SceneError};
+use tactus_haptics::HapticConfig;
+
+use crate::{parse, Scene, SceneError};
 
 const BODIES: &str = r#"[world]
 spacing = 0.02
@@ -60,9 +62,9 @@ fn no_haptics_table_means_none() {
 #[test]
 fn defaults() {
     let h = ok(&with("[haptics]\nproxy = \"probe\"\n")).haptics.unwrap();
-    assert_eq!(h, HapticsDesc::new("probe"));
+    assert_eq!(h, HapticConfig::new("probe"));
     assert_eq!(h.rate_hz, 1000.0);
-    assert_eq!(h.watchdog_ms, 50.0);
+    assert_eq!(h.safety.watchdog_s, 0.05);
     assert!(h.gravity_compensation && h.passivity_controller);
     assert!(h.keyframes.is_empty());
 }
@@ -93,14 +95,16 @@ rotation = [0, 90, 0]
     );
     let h = ok(&src).haptics.unwrap();
     assert_eq!(h.rate_hz, 2000.0);
-    assert_eq!(h.watchdog_ms, 30.0);
-    assert_eq!(h.soft_start_ms, 100.0);
+    assert_eq!(h.safety.watchdog_s, 30.0 * 1e-3);
+    assert_eq!(h.safety.ramp_s, 100.0 * 1e-3);
     assert!(!h.passivity_controller && !h.gravity_compensation);
     assert_eq!(h.workspace_scale, 2.5);
     assert_eq!(h.workspace_offset, Some(DVec3::new(0.0, 0.4, 0.0)));
-    assert_eq!((h.max_force, h.max_torque, h.max_stiffness), (Some(8.0), Some(0.3), Some(1500.0)));
-    assert_eq!((h.max_force_rate, h.max_torque_rate), (Some(1000.0), Some(50.0)));
-    assert_eq!((h.stiffness, h.damping, h.angular_stiffness, h.angular_damping), (Some(900.0), Some(12.0), Some(1.5), Some(0.02)));
+    let l = h.limits;
+    assert_eq!((l.max_force, l.max_torque, l.max_stiffness), (Some(8.0), Some(0.3), Some(1500.0)));
+    assert_eq!((l.max_force_rate, l.max_torque_rate), (Some(1000.0), Some(50.0)));
+    let g = h.gains;
+    assert_eq!((g.k_t, g.b_t, g.k_r, g.b_r), (Some(900.0), Some(12.0), Some(1.5), Some(0.02)));
     assert_eq!(h.keyframes.len(), 2);
     assert_eq!(h.keyframes[1].time, 1.5);
     assert_eq!(h.keyframes[1].position, DVec3::new(0.1, 0.4, 0.0));
@@ -118,7 +122,8 @@ fn trajectory_from_csv() {
     let src = with("[haptics]\nproxy = \"probe\"\ntrajectory = \"path.csv\"\n");
     let h = parse(&src, &scene_path).unwrap().haptics.unwrap();
     assert_eq!(h.keyframes.len(), 2);
-    assert_eq!(h.trajectory, Some(dir.join("path.csv")));
+    assert_eq!((h.keyframes[1].time, h.keyframes[1].position), (1.0, DVec3::new(0.1, 0.5, 0.0)));
+    assert!(h.keyframes[1].orientation.dot(DQuat::from_rotation_z(30f64.to_radians())).abs() > 1.0 - 1e-12);
     let e = parse(&with("[haptics]\nproxy = \"probe\"\ntrajectory = \"bad.csv\"\n"), &scene_path).unwrap_err();
     assert_eq!(e.field, "haptics.trajectory");
     assert!(e.message.contains("line 2") && e.message.contains("increase"), "{e}");

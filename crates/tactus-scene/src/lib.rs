@@ -52,85 +52,14 @@ impl Default for OutputDesc {
     }
 }
 
-/// One target pose of the simulated user's trajectory (world frame): time (s), position (m) of the
-/// proxy's centre of mass, orientation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HapticKeyframe {
-    pub time: f64,
-    pub position: glam::DVec3,
-    pub orientation: glam::DQuat,
-}
-
-/// The `[haptics]` table: which rigid body is the haptic proxy, and how the device is coupled to it.
-/// `None` fields take the defaults derived by tactus-haptics (docs/haptics.md).
-#[derive(Clone, Debug, PartialEq)]
-pub struct HapticsDesc {
-    /// Name of the proxy, a rigid body of the scene.
-    pub proxy: String,
-    /// Haptic loop rate, Hz. Default 1000.
-    pub rate_hz: f64,
-    /// Watchdog time: the wrench is zero once the simulation has been silent this long, ms. Default 50.
-    pub watchdog_ms: f64,
-    /// Ramp time of the wrench at start and after a watchdog fade, ms. Default 200.
-    pub soft_start_ms: f64,
-    pub passivity_controller: bool,
-    /// Compensate the proxy's weight. Default true.
-    pub gravity_compensation: bool,
-    /// Device -> world: x_world = offset + scale · x_device. Default scale 1; offset None = the device's
-    /// first position maps onto the proxy's initial centre of mass (the simulated user: offset 0).
-    pub workspace_scale: f64,
-    pub workspace_offset: Option<glam::DVec3>,
-    /// Device limit overrides: N, N·m, N/m, N/s, N·m/s.
-    pub max_force: Option<f64>,
-    pub max_torque: Option<f64>,
-    pub max_stiffness: Option<f64>,
-    pub max_force_rate: Option<f64>,
-    pub max_torque_rate: Option<f64>,
-    /// Coupling gain overrides: N/m, N·s/m, N·m/rad, N·m·s/rad.
-    pub stiffness: Option<f64>,
-    pub damping: Option<f64>,
-    pub angular_stiffness: Option<f64>,
-    pub angular_damping: Option<f64>,
-    /// The simulated user's target trajectory (world frame); empty: hold the proxy's initial pose.
-    pub keyframes: Vec<HapticKeyframe>,
-    /// The CSV file the keyframes came from, if any (resolved against the scene's directory).
-    pub trajectory: Option<PathBuf>,
-}
-
-impl HapticsDesc {
-    /// The defaults for `proxy`.
-    pub fn new(proxy: &str) -> Self {
-        Self {
-            proxy: proxy.to_string(),
-            rate_hz: 1000.0,
-            watchdog_ms: 50.0,
-            soft_start_ms: 200.0,
-            passivity_controller: true,
-            gravity_compensation: true,
-            workspace_scale: 1.0,
-            workspace_offset: None,
-            max_force: None,
-            max_torque: None,
-            max_stiffness: None,
-            max_force_rate: None,
-            max_torque_rate: None,
-            stiffness: None,
-            damping: None,
-            angular_stiffness: None,
-            angular_damping: None,
-            keyframes: Vec::new(),
-            trajectory: None,
-        }
-    }
-}
-
 /// A checked scene file.
 #[derive(Clone, Debug)]
 pub struct Scene {
     pub desc: tactus_core::SceneDesc,
     pub output: OutputDesc,
-    /// The `[haptics]` table, if the scene has one.
-    pub haptics: Option<HapticsDesc>,
+    /// The `[haptics]` table, if the scene has one, as tactus-haptics' configuration (its defaults
+    /// where a key is not given; docs/haptics.md).
+    pub haptics: Option<tactus_haptics::HapticConfig>,
     /// The file it came from (as given to [`load`] / [`parse`]).
     pub path: PathBuf,
     /// The budget [`Scene::build`] checks the scene against ([`limits::default_limits`] when loaded).

@@ -10,7 +10,7 @@ use tactus_core::{BodyDesc, FillDesc, MaterialDesc, MatterState, SceneDesc, Shap
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
-use crate::{HapticsDesc, OutputDesc, SceneError};
+use crate::{OutputDesc, SceneError};
 
 #[path = "haptics.rs"]
 mod haptics;
@@ -142,7 +142,7 @@ struct Cx<'s> {
 pub(crate) struct Parsed {
     pub desc: SceneDesc,
     pub output: OutputDesc,
-    pub haptics: Option<HapticsDesc>,
+    pub haptics: Option<tactus_haptics::HapticConfig>,
     pub spans: Spans,
     pub allow_overlap: Vec<bool>,
     pub warnings: Vec<SceneError>,

@@ -220,7 +220,7 @@ pub fn simulate(
     })
 }
 
-fn desc_keyframe_times(desc: &tactus_scene::HapticsDesc) -> Vec<f64> {
+fn desc_keyframe_times(desc: &tactus_haptics::HapticConfig) -> Vec<f64> {
     desc.keyframes.iter().map(|k| k.time).collect()
 }
 

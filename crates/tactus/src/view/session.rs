@@ -321,10 +321,10 @@ impl Sim {
     }
 
     /// The scene's haptic settings with the proxy chosen by `--proxy`, if any.
-    fn haptics_desc(&self) -> Option<tactus_scene::HapticsDesc> {
+    fn haptics_desc(&self) -> Option<tactus_haptics::HapticConfig> {
         match (&self.proxy_name, &self.scene.haptics) {
-            (Some(name), Some(d)) => Some(tactus_scene::HapticsDesc { proxy: name.clone(), ..d.clone() }),
-            (Some(name), None) => Some(tactus_scene::HapticsDesc::new(name)),
+            (Some(name), Some(d)) => Some(tactus_haptics::HapticConfig { proxy: name.clone(), ..d.clone() }),
+            (Some(name), None) => Some(tactus_haptics::HapticConfig::new(name)),
             (None, d) => d.clone(),
         }
     }

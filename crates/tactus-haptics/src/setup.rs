@@ -5,15 +5,10 @@ use glam::DVec3;
 
 use tactus_core::{MatterState, Model, State};
 
-use crate::coupling::Workspace;
 use crate::device::{Device, DeviceSpec, Pose};
+use crate::devices::{self, OpenArgs, Opened};
 use crate::haptic_loop::{HapticConfig, HapticError, HapticLog, HapticSession, Mode};
 use crate::pointer::{PointerDevice, PointerTarget};
-use crate::sim::{sim_limits, HandModel, SimDevice, Trajectory};
-use crate::udp::{UdpConfig, UdpDevice};
-use crate::vendors::dhd::{DhdConfig, DhdDevice};
-use crate::vendors::openhaptics::{OpenHapticsConfig, OpenHapticsDevice};
-use crate::vendors::virtuose::{VirtuoseConfig, VirtuoseDevice};
 
 /// The proxy when the scene has no `[haptics]` table: its only rigid body.
 fn only_rigid_body(model: &Model) -> Result<String, HapticError> {
@@ -52,10 +47,10 @@ pub fn open_pointer(model: &Model, state: &State, scene: Option<&HapticConfig>, 
     HapticSession::new(model, state, &config, Box::new(PointerDevice::new(target.clone())), Mode::RealTime)
 }
 
-/// Opens the device of `spec` and starts a session for the scene's haptics (or, without a table, for
-/// its only rigid body with the defaults). The simulated user follows the table's keyframes (world
-/// frame, mapped into device space by the workspace; offset 0 unless given), or holds the proxy's
-/// initial pose when there are none.
+/// Opens the device of `spec` (through the registry, [`devices::open`]) and starts a session for the
+/// scene's haptics (or, without a table, for its only rigid body with the defaults). The simulated
+/// user follows the table's keyframes (world frame, mapped into device space by the workspace; offset
+/// 0 unless given), or holds the proxy's initial pose when there are none.
 pub fn open(model: &Model, state: &State, scene: Option<&HapticConfig>, spec: &DeviceSpec) -> Result<HapticSession, HapticError> {
     open_with(model, state, scene, spec, |_| {})
 }
@@ -74,28 +69,8 @@ pub fn open_with(
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
     let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];
-    let (device, mode): (Box<dyn Device>, Mode) = match spec {
-        DeviceSpec::Sim { realtime } => {
-            let offset = *config.workspace_offset.get_or_insert(DVec3::ZERO);
-            let ws = Workspace { scale: config.workspace_scale, offset };
-            let world = if config.keyframes.is_empty() {
-                Trajectory::hold(Pose { position: rs.position, orientation: rs.orientation })
-            } else {
-                Trajectory::new(config.keyframes.clone())?
-            };
-            let traj = world.map(|p| ws.pose_to_device(&p));
-            (Box::new(SimDevice::new(traj, HandModel::default(), sim_limits())), if *realtime { Mode::RealTime } else { Mode::Lockstep })
-        }
-        DeviceSpec::Udp { bind, peer } => (Box::new(UdpDevice::open(UdpConfig::new(*bind, *peer))?), Mode::RealTime),
-        DeviceSpec::Dhd { select, calibrate } => {
-            (Box::new(DhdDevice::open(&DhdConfig { select: *select, calibrate: *calibrate, ..Default::default() })?), Mode::RealTime)
-        }
-        DeviceSpec::OpenHaptics => (Box::new(OpenHapticsDevice::open(&OpenHapticsConfig::default())?), Mode::RealTime),
-        DeviceSpec::Virtuose { address } => {
-            let cfg = VirtuoseConfig { address: address.clone(), time_step: 1.0 / config.rate_hz, ..Default::default() };
-            (Box::new(VirtuoseDevice::open(&cfg)?), Mode::RealTime)
-        }
-    };
+    let proxy = Pose { position: rs.position, orientation: rs.orientation };
+    let Opened { device, mode } = devices::open(spec, &mut OpenArgs { config: &mut config, proxy })?;
     // What the driver found (model, limits from the device, torque it cannot render): said at start.
     for note in device.notes() {
         eprintln!("{}: {note}", device.name());

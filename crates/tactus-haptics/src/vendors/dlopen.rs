@@ -59,7 +59,9 @@ pub enum Cause {
     MissingDependency(String),
     /// Found, but it uses a symbol that nothing loaded provides: the symbol.
     UnresolvedSymbol(String),
-    /// Anything else (wrong architecture, permissions): the message says.
+    /// Found, but the user may not read it (or a dependency of it): the file.
+    NoPermission(String),
+    /// Anything else (wrong architecture): the message says.
     Other,
 }
 
@@ -70,6 +72,9 @@ pub fn cause_of(candidate: &str, error: &str) -> Cause {
     if let Some(i) = error.find("undefined symbol: ") {
         let sym = error[i + "undefined symbol: ".len()..].split(|c: char| c.is_whitespace() || c == ',' || c == '(').next().unwrap_or("");
         return Cause::UnresolvedSymbol(sym.to_string());
+    }
+    if let Some(name) = error.split(": cannot open shared object file: Permission denied").next().filter(|_| error.contains(": cannot open shared object file: Permission denied")) {
+        return Cause::NoPermission(name.to_string());
     }
     if let Some(name) = error.split(": cannot open shared object file").next().filter(|_| error.contains(": cannot open shared object file")) {
         let file = |s: &str| Path::new(s).file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
@@ -129,6 +134,7 @@ impl LoadFailure {
                     let hint = if s.starts_with("xdr_") { " (an xdr_ symbol: install libtirpc, libtirpc.so.3)" } else { "" };
                     format!("{} was found but uses the symbol {s}, which no loaded library provides{hint} ({})", a.candidate, a.error)
                 }
+                Cause::NoPermission(f) => format!("{f} is there but may not be read by this user (give it read access, or run as a user who has it; {})", a.error),
                 Cause::Other => a.error.clone(),
             },
         }
@@ -333,6 +339,10 @@ mod tests {
         );
         assert_eq!(cause_of("libVirtuoseAPI.so", "/usr/lib/libVirtuoseAPI.so: undefined symbol: xdr_float"), Cause::UnresolvedSymbol("xdr_float".into()));
         assert_eq!(cause_of("x.so", "x.so: wrong ELF class: ELFCLASS32"), Cause::Other);
+        assert_eq!(
+            cause_of("/opt/x/libdhd.so", "/opt/x/libdhd.so: cannot open shared object file: Permission denied"),
+            Cause::NoPermission("/opt/x/libdhd.so".into())
+        );
     }
 
     #[test]

@@ -1,7 +1,8 @@
-//! `tactus devices`: each kind of device, and whether it can be opened here. For a vendor SDK: the
-//! library found (or every path tried with the loader's message), a missing dependency, a missing
-//! symbol. Nothing is opened that moves or powers a device: libraries are loaded and their symbols
-//! checked; only dhdGetDeviceCount (a USB enumeration) is called.
+//! Whether each kind of device can be opened here, for `tactus devices` ([`super::list`]). For a
+//! vendor SDK: the library found (or every path tried with the loader's message), a missing
+//! dependency, a missing symbol, a library that cannot be read (no permission). Nothing is opened
+//! that moves or powers a device: libraries are loaded and their symbols checked; only
+//! dhdGetDeviceCount (a USB enumeration) is called.
 
 use std::os::raw::c_int;
 use std::path::PathBuf;
@@ -19,39 +20,24 @@ pub struct ProbePaths {
     pub tirpc: Option<PathBuf>,
 }
 
-/// One device kind.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Probe {
-    /// The `--device` spec (`dhd[:ID|:serial=N][,calibrate]`).
-    pub spec: &'static str,
-    pub what: &'static str,
+/// Whether a kind of device can be opened here.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Readiness {
     /// Whether `--device` with it can work here (for a vendor: the library and its symbols are there).
     pub ready: bool,
     /// What was found, or why not, line by line.
     pub details: Vec<String>,
 }
 
+/// A kind that needs nothing outside tactus.
+pub(super) fn built_in(note: &str) -> Readiness {
+    Readiness { ready: true, details: vec![note.to_string()] }
+}
+
 /// The symbols each driver cannot do without.
 pub const DHD_REQUIRED: &[&str] = &["dhdGetPositionAndOrientationFrame", "dhdSetForceAndTorque", "dhdOpen"];
 pub const HD_REQUIRED: &[&str] = &["hdInitDevice", "hdScheduleAsynchronous", "hdStartScheduler", "hdStopScheduler", "hdBeginFrame", "hdEndFrame", "hdGetDoublev", "hdSetDoublev"];
 pub const VIRTUOSE_REQUIRED: &[&str] = &["virtOpen", "virtSetCommandType", "virtSetTimeStep", "virtGetPosition", "virtSetForce", "virtClose"];
-
-/// Every device kind with the usual library search.
-pub fn list() -> Vec<Probe> {
-    list_with(&ProbePaths::default())
-}
-
-/// Every device kind, vendor libraries from `paths` where given.
-pub fn list_with(paths: &ProbePaths) -> Vec<Probe> {
-    vec![
-        Probe { spec: "sim, sim:realtime", what: "the simulated user (scripted hand)", ready: true, details: vec!["built in".into()] },
-        Probe { spec: "udp:[HOST:]PORT[,peer=HOST:PORT]", what: "a device over UDP (docs/protocol.md)", ready: true, details: vec!["built in; binds the port when a run starts".into()] },
-        Probe { spec: "(tactus view without --device)", what: "the mouse", ready: true, details: vec!["built in (needs the viewer feature and a window)".into()] },
-        probe_dhd(paths.dhd.as_ref()),
-        probe_openhaptics(paths.openhaptics.as_ref()),
-        probe_virtuose(paths.virtuose.as_ref(), paths.tirpc.as_ref()),
-    ]
-}
 
 /// Lines for a library that did not load: each path tried with dlerror's text, the dependency or
 /// symbol it lacks, the environment variable and LD_LIBRARY_PATH.
@@ -62,6 +48,7 @@ fn failure_lines(f: &LoadFailure) -> Vec<String> {
             Cause::NotFound => String::new(),
             Cause::MissingDependency(dep) => format!("  [missing dependency: {dep}]"),
             Cause::UnresolvedSymbol(s) => format!("  [unresolved symbol: {s}]"),
+            Cause::NoPermission(file) => format!("  [no permission to read {file}]"),
             Cause::Other => "  [found, but does not load]".into(),
         };
         d.push(format!("tried {}{why}", a.line()));
@@ -87,8 +74,9 @@ fn loaded_lines(lib: &VendorLibrary, required: &[&str]) -> (bool, Vec<String>) {
     (missing.is_empty(), d)
 }
 
-fn probe_dhd(path: Option<&PathBuf>) -> Probe {
-    let mut p = Probe { spec: "dhd[:ID|:serial=N][,calibrate]", what: "Force Dimension (libdrd / libdhd)", ready: false, details: vec![] };
+pub(super) fn dhd(paths: &ProbePaths) -> Readiness {
+    let path = paths.dhd.as_ref();
+    let mut p = Readiness::default();
     match try_open("Force Dimension libdrd / libdhd", path, dhd::LIBRARY_ENV, dhd::CANDIDATES) {
         Err(f) => p.details = failure_lines(&f),
         Ok(lib) => {
@@ -106,8 +94,9 @@ fn probe_dhd(path: Option<&PathBuf>) -> Probe {
     p
 }
 
-fn probe_openhaptics(path: Option<&PathBuf>) -> Probe {
-    let mut p = Probe { spec: "openhaptics", what: "3D Systems Touch / Phantom (OpenHaptics libHD)", ready: false, details: vec![] };
+pub(super) fn openhaptics(paths: &ProbePaths) -> Readiness {
+    let path = paths.openhaptics.as_ref();
+    let mut p = Readiness::default();
     match try_open("OpenHaptics libHD", path, openhaptics::LIBRARY_ENV, openhaptics::CANDIDATES) {
         Err(f) => p.details = failure_lines(&f),
         Ok(lib) => {
@@ -120,8 +109,9 @@ fn probe_openhaptics(path: Option<&PathBuf>) -> Probe {
     p
 }
 
-fn probe_virtuose(path: Option<&PathBuf>, tirpc: Option<&PathBuf>) -> Probe {
-    let mut p = Probe { spec: "virtuose[:HOST#PORT]", what: "Haption Virtuose (VirtuoseAPI)", ready: false, details: vec![] };
+pub(super) fn virtuose(paths: &ProbePaths) -> Readiness {
+    let (path, tirpc) = (paths.virtuose.as_ref(), paths.tirpc.as_ref());
+    let mut p = Readiness::default();
     let (lib, tirpc_status) = virtuose::open_api(path, tirpc);
     let tirpc_line = format!("dependency libtirpc.so.3: {}", tirpc_status.as_ref().map_or_else(|e| e.clone(), |p| format!("loaded from {p}")));
     match lib {
@@ -145,14 +135,3 @@ fn probe_virtuose(path: Option<&PathBuf>, tirpc: Option<&PathBuf>) -> Probe {
     p
 }
 
-/// The table `tactus devices` prints.
-pub fn format(probes: &[Probe]) -> String {
-    let mut s = String::new();
-    for p in probes {
-        s.push_str(&format!("{:<34} {:<8} {}\n", p.spec, if p.ready { "ready" } else { "missing" }, p.what));
-        for d in &p.details {
-            s.push_str(&format!("{:>36}{d}\n", ""));
-        }
-    }
-    s
-}

@@ -13,7 +13,6 @@ pub mod coupling;
 pub mod device;
 pub mod devices;
 pub mod fault;
-#[path = "loop.rs"]
 pub mod haptic_loop;
 pub mod local_model;
 pub mod log_writer;
@@ -31,7 +30,8 @@ pub mod vendors;
 
 pub use coupling::{CouplingGains, GainOverrides, Workspace};
 pub use device::{Device, DeviceError, DeviceLimits, DeviceSpec, DeviceState, LimitOverrides, Pose, Twist, Wrench};
-pub use haptic_loop::{install_ctrlc_handler, interrupted, HapticConfig, HapticCore, HapticError, HapticLog, HapticReport, HapticSession, Mode};
+pub use haptic_loop::{HapticConfig, HapticCore, HapticError, HapticLog, HapticReport, HapticSession, Mode};
+pub use signals::{install as install_ctrlc_handler, interrupted};
 pub use priority::Scheduling;
 pub use report::{write_csv, HapticStats, LogRow};
 pub use pointer::{PointerDevice, PointerTarget};

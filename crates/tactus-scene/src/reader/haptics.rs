@@ -34,28 +34,6 @@ fn euler_xyz_degrees_f64(a: DVec3) -> DQuat {
 }
 
 impl Cx<'_> {
-    /// A finite f64 passing `ok`.
-    fn real64(&mut self, v: &Val<'_>, field: &str, want: &str, ok: impl Fn(f64) -> bool) -> Option<f64> {
-        let x = self.number(v, field, want)?;
-        if !ok(x) {
-            let got = self.snippet(&v.span());
-            self.err(VALUE, v.span(), field, format!("must be {want}, got {got}"));
-            return None;
-        }
-        Some(x)
-    }
-
-    fn vec3_64(&mut self, v: &Val<'_>, field: &str, want: &str) -> Option<DVec3> {
-        self.vec3(v, field, want, |_| true).map(|_| ())?;
-        // Re-read in double precision (vec3 checked shape, types and finiteness).
-        let DeValue::Array(items) = v.get_ref() else { return None };
-        let mut out = [0.0; 3];
-        for (i, item) in items.iter().enumerate() {
-            out[i] = self.number(item, &format!("{field}[{i}]"), want)?;
-        }
-        Some(DVec3::from_array(out))
-    }
-
     /// `[haptics]`. `top` is the whole file; the proxy is checked against the bodies as written.
     pub(super) fn haptics(&mut self, top: &Table<'_, '_>) -> Option<HapticConfig> {
         let v = self.get(top, "haptics")?;

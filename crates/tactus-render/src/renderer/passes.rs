@@ -1,0 +1,230 @@
+//! The passes of one frame, in the order of the module's list ([`super`]): shadow map, opaque,
+//! deformable surface, smoothing and composite, translucent walls, fluid front depth, thickness,
+//! smoothing and composite.
+
+use super::targets::SmoothChain;
+use super::{srgb_to_linear, InstanceBuffer, Renderer};
+use crate::SurfaceFilter;
+
+impl Renderer {
+    pub(super) fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, output: &wgpu::TextureView) {
+        let t = &self.targets;
+        let p = &self.pipelines;
+        let bg = srgb_to_linear(self.settings.background);
+        let clear_zero = wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store };
+        let load = wgpu::Operations { load: wgpu::LoadOp::<wgpu::Color>::Load, store: wgpu::StoreOp::Store };
+        let load_depth = wgpu::Operations { load: wgpu::LoadOp::<f32>::Load, store: wgpu::StoreOp::Store };
+        let color = |view, ops| Some(wgpu::RenderPassColorAttachment { view, depth_slice: None, resolve_target: None, ops });
+        let depth = |view, ops| {
+            Some(wgpu::RenderPassDepthStencilAttachment { view, depth_ops: Some(ops), stencil_ops: None })
+        };
+
+        // 0. The key light's shadow map of the surfaces (not read without them: shadow strength 0).
+        if self.mesh_indices.len > 0 {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("shadow map"),
+                color_attachments: &[],
+                depth_stencil_attachment: depth(
+                    &self.uniforms.shadow_view,
+                    wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store },
+                ),
+                ..Default::default()
+            });
+            pass.set_pipeline(&p.shadow);
+            pass.set_bind_group(0, &self.uniforms.shadow_bind, &[]);
+            pass.set_vertex_buffer(0, self.mesh_vertices.buffer.slice(..));
+            pass.set_index_buffer(self.mesh_indices.buffer.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..self.mesh_indices.len, 0, 0..1);
+        }
+
+        // 1. Opaque spheres.
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("opaque"),
+                color_attachments: &[color(
+                    &t.scene_color,
+                    wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0] as f64,
+                            g: bg[1] as f64,
+                            b: bg[2] as f64,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                )],
+                depth_stencil_attachment: depth(
+                    &t.scene_depth,
+                    wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store },
+                ),
+                ..Default::default()
+            });
+            self.draw_splats(&mut pass, &p.opaque, &self.opaque);
+            self.draw_surfaces(&mut pass, &p.mesh);
+        }
+
+        // 2-3. Deformable: front depth against the opaque depth, smoothing, opaque shading.
+        if self.deformable.len > 0 {
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("deformable surface"),
+                    color_attachments: &[color(&t.deformable.raw, clear_zero), color(&t.albedo, clear_zero)],
+                    depth_stencil_attachment: depth(&t.scene_depth, load_depth),
+                    ..Default::default()
+                });
+                self.draw_splats(&mut pass, &p.surface, &self.deformable);
+            }
+            self.smooth(encoder, &t.deformable);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("deformable composite"),
+                color_attachments: &[color(&t.scene_color, load)],
+                ..Default::default()
+            });
+            pass.set_pipeline(&p.deformable_composite);
+            pass.set_bind_group(0, &t.deformable_composite, &[]);
+            pass.draw(0..3, 0..1);
+        }
+
+        // Translucent walls, over what they hide (blended in the composite); cleared when there are none.
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("translucent walls"),
+                color_attachments: &[color(&t.overlay, clear_zero)],
+                depth_stencil_attachment: if self.overlay_walls { depth(&t.scene_depth, load_depth) } else { None },
+                ..Default::default()
+            });
+            if self.overlay_walls {
+                self.draw_surfaces(&mut pass, &p.wall_overlay);
+            }
+        }
+
+        // 4. Fluid front depth, tested against a copy of the opaque (and deformable) depth.
+        if self.fluid.len > 0 {
+            let size = wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 };
+            encoder.copy_texture_to_texture(whole(&t.scene_depth_tex), whole(&t.fluid_depth_tex), size);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("fluid front depth"),
+                // The albedo image is free again after the deformable composite: scratch for the colour
+                // output of the surface shader.
+                color_attachments: &[color(&t.fluid.raw, clear_zero), color(&t.albedo, clear_zero)],
+                depth_stencil_attachment: depth(&t.fluid_depth, load_depth),
+                ..Default::default()
+            });
+            self.draw_splats(&mut pass, &p.surface, &self.fluid);
+        } else {
+            // No fluid: the composite must find no fluid surface (not last frame's).
+            let _clear = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("no fluid"),
+                color_attachments: &[color(&t.fluid.smooth, clear_zero)],
+                ..Default::default()
+            });
+        }
+        if self.fluid.len > 0 {
+            // 5. Thickness.
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("fluid thickness"),
+                    color_attachments: &[color(&t.thickness, clear_zero)],
+                    ..Default::default()
+                });
+                pass.set_bind_group(1, &t.thickness_bind, &[]);
+                self.draw_splats(&mut pass, &p.thickness, &self.fluid);
+            }
+            // 5b. Thickness blurred over about a particle, so single particles' chords do not show as discs.
+            for (source, target) in [(&t.thickness_blur_h, &t.thickness_tmp), (&t.thickness_blur_v, &t.thickness)] {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("thickness blur"),
+                    color_attachments: &[color(target, clear_zero)],
+                    ..Default::default()
+                });
+                pass.set_pipeline(&p.thickness_blur);
+                pass.set_bind_group(0, source, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            // 6. Smoothing.
+            self.smooth(encoder, &t.fluid);
+        }
+
+        // 7. Composite into the output.
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("fluid composite"),
+            color_attachments: &[color(output, clear_zero)],
+            ..Default::default()
+        });
+        pass.set_viewport(0.0, 0.0, self.region.0 as f32, self.region.1 as f32, 0.0, 1.0);
+        pass.set_pipeline(&p.fluid_composite);
+        pass.set_bind_group(0, &t.fluid_composite, &[]);
+        pass.draw(0..3, 0..1);
+    }
+
+    pub(super) fn draw_surfaces(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline) {
+        if self.mesh_indices.len == 0 {
+            return;
+        }
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.splat_bind, &[]);
+        pass.set_vertex_buffer(0, self.mesh_vertices.buffer.slice(..));
+        pass.set_index_buffer(self.mesh_indices.buffer.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.mesh_indices.len, 0, 0..1);
+    }
+
+    pub(super) fn draw_splats(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, instances: &InstanceBuffer) {
+        if instances.len == 0 {
+            return;
+        }
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.splat_bind, &[]);
+        pass.set_vertex_buffer(0, instances.buffer.slice(..));
+        pass.draw(0..4, 0..instances.len);
+    }
+
+    /// The surface filter: `settings.filter_iterations` times a horizontal and a vertical pass, raw -> smooth.
+    pub(super) fn smooth(&self, encoder: &mut wgpu::CommandEncoder, chain: &SmoothChain) {
+        let iterations = self.settings.filter_iterations;
+        if iterations == 0 {
+            encoder.copy_texture_to_texture(
+                whole(&chain.raw_tex),
+                whole(&chain.smooth_tex),
+                wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 },
+            );
+            return;
+        }
+        // Both filters are separable: per iteration a horizontal pass (raw or smooth -> tmp) and a vertical
+        // one (tmp -> smooth).
+        let pipeline = match self.settings.filter {
+            SurfaceFilter::NarrowRange => &self.pipelines.narrow_range,
+            SurfaceFilter::Bilateral => &self.pipelines.filter,
+        };
+        for i in 0..iterations {
+            let first = if i == 0 { &chain.from_raw } else { &chain.from_smooth };
+            self.filter_pass(encoder, pipeline, first, &chain.tmp);
+            self.filter_pass(encoder, pipeline, &chain.from_tmp, &chain.smooth);
+        }
+    }
+
+    pub(super) fn filter_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::RenderPipeline,
+        source: &wgpu::BindGroup,
+        target: &wgpu::TextureView,
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("depth filter"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT), store: wgpu::StoreOp::Store },
+            })],
+            ..Default::default()
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, source, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
+
+fn whole(texture: &wgpu::Texture) -> wgpu::TexelCopyTextureInfo<'_> {
+    wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All }
+}

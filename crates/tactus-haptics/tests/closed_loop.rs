@@ -7,18 +7,11 @@ use glam::{DQuat, DVec3, Vec3};
 use tactus_core::*;
 use tactus_haptics::{HapticSession, Mode, Wrench};
 
-fn press_scene() -> SceneDesc {
-    let s = 0.02;
-    let mut probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    probe.material.density = 1000.0;
-    SceneDesc { world: world(s), bodies: vec![ground(s, 0.3, 3), probe] }
-}
-
 /// Pressing the proxy into a rigid block: the steady force the user feels equals k_t times the
 /// coupling stretch, and it balances the interaction force on the proxy, within 5%.
 #[test]
 fn press_into_rigid_block_reaches_k_times_stretch() {
-    let (model, mut state) = build(&press_scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let p = model.body_index("probe").unwrap();
     let start = state.rigids[0].position;
     // Down 3.5 cm in 0.3 s, below the contact (the sphere's bottom is 2 cm above the ground), then hold.
@@ -148,7 +141,7 @@ fn twist_against_deformable_block_restores() {
 /// when the simulation resumes.
 #[test]
 fn pausing_the_simulation_fades_the_force() {
-    let (model, mut state) = build(&press_scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let target = start - DVec3::new(0.0, 0.035, 0.0);
     let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, target, DQuat::IDENTITY)]);
@@ -184,7 +177,7 @@ fn pausing_the_simulation_fades_the_force() {
 #[test]
 fn passivity_controller_keeps_an_undamped_coupling_passive() {
     let energy = |controller: bool| {
-        let (model, mut state) = build(&press_scene()).unwrap();
+        let (model, mut state) = build(&probe_over_ground()).unwrap();
         let start = state.rigids[0].position;
         let target = start - DVec3::new(0.0, 0.035, 0.0);
         let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, target, DQuat::IDENTITY)]);

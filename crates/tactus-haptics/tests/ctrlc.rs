@@ -3,15 +3,14 @@
 mod common;
 
 use common::*;
-use glam::{DQuat, DVec3, Vec3};
+use glam::{DQuat, DVec3};
 use std::time::{Duration, Instant};
 use tactus_core::*;
 use tactus_haptics::{install_ctrlc_handler, interrupted, HapticSession, Mode, Wrench};
 
 #[test]
 fn ctrl_c_zeroes_the_wrench() {
-    let probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    let (model, mut state) = build(&SceneDesc { world: world(0.02), bodies: vec![ground(0.02, 0.3, 3), probe] }).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, start - DVec3::new(0.0, 0.035, 0.0), DQuat::IDENTITY)]);
     let mut session = HapticSession::new(&model, &state, &config("probe"), dev, Mode::Lockstep).unwrap();

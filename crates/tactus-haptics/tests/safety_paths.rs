@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use glam::{DQuat, DVec3, Vec3};
+use glam::{DQuat, DVec3};
 use std::sync::{Arc, Mutex};
 use tactus_core::*;
 use tactus_haptics::sim::{sim_limits, HandModel, SimDevice, Trajectory};
@@ -53,14 +53,9 @@ impl Device for Faulty {
     }
 }
 
-fn scene() -> SceneDesc {
-    let probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    SceneDesc { world: world(0.02), bodies: vec![ground(0.02, 0.3, 3), probe] }
-}
-
 #[test]
 fn faults_give_zero_wrench_and_shutdown_leaves_zero() {
-    let (model, mut state) = build(&scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let traj = Trajectory::new(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, start - DVec3::new(0.0, 0.035, 0.0), DQuat::IDENTITY)]).unwrap();
     let record = Arc::new(Mutex::new(Record::default()));
@@ -93,7 +88,7 @@ fn faults_give_zero_wrench_and_shutdown_leaves_zero() {
 
 #[test]
 fn dropping_a_session_leaves_zero_wrench() {
-    let (model, mut state) = build(&scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let traj = Trajectory::new(vec![key(0.0, start, DQuat::IDENTITY), key(0.2, start - DVec3::new(0.0, 0.035, 0.0), DQuat::IDENTITY)]).unwrap();
     let record = Arc::new(Mutex::new(Record::default()));

@@ -9,7 +9,7 @@
 mod common;
 
 use common::*;
-use glam::{DQuat, DVec3, Vec3};
+use glam::{DQuat, DVec3};
 use std::net::{SocketAddr, UdpSocket};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -166,8 +166,7 @@ impl Outcome {
 
 /// A probe sphere 2 cm above a static ground slab: the peer presses it into the ground.
 fn run(script: Script) -> Outcome {
-    let probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    let (model, mut state) = build(&SceneDesc { world: world(0.02), bodies: vec![ground(0.02, 0.3, 3), probe] }).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let dev = UdpDevice::open(UdpConfig::new("127.0.0.1:0".parse().unwrap(), None)).unwrap();
     let engine = dev.local_addr();

@@ -7,18 +7,13 @@ mod fakes;
 
 use common::*;
 use fakes::{build_fake, Hooks};
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DMat3, DVec3};
 use std::os::raw::{c_int, c_uint};
 use std::time::{Duration, Instant};
 use tactus_core::*;
 use tactus_haptics::vendors::dhd::{DhdConfig, DhdDevice};
 use tactus_haptics::vendors::openhaptics::{OpenHapticsConfig, OpenHapticsDevice};
 use tactus_haptics::{GainOverrides, HapticConfig, HapticSession, Mode};
-
-fn scene() -> SceneDesc {
-    let probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    SceneDesc { world: world(0.02), bodies: vec![ground(0.02, 0.3, 3), probe] }
-}
 
 /// The device's origin maps 2 cm beside the proxy (x) and the handle is turned 0.5 rad: the coupling
 /// pulls and twists.
@@ -39,7 +34,7 @@ fn a_device_without_torque_output_is_sent_force_only() {
     let z = [0.0; 3];
     unsafe { set(0, z.as_ptr(), rows.as_ptr(), z.as_ptr(), z.as_ptr(), 0) };
     let dev = DhdDevice::open(&DhdConfig { library: Some(lib.clone()), ..Default::default() }).unwrap();
-    let (model, mut state) = build(&scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     // A rotational stiffness given explicitly: the coupling computes a torque, which the safety chain
     // must keep from the device.
     let config = HapticConfig { gains: GainOverrides { k_r: Some(2.0), ..Default::default() }, ..offset_config() };
@@ -69,7 +64,7 @@ fn an_openhaptics_servo_error_zeroes_the_wrench_and_is_reported() {
     let Some(lib) = build_fake("fake_hd", "loop-error", &[]) else { return };
     let hooks = Hooks::new(&lib);
     let dev = OpenHapticsDevice::open(&OpenHapticsConfig { library: Some(lib.clone()), ..Default::default() }).unwrap();
-    let (model, state) = build(&scene()).unwrap();
+    let (model, state) = build(&probe_over_ground()).unwrap();
     let mut session = HapticSession::new(&model, &state, &offset_config(), Box::new(dev), Mode::RealTime).unwrap();
     let last: unsafe extern "C" fn(*mut f64) = hooks.get("fake_last_wrench");
     let force = || {

@@ -1,12 +1,13 @@
 //! The `[haptics]` table: every key, the defaults, and errors at the right line and field.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use glam::{DQuat, DVec3};
 
 use tactus_haptics::HapticConfig;
 
-use crate::{parse, Scene, SceneError};
+use crate::parse;
+use crate::test_support::{check, ok};
 
 const BODIES: &str = r#"[world]
 spacing = 0.02
@@ -25,10 +26,6 @@ position = [0.0, 0.5, 0.0]
 material = { density = 500 }
 "#;
 
-fn path() -> &'static Path {
-    Path::new("scenes/test.toml")
-}
-
 fn with(haptics: &str) -> String {
     format!("{BODIES}\n{haptics}")
 }
@@ -36,22 +33,6 @@ fn with(haptics: &str) -> String {
 /// Line of the haptics text's `n`-th line (1-based) in the whole file.
 fn line(n: usize) -> usize {
     BODIES.lines().count() + 1 + n
-}
-
-fn ok(src: &str) -> Scene {
-    parse(src, path()).unwrap_or_else(|e| panic!("expected Ok, got {e}\n--- input ---\n{src}"))
-}
-
-#[track_caller]
-fn check(src: &str, line: usize, field: &str, part: &str) -> SceneError {
-    let e = match parse(src, path()) {
-        Ok(_) => panic!("expected an error\n--- input ---\n{src}"),
-        Err(e) => e,
-    };
-    assert_eq!(e.line, Some(line), "line of: {e}");
-    assert_eq!(e.field, field, "field of: {e}");
-    assert!(e.message.contains(part), "message of {e:?} should contain {part:?}");
-    e
 }
 
 #[test]

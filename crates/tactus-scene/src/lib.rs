@@ -30,6 +30,8 @@ mod haptics_tests;
 #[cfg(test)]
 mod load_check_tests;
 #[cfg(test)]
+mod test_support;
+#[cfg(test)]
 mod tests;
 
 use std::path::{Path, PathBuf};

@@ -8,27 +8,12 @@ use tactus_core::checks::{self, BYTES_PER_PARTICLE};
 use tactus_core::Limits;
 
 use crate::limits::{limits_for, Overrides};
+use crate::test_support::{bad, ok};
 use crate::{parse, Scene, SceneError};
-
-fn path() -> &'static Path {
-    Path::new("scenes/test.toml")
-}
-
-fn ok(src: &str) -> Scene {
-    parse(src, path()).unwrap_or_else(|e| panic!("expected Ok, got {e}\n--- input ---\n{src}"))
-}
 
 /// The 1-based line of the first line of `src` containing `needle`.
 fn line_of(src: &str, needle: &str) -> usize {
     src.lines().position(|l| l.contains(needle)).unwrap_or_else(|| panic!("{needle:?} not in the scene")) + 1
-}
-
-#[track_caller]
-fn parse_error(src: &str) -> SceneError {
-    match parse(src, path()) {
-        Ok(_) => panic!("expected an error\n--- input ---\n{src}"),
-        Err(e) => e,
-    }
 }
 
 #[track_caller]
@@ -205,7 +190,7 @@ fn overlapping_bodies_are_refused_with_both_names_and_the_depth() {
     assert_eq!(ok(&src).allow_overlap, vec![false, true, false]);
     // It is a boolean.
     let src = press(0.06, "allow_overlap = \"yes\"");
-    let e = parse_error(&src);
+    let e = bad(&src);
     assert_eq!(e.field, "body \"probe\".allow_overlap", "{e}");
     assert!(e.message.contains("expected true or false"), "{e}");
 }
@@ -360,17 +345,17 @@ fn meshes_open_inside_out_or_enclosing_nothing() {
 #[test]
 fn empty_names_and_bodies_tables_are_explained() {
     let src = press(0.15, "").replacen("name = \"jelly\"", "name = \"\"", 1);
-    let e = parse_error(&src);
+    let e = bad(&src);
     assert_eq!((e.field.as_str(), e.line), ("body[1].name", Some(line_of(&src, "name = \"\""))), "{e}");
     assert!(e.message.contains("got an empty string"), "{e}");
     let src = press(0.15, "").replacen("name = \"jelly\"", "name = \" \t \"", 1);
-    let e = parse_error(&src);
+    let e = bad(&src);
     assert!(e.message.contains("got only whitespace \" \\t \""), "{e}");
 
     let src = press(0.15, "").replace("[[body]]", "[[bodies]]");
-    let e = parse_error(&src);
+    let e = bad(&src);
     assert_eq!((e.field.as_str(), e.line), ("bodies", Some(6)), "{e}");
     assert!(e.message.contains("did you mean [[body]]?"), "{e}");
-    let e = parse_error(&press(0.15, "").replace("[world]", "[worlds]"));
+    let e = bad(&press(0.15, "").replace("[world]", "[worlds]"));
     assert!(e.message.contains("did you mean [world]?"), "{e}");
 }

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use tactus_core::{BuildError, MatterState, Shape};
 
-use crate::{load, parse, Scene, SceneError};
+use crate::test_support::{bad, check, ok};
+use crate::{load, parse};
 
 pub(crate) const BASE: &str = r#"[world]
 spacing = 0.02
@@ -26,33 +27,6 @@ shape = { type = "sphere", radius = 0.05 }
 position = [0.0, 0.5, 0.0]
 material = { density = 500 }
 "#;
-
-fn path() -> &'static Path {
-    Path::new("scenes/test.toml")
-}
-
-fn ok(src: &str) -> Scene {
-    parse(src, path()).unwrap_or_else(|e| panic!("expected Ok, got {e}\n--- input ---\n{src}"))
-}
-
-fn bad(src: &str) -> SceneError {
-    match parse(src, path()) {
-        Ok(_) => panic!("expected an error\n--- input ---\n{src}"),
-        Err(e) => e,
-    }
-}
-
-/// Asserts an error's line, field and a piece of its message.
-#[track_caller]
-fn check(src: &str, line: usize, field: &str, message_part: &str) -> SceneError {
-    let e = bad(src);
-    assert_eq!(e.line, Some(line), "line of: {e}");
-    assert_eq!(e.field, field, "field of: {e}");
-    assert!(e.message.contains(message_part), "message of {e:?} should contain {message_part:?}");
-    assert!(e.column.is_some());
-    assert_eq!(e.file, PathBuf::from("scenes/test.toml"));
-    e
-}
 
 fn scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes")

@@ -3,7 +3,7 @@
 //! the loader's message, and LD_LIBRARY_PATH.
 
 mod common;
-use common::{summary, tactus, temp_dir, write};
+use common::{summary, tactus, temp_dir, write, BALL};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -53,33 +53,10 @@ fn devices_lists_what_loads_and_why_the_rest_does_not() {
 fn run_with_a_chosen_dhd_device_says_what_it_opened() {
     let dir = temp_dir("devices-run");
     let Some(lib) = fake_dhd(&dir) else { return };
-    let scene = write(
-        &dir,
-        "ball.toml",
-        r#"
-[world]
-spacing = 0.025
-duration = 0.2
-domain = { min = [-1, -0.5, -1], max = [1, 1.5, 1] }
-
-[[body]]
-name = "ground"
-state = "static"
-shape = { type = "box", size = [0.6, 0.075, 0.6] }
-position = [0, -0.0375, 0]
-material = { density = 1000 }
-
-[[body]]
-name = "ball"
-state = "rigid"
-shape = { type = "sphere", radius = 0.06 }
-position = [0, 0.1, 0]
-material = { density = 800 }
-"#,
-    );
+    let scene = write(&dir, "ball.toml", BALL);
     let out = dir.join("out");
     let st = tactus()
-        .args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--device", "dhd:1"])
+        .args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--duration", "0.2", "--device", "dhd:1"])
         .env("TACTUS_DHD_LIBRARY", &lib)
         .output()
         .unwrap();

@@ -2,37 +2,12 @@
 //! and step and never reaches the files as NaN.
 
 mod common;
-use common::{tactus, temp_dir, write};
-
-const SCENE: &str = r#"
-[world]
-spacing = 0.025
-duration = 0.3
-domain = { min = [-1, -0.5, -1], max = [1, 1.5, 1] }
-
-[output]
-frame_interval = 0.1
-probes = ["ball"]
-
-[[body]]
-name = "ground"
-state = "static"
-shape = { type = "box", size = [0.6, 0.075, 0.6] }
-position = [0, -0.0375, 0]
-material = { density = 1000 }
-
-[[body]]
-name = "ball"
-state = "rigid"
-shape = { type = "sphere", radius = 0.06 }
-position = [0, 0.1, 0]
-material = { density = 800 }
-"#;
+use common::{tactus, temp_dir, write, BALL};
 
 #[test]
 fn run_writes_forces_summary_and_frames() {
     let dir = temp_dir("run");
-    let scene = write(&dir, "ball.toml", SCENE);
+    let scene = write(&dir, "ball.toml", BALL);
     let out = dir.join("out");
     let st = tactus().args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
@@ -73,7 +48,7 @@ fn divergence_names_body_and_step_and_writes_no_nan() {
     let dir = temp_dir("diverge");
     // A ball thrown faster than the divergence bound (the speed of sound above its speed: one below it is
     // refused at load).
-    let scene = SCENE.replace("material = { density = 800 }", "material = { density = 800 }\nvelocity = [0, -30, 0]")
+    let scene = BALL.replace("material = { density = 800 }", "material = { density = 800 }\nvelocity = [0, -30, 0]")
         .replace("[output]", "[world.solver]\nspeed_of_sound = 40.0\nmax_speed = 25.0\n\n[output]");
     let scene = write(&dir, "bad.toml", &scene);
     let out = dir.join("out");
@@ -91,11 +66,11 @@ fn divergence_names_body_and_step_and_writes_no_nan() {
 #[test]
 fn bad_scene_reports_file_line_and_field() {
     let dir = temp_dir("badscene");
-    let scene = write(&dir, "typo.toml", &SCENE.replace("density = 800", "densty = 800"));
+    let scene = write(&dir, "typo.toml", &BALL.replace("density = 800", "densty = 800"));
     let st = tactus().args(["run", scene.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]).output().unwrap();
     assert!(!st.status.success());
     let err = String::from_utf8_lossy(&st.stderr);
-    let line = SCENE.lines().position(|l| l.contains("density = 800")).unwrap() + 1;
+    let line = BALL.lines().position(|l| l.contains("density = 800")).unwrap() + 1;
     assert!(err.contains(&format!("typo.toml:{line}:")), "{err}");
     assert!(err.contains("densty") && err.contains("density"), "{err}");
 }
@@ -103,7 +78,7 @@ fn bad_scene_reports_file_line_and_field() {
 #[test]
 fn run_with_render_writes_frames_beside_the_data() {
     let dir = temp_dir("render");
-    let scene = write(&dir, "ball.toml", SCENE);
+    let scene = write(&dir, "ball.toml", BALL);
     let out = dir.join("out");
     let st = tactus()
         .args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--render", "--size", "96x64", "--fps", "10"])

@@ -28,6 +28,13 @@ pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
     BodyDesc::open_tank(spacing, inner, layers)
 }
 
+/// The scene most haptic tests press into: a rigid probe sphere (radius 4 cm, density 1000) 2 cm above
+/// a static ground slab, spacing 2 cm.
+pub fn probe_over_ground() -> SceneDesc {
+    let probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
+    SceneDesc { world: world(0.02), bodies: vec![ground(0.02, 0.3, 3), probe] }
+}
+
 pub fn key(time: f64, position: DVec3, orientation: DQuat) -> Keyframe {
     Keyframe { time, position, orientation }
 }

@@ -4,6 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// A rigid ball dropped on a static ground slab (tests/fixtures/ball.toml).
+pub const BALL: &str = include_str!("../fixtures/ball.toml");
+
 /// The `tactus` binary of this build.
 pub fn tactus() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tactus"))

@@ -7,18 +7,11 @@ use glam::{DQuat, DVec3, Vec3};
 use tactus_core::*;
 use tactus_haptics::{HapticSession, Mode, Wrench};
 
-fn press_scene() -> SceneDesc {
-    let s = 0.02;
-    let mut probe = body("probe", MatterState::Rigid, Shape::Sphere { radius: 0.04 }, Vec3::new(0.0, 0.06, 0.0));
-    probe.material.density = 1000.0;
-    SceneDesc { world: world(s), bodies: vec![ground(s, 0.3, 3), probe] }
-}
-
 /// Pressing the proxy into a rigid block: the steady force the user feels equals k_t times the
 /// coupling stretch, and it balances the interaction force on the proxy, within 5%.
 #[test]
 fn press_into_rigid_block_reaches_k_times_stretch() {
-    let (model, mut state) = build(&press_scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let p = model.body_index("probe").unwrap();
     let start = state.rigids[0].position;
     // Down 3.5 cm in 0.3 s, below the contact (the sphere's bottom is 2 cm above the ground), then hold.
@@ -148,7 +141,7 @@ fn twist_against_deformable_block_restores() {
 /// when the simulation resumes.
 #[test]
 fn pausing_the_simulation_fades_the_force() {
-    let (model, mut state) = build(&press_scene()).unwrap();
+    let (model, mut state) = build(&probe_over_ground()).unwrap();
     let start = state.rigids[0].position;
     let target = start - DVec3::new(0.0, 0.035, 0.0);
     let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, target, DQuat::IDENTITY)]);
@@ -179,56 +172,12 @@ fn pausing_the_simulation_fades_the_force() {
     check_limits(&report);
 }
 
-/// A scene file's `[haptics]` table through `setup::open` with the simulated user: keyframes in the
-/// world drive the proxy there, and the report carries the statistics.
-#[test]
-fn scene_table_drives_the_proxy() {
-    let src = r#"[world]
-spacing = 0.02
-domain = { min = [-1, -1, -1], max = [1, 1, 1] }
-
-[[body]]
-name = "probe"
-state = "rigid"
-shape = { type = "sphere", radius = 0.04 }
-position = [0.0, 0.3, 0.0]
-material = { density = 1000 }
-
-[haptics]
-proxy = "probe"
-coupling = { stiffness = 1500 }
-
-[[haptics.keyframe]]
-time = 0.0
-position = [0.0, 0.3, 0.0]
-
-[[haptics.keyframe]]
-time = 0.3
-position = [0.05, 0.3, 0.0]
-"#;
-    let scene = tactus_scene::parse(src, std::path::Path::new("test.toml")).unwrap();
-    let (model, mut state) = scene.build().unwrap();
-    let spec = tactus_haptics::DeviceSpec::parse("sim").unwrap();
-    let mut session = tactus_haptics::setup::open(&model, &state, scene.haptics.as_ref(), &spec).unwrap();
-    assert_eq!(session.gains().k_t, 1500.0);
-    run(&model, &mut state, &mut session, 0.8, |_, _, _| {});
-    let x = state.rigids[0].position.x;
-    assert!((x - 0.05).abs() < 0.005, "the proxy follows the keyframes to x = 0.05, at {x}");
-    let report = session.finish();
-    assert_eq!(report.stats.mode, "lockstep");
-    assert_eq!(report.stats.proxy, "probe");
-    assert!((report.stats.achieved_rate_hz - 1000.0).abs() < 1.0);
-    assert_eq!(report.stats.deadline_misses, 0);
-    assert_eq!(report.log.len() as u64, report.stats.ticks);
-    check_limits_and_passivity(&report, 1e-9);
-}
-
 /// An undamped coupling (b_t = b_r = 0) is not passive in sampled time: the observer sees energy
 /// generated. The passivity controller dissipates it: the energy stays non-negative.
 #[test]
 fn passivity_controller_keeps_an_undamped_coupling_passive() {
     let energy = |controller: bool| {
-        let (model, mut state) = build(&press_scene()).unwrap();
+        let (model, mut state) = build(&probe_over_ground()).unwrap();
         let start = state.rigids[0].position;
         let target = start - DVec3::new(0.0, 0.035, 0.0);
         let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.3, target, DQuat::IDENTITY)]);

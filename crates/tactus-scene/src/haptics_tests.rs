@@ -1,10 +1,13 @@
 //! The `[haptics]` table: every key, the defaults, and errors at the right line and field.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use glam::{DQuat, DVec3};
 
-use crate::{parse, HapticsDesc, Scene, SceneError};
+use tactus_haptics::HapticConfig;
+
+use crate::parse;
+use crate::test_support::{check, ok};
 
 const BODIES: &str = r#"[world]
 spacing = 0.02
@@ -23,10 +26,6 @@ position = [0.0, 0.5, 0.0]
 material = { density = 500 }
 "#;
 
-fn path() -> &'static Path {
-    Path::new("scenes/test.toml")
-}
-
 fn with(haptics: &str) -> String {
     format!("{BODIES}\n{haptics}")
 }
@@ -34,22 +33,6 @@ fn with(haptics: &str) -> String {
 /// Line of the haptics text's `n`-th line (1-based) in the whole file.
 fn line(n: usize) -> usize {
     BODIES.lines().count() + 1 + n
-}
-
-fn ok(src: &str) -> Scene {
-    parse(src, path()).unwrap_or_else(|e| panic!("expected Ok, got {e}\n--- input ---\n{src}"))
-}
-
-#[track_caller]
-fn check(src: &str, line: usize, field: &str, part: &str) -> SceneError {
-    let e = match parse(src, path()) {
-        Ok(_) => panic!("expected an error\n--- input ---\n{src}"),
-        Err(e) => e,
-    };
-    assert_eq!(e.line, Some(line), "line of: {e}");
-    assert_eq!(e.field, field, "field of: {e}");
-    assert!(e.message.contains(part), "message of {e:?} should contain {part:?}");
-    e
 }
 
 #[test]
@@ -60,9 +43,9 @@ fn no_haptics_table_means_none() {
 #[test]
 fn defaults() {
     let h = ok(&with("[haptics]\nproxy = \"probe\"\n")).haptics.unwrap();
-    assert_eq!(h, HapticsDesc::new("probe"));
+    assert_eq!(h, HapticConfig::new("probe"));
     assert_eq!(h.rate_hz, 1000.0);
-    assert_eq!(h.watchdog_ms, 50.0);
+    assert_eq!(h.safety.watchdog_s, 0.05);
     assert!(h.gravity_compensation && h.passivity_controller);
     assert!(h.keyframes.is_empty());
 }
@@ -93,14 +76,16 @@ rotation = [0, 90, 0]
     );
     let h = ok(&src).haptics.unwrap();
     assert_eq!(h.rate_hz, 2000.0);
-    assert_eq!(h.watchdog_ms, 30.0);
-    assert_eq!(h.soft_start_ms, 100.0);
+    assert_eq!(h.safety.watchdog_s, 30.0 * 1e-3);
+    assert_eq!(h.safety.ramp_s, 100.0 * 1e-3);
     assert!(!h.passivity_controller && !h.gravity_compensation);
     assert_eq!(h.workspace_scale, 2.5);
     assert_eq!(h.workspace_offset, Some(DVec3::new(0.0, 0.4, 0.0)));
-    assert_eq!((h.max_force, h.max_torque, h.max_stiffness), (Some(8.0), Some(0.3), Some(1500.0)));
-    assert_eq!((h.max_force_rate, h.max_torque_rate), (Some(1000.0), Some(50.0)));
-    assert_eq!((h.stiffness, h.damping, h.angular_stiffness, h.angular_damping), (Some(900.0), Some(12.0), Some(1.5), Some(0.02)));
+    let l = h.limits;
+    assert_eq!((l.max_force, l.max_torque, l.max_stiffness), (Some(8.0), Some(0.3), Some(1500.0)));
+    assert_eq!((l.max_force_rate, l.max_torque_rate), (Some(1000.0), Some(50.0)));
+    let g = h.gains;
+    assert_eq!((g.k_t, g.b_t, g.k_r, g.b_r), (Some(900.0), Some(12.0), Some(1.5), Some(0.02)));
     assert_eq!(h.keyframes.len(), 2);
     assert_eq!(h.keyframes[1].time, 1.5);
     assert_eq!(h.keyframes[1].position, DVec3::new(0.1, 0.4, 0.0));
@@ -118,7 +103,8 @@ fn trajectory_from_csv() {
     let src = with("[haptics]\nproxy = \"probe\"\ntrajectory = \"path.csv\"\n");
     let h = parse(&src, &scene_path).unwrap().haptics.unwrap();
     assert_eq!(h.keyframes.len(), 2);
-    assert_eq!(h.trajectory, Some(dir.join("path.csv")));
+    assert_eq!((h.keyframes[1].time, h.keyframes[1].position), (1.0, DVec3::new(0.1, 0.5, 0.0)));
+    assert!(h.keyframes[1].orientation.dot(DQuat::from_rotation_z(30f64.to_radians())).abs() > 1.0 - 1e-12);
     let e = parse(&with("[haptics]\nproxy = \"probe\"\ntrajectory = \"bad.csv\"\n"), &scene_path).unwrap_err();
     assert_eq!(e.field, "haptics.trajectory");
     assert!(e.message.contains("line 2") && e.message.contains("increase"), "{e}");

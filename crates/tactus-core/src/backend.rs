@@ -8,7 +8,7 @@
 
 use crate::model::Model;
 use crate::state::State;
-use crate::step::{step_observed, Inputs, Stage, StepError};
+use crate::step::{compute_forces, step_observed, Inputs, Stage, StepError};
 
 /// Something that advances a world by one step of `model().dt`.
 pub trait Backend: Send {
@@ -16,6 +16,12 @@ pub trait Backend: Send {
     fn name(&self) -> String;
     /// The model being simulated (never changes during a run).
     fn model(&self) -> &Model;
+    /// The model for editing between steps (the viewer's material sliders); a device backend uploads
+    /// what changed before its next step.
+    fn model_mut(&mut self) -> &mut Model;
+    /// Stages 1-3 at the current positions without advancing time: the densities, forces and body
+    /// wrenches of the initial state, for the outputs at t = 0 (a step computes them itself otherwise).
+    fn compute_forces(&mut self);
     /// One step with `inputs` (the external wrenches of the haptic coupling); `done(stage)` is called as
     /// each stage of the step finishes (profiling).
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError>;
@@ -53,6 +59,14 @@ impl Backend for CpuBackend {
 
     fn model(&self) -> &Model {
         &self.model
+    }
+
+    fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
+    }
+
+    fn compute_forces(&mut self) {
+        compute_forces(&self.model, &mut self.state);
     }
 
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {

@@ -1,17 +1,16 @@
 //! `tactus bench`: the paper's Figure 2 (section 5.1). For each medium a cuboid with a 0.50 m square base
 //! at the default spacing, its height set by the particle count, resting on a static ground (the fluid in
-//! a tank of the same base). Physics only: nothing but `step` runs inside the timed part.
+//! a tank of the same base). Physics only: nothing but the driver's step (no observer) runs inside the
+//! timed part.
 
 use std::time::Instant;
 
 use glam::Vec3;
 use serde::Serialize;
-use tactus_core::{
-    build, step_observed, BodyDesc, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage,
-    WorldDesc,
-};
+use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage, WorldDesc};
 
 use crate::alloc;
+use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions};
 
 pub const DEFAULT_COUNTS: [usize; 5] = [2_000, 5_000, 10_000, 20_000, 30_000];
 pub const BASE: f32 = 0.5;
@@ -135,16 +134,16 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
     alloc::reset_peak();
     let base_bytes = alloc::live_bytes();
     let desc = make();
-    let (model, mut state) = build(&desc).map_err(|e| e.to_string())?;
-    let inputs = Inputs::default();
-    let mut noop = |_: Stage| {};
+    let (model, state) = build(&desc).map_err(|e| e.to_string())?;
+    // No end step: the blocks below decide how many steps are taken.
+    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::default());
     for _ in 0..warmup {
-        step_observed(&model, &mut state, &inputs, &mut noop).map_err(|e| e.to_string())?;
+        driver.advance(&mut []).map_err(|e| e.to_string())?;
     }
     let mut block_rates = Vec::new();
     let mut stage_ms: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
     let mut timed_steps = 0;
-    let rebuilds_before = state.neighbor_rebuilds;
+    let rebuilds_before = driver.state().neighbor_rebuilds;
     for _ in 0..blocks {
         let start = Instant::now();
         let mut n = 0u64;
@@ -156,7 +155,7 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
                 acc[s as usize] += (now - last).as_secs_f64();
                 last = now;
             };
-            step_observed(&model, &mut state, &inputs, &mut observe).map_err(|e| e.to_string())?;
+            driver.advance_observed(&mut [], &mut observe).map_err(|e| e.to_string())?;
             n += 1;
         }
         let wall = start.elapsed().as_secs_f64();
@@ -167,6 +166,7 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
         timed_steps += n;
     }
     let sps = median(&mut block_rates);
+    let (model, state) = (driver.model(), driver.state());
     let n_medium = model.particle_count() - model.particles_per_state()[MatterState::Static.code() as usize];
     let pairs = state.neighbors().pair_count();
     let mut ms_per_stage = std::collections::BTreeMap::new();

@@ -2,6 +2,7 @@
 
 pub mod alloc;
 pub mod bench;
+pub mod driver;
 pub mod output;
 #[cfg(feature = "salva")]
 pub mod peer_salva;

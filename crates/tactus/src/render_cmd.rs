@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use glam::Vec3;
-use tactus_core::{step, Inputs, MatterState, Model, SceneDesc, State};
+use tactus_core::{MatterState, Model, SceneDesc, State};
 use tactus_render::{BodyKind, BodyStyle, BodyTable, Camera, Frame, RenderParticles, Renderer, WallMode};
 
-use crate::output::progress::RunProgress;
+use crate::driver::progress::Progress;
+use crate::driver::schedule::{step_count, Schedule, Spacing};
+use crate::driver::{make_backend, BackendChoice, Driver, DriverError, DriverOptions, Observer, Tick};
 use crate::surfaces::{rigid_poses, BodySurfaces};
 
 /// How bodies are drawn (`--particles`, `--walls`, `--scale`).
@@ -124,7 +126,7 @@ pub fn scene_camera(
 }
 
 /// Renders frames of a running simulation at a fixed frame rate of simulated time into `DIR/frame_NNNNN.png`,
-/// then an animated preview of them.
+/// then an animated preview of them. As an [`Observer`] of the driver it renders every frame due.
 pub struct FrameRecorder {
     renderer: Renderer,
     bodies: BodyTable,
@@ -132,8 +134,12 @@ pub struct FrameRecorder {
     camera: Camera,
     dir: PathBuf,
     fps: f64,
+    /// Frame k at k / fps.
+    schedule: Schedule,
     size: (u32, u32),
     frames: Vec<PathBuf>,
+    /// Wall time spent rendering and writing frames as an observer, s.
+    render_seconds: f64,
     /// The preview is made by ffmpeg from the PNG files at the end.
     ffmpeg: bool,
     /// Without ffmpeg: the GIF preview, written frame by frame (nothing is held in memory).
@@ -179,8 +185,10 @@ impl FrameRecorder {
             camera,
             dir: dir.to_path_buf(),
             fps,
+            schedule: Schedule::new(Spacing::Rate(fps)),
             size,
             frames: Vec::new(),
+            render_seconds: 0.0,
             ffmpeg,
             gif,
         })
@@ -192,15 +200,20 @@ impl FrameRecorder {
 
     /// Simulated time of the next frame.
     pub fn next_frame_time(&self) -> f64 {
-        self.frames.len() as f64 / self.fps
+        self.schedule.next_time()
     }
 
     /// Writes every frame due by `state.time` (frame k is at k / fps; half a time step of slack).
     pub fn capture_due(&mut self, model: &Model, state: &State) -> Result<(), String> {
-        while self.next_frame_time() <= state.time + 0.5 * model.dt as f64 {
+        while self.schedule.take(state.time, model.dt as f64) {
             self.capture(model, state)?;
         }
         Ok(())
+    }
+
+    /// Wall time spent in [`Observer::observe`] (rendering, read-back, PNG), s.
+    pub fn render_seconds(&self) -> f64 {
+        self.render_seconds
     }
 
     /// Renders `state` as the next frame.
@@ -253,6 +266,19 @@ impl FrameRecorder {
             return Ok(Some(mp4));
         }
         gif_from_pngs(&self.dir.join("preview.gif"), &self.frames, self.fps).map(Some)
+    }
+}
+
+impl Observer for FrameRecorder {
+    fn observe(&mut self, tick: &mut Tick<'_>) -> Result<(), String> {
+        let t = std::time::Instant::now();
+        let mut result = Ok(());
+        while result.is_ok() && self.schedule.take(tick.state().time, tick.dt()) {
+            tick.sync();
+            result = self.capture(tick.model(), tick.state());
+        }
+        self.render_seconds += t.elapsed().as_secs_f64();
+        result
     }
 }
 
@@ -410,38 +436,27 @@ fn render_scene_here(
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }
-    let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
-    let duration = duration.unwrap_or(scene.desc.world.duration as f64);
-    if !(duration.is_finite() && duration >= 0.0) {
-        return Err(format!("--duration must be a non-negative number of seconds, got {duration}"));
-    }
+    let (model, state) = scene.build().map_err(|e| e.to_string())?;
+    let steps = step_count(duration.unwrap_or(scene.desc.world.duration as f64), model.dt)?;
     let mut recorder = FrameRecorder::new(&scene.desc, &model, &state, out, fps, size, camera, style)?;
     let adapter = recorder.renderer().info().adapter_name.clone();
-    let steps = (duration / model.dt as f64).round() as u64;
-    let inputs = Inputs::default();
-    let mut render_time = 0.0;
-    let mut timed = |recorder: &mut FrameRecorder, state: &State| -> Result<(), String> {
-        let t = std::time::Instant::now();
-        recorder.capture_due(&model, state)?;
-        render_time += t.elapsed().as_secs_f64();
-        Ok(())
-    };
-    let mut progress = RunProgress::new(steps, model.dt as f64, true);
-    let mut outcome = timed(&mut recorder, &state);
-    while outcome.is_ok() && state.step < steps {
-        outcome = step(&model, &mut state, &inputs).map_err(|e| e.to_string()).and_then(|()| timed(&mut recorder, &state));
-        progress.set(state.step);
+    let mut progress = Progress::new(steps, model.dt as f64, true);
+    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::until(steps));
+    let mut outcome = driver.start(&mut [&mut recorder]).map_err(DriverError::Output);
+    if outcome.is_ok() {
+        outcome = driver.run(&mut [&mut recorder, &mut progress]).map(|_| ());
     }
     progress.finish();
     let frames = recorder.frames().len();
+    let recorder_seconds = recorder.render_seconds();
     // The frames so far get their preview even when the simulation diverged.
     let preview = recorder.finish()?;
     outcome.map_err(|e| format!("{e} (the {frames} frames before it are in {})", out.display()))?;
     Ok(RenderReport {
         frames,
-        steps: state.step,
+        steps: driver.state().step,
         preview,
-        seconds_per_frame: render_time / frames.max(1) as f64,
+        seconds_per_frame: recorder_seconds / frames.max(1) as f64,
         adapter,
     })
 }

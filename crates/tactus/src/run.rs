@@ -20,13 +20,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde_json::json;
-use tactus_core::{step, Inputs, MatterState, Model, State};
+use tactus_core::{MatterState, Model, State};
 use tactus_haptics::signals::{self, StopReason};
 use tactus_haptics::{DeviceSpec, HapticLog, HapticStats};
 
-use crate::output::csv::CsvWriter;
-use crate::output::progress::RunProgress;
-use crate::output::vtk::{write_atomically, write_pvd, write_vtu, ParticleFrame};
+use crate::driver::frames::VtuFrames;
+use crate::driver::probes::ProbeCsv;
+use crate::driver::progress::Progress;
+use crate::driver::schedule::step_count;
+use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Status};
+use crate::output::vtk::write_atomically;
 
 /// Options of a run besides the scene.
 #[derive(Clone, Debug)]
@@ -76,20 +79,7 @@ pub fn body_position(model: &Model, state: &State, b: usize) -> glam::DVec3 {
     }
 }
 
-/// One particle frame of the whole world.
-pub fn write_frame(model: &Model, state: &State, path: &Path) -> std::io::Result<()> {
-    let frame = ParticleFrame {
-        time: state.time,
-        positions: &state.position,
-        velocity: &state.velocity,
-        density: &state.density,
-        pressure: &state.pressure,
-        body: &model.particle_body,
-        state: &model.particle_state,
-        id: &state.particle_id,
-    };
-    write_vtu(path, &frame)
-}
+pub use crate::driver::frames::write_frame;
 
 fn io_err(path: &Path, e: std::io::Error) -> String {
     format!("cannot write {}: {e}", path.display())
@@ -149,7 +139,7 @@ fn haptic_device(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<Optio
 }
 
 fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option<&DeviceSpec>, haptic_cpu: Option<usize>) -> Result<RunReport, String> {
-    let (mut model, mut state) = scene.build().map_err(|e| e.to_string())?;
+    let (mut model, state) = scene.build().map_err(|e| e.to_string())?;
     let probes: Vec<usize> = scene
         .output
         .probes
@@ -160,130 +150,61 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
         model.static_force[b] = true;
     }
     let duration = opts.duration.unwrap_or(scene.desc.world.duration as f64);
-    if !(duration.is_finite() && duration >= 0.0) {
-        return Err(format!("--duration must be a non-negative number of seconds, got {duration}"));
-    }
+    let steps = step_count(duration, model.dt)?;
     let dt = model.dt as f64;
-    let steps = (duration / dt).round() as u64;
     let haptic_rate = if device.is_some() { scene.haptics.as_ref().map_or(1000.0, |h| h.rate_hz) } else { 0.0 };
     let size = crate::output::size::estimate(model.particle_count(), dt, duration, scene.output.frame_interval, probes.len(), haptic_rate);
     for w in crate::output::size::warnings(&size, dt, scene.output.frame_interval) {
         eprintln!("warning: {w}");
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
-    let frames_dir = opts.out.join("frames");
-    let frame_interval = scene.output.frame_interval;
-    if frame_interval > 0.0 {
-        std::fs::create_dir_all(&frames_dir).map_err(|e| io_err(&frames_dir, e))?;
-    }
-    // Frames at t = 0, Δ, 2Δ, …: the first step whose time reaches the next frame time (within dt/2).
-    let mut next_frame = 0.0f64;
-    let forces_path = opts.out.join("forces.csv");
-    let mut forces = CsvWriter::create(&forces_path, &FORCES_HEADER).map_err(|e| io_err(&forces_path, e))?;
-    let mut frames: Vec<(f64, String)> = Vec::new();
-    let mut progress = RunProgress::new(steps, dt, opts.progress);
-    let mut inputs = Inputs::default();
-
-    let mut outcome: Result<(), String> = Ok(());
-    let mut record = |model: &Model, state: &State, frames: &mut Vec<(f64, String)>| -> Result<(), String> {
-        for &b in &probes {
-            let (f, t, p) = (state.body_force[b], state.body_torque[b], body_position(model, state, b));
-            forces
-                .row_with_label(&model.bodies[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
-                .map_err(|e| io_err(&forces_path, e))?;
-        }
-        if frame_interval > 0.0 {
-            if state.time >= next_frame - 0.5 * dt {
-                next_frame += frame_interval;
-                let name = format!("frame_{:05}.vtu", frames.len());
-                let path = frames_dir.join(&name);
-                write_frame(model, state, &path).map_err(|e| io_err(&path, e))?;
-                frames.push((state.time, name));
-                // The series is kept up to date with every frame, so it lists the frames that exist
-                // however the run ends.
-                let pvd = frames_dir.join("series.pvd");
-                write_pvd(&pvd, frames).map_err(|e| io_err(&pvd, e))?;
-            }
-        }
-        Ok(())
+    let mut frames = VtuFrames::create(&opts.out.join("frames"), scene.output.frame_interval)?;
+    let mut forces = ProbeCsv::create(&opts.out.join("forces.csv"), &model, probes)?;
+    let mut progress = Progress::new(steps, dt, opts.progress);
+    // Test hook (docs/reliability.md): a panic in the step loop.
+    let panic_before_step = match tactus_haptics::fault::from_env() {
+        Some(tactus_haptics::fault::Fault::SimulationPanic { at_step }) => Some(at_step),
+        _ => None,
     };
+    let options = DriverOptions { end_step: Some(steps), watch_signals: true, panic_before_step, ..Default::default() };
+    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, options);
+
     // Forces at t = 0 (the first step computes them anyway; this makes the t = 0 row meaningful).
-    tactus_core::step::compute_forces(&model, &mut state);
-    if let Err(e) = record(&model, &state, &mut frames) {
-        outcome = Err(e);
-    }
+    let mut outcome: Result<(), String> = driver.start(&mut [&mut forces, &mut frames]);
     let mut recorder = match &opts.render {
-        Some(r) => Some(crate::render_cmd::FrameRecorder::new(&scene.desc, &model, &state, &opts.out.join("render"), r.fps, r.size, r.camera.as_deref(), &Default::default())?),
+        Some(r) => Some(crate::render_cmd::FrameRecorder::new(&scene.desc, driver.model(), driver.state(), &opts.out.join("render"), r.fps, r.size, r.camera.as_deref(), &Default::default())?),
         None => None,
     };
-    if let Some(rec) = &mut recorder {
-        if let Err(e) = rec.capture_due(&model, &state) {
-            outcome = Err(e);
-        }
+    if let Err(e) = driver.observe(&mut [&mut recorder]) {
+        outcome = Err(e);
     }
     // The haptic session starts last, right before the loop (its watchdog counts from now); its log
     // streams to haptics.csv. A signal then sends zero wrench and ends the run.
     let haptics_path = opts.out.join("haptics.csv");
-    let mut haptics = match device {
-        Some(spec) => {
-            let adjust = |c: &mut tactus_haptics::HapticConfig| {
-                c.log = HapticLog::Csv(haptics_path.clone());
-                c.cpu = haptic_cpu;
-            };
-            let h = tactus_haptics::setup::open_with(&model, &state, scene.haptics.as_ref(), spec, adjust).map_err(|e| e.to_string())?;
-            if let Some(remedy) = h.scheduling().and_then(|s| s.remedy.as_ref()) {
-                eprintln!("{remedy}");
-            }
-            Some(h)
+    if let Some(spec) = device {
+        let adjust = |c: &mut tactus_haptics::HapticConfig| {
+            c.log = HapticLog::Csv(haptics_path.clone());
+            c.cpu = haptic_cpu;
+        };
+        let h = tactus_haptics::setup::open_with(driver.model(), driver.state(), scene.haptics.as_ref(), spec, adjust).map_err(|e| e.to_string())?;
+        if let Some(remedy) = h.scheduling().and_then(|s| s.remedy.as_ref()) {
+            eprintln!("{remedy}");
         }
-        None => None,
-    };
-    // Test hook (docs/reliability.md): a panic in the step loop.
-    let panic_at_step = match tactus_haptics::fault::from_env() {
-        Some(tactus_haptics::fault::Fault::SimulationPanic { at_step }) => at_step,
-        _ => u64::MAX,
-    };
+        driver.attach_haptics(h);
+    }
     let mut stopped: Option<StopReason> = None;
     let start = Instant::now();
-    let looped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        while outcome.is_ok() && state.step < steps {
-            if signals::interrupted() {
-                stopped = signals::stop_reason();
-                break;
-            }
-            if state.step + 1 == panic_at_step {
-                panic!("injected fault: the simulation panics before step {panic_at_step}");
-            }
-            inputs.wrenches.clear();
-            if let Some(h) = &mut haptics {
-                inputs.wrenches.push(h.wrench(&state));
-            }
-            if let Err(e) = step(&model, &mut state, &inputs) {
-                outcome = Err(e.to_string());
-                break;
-            }
-            if let Some(h) = &mut haptics {
-                h.publish(&state);
-                if !signals::interrupted() {
-                    h.pace(state.time);
-                }
-            }
-            if let Err(e) = record(&model, &state, &mut frames) {
-                outcome = Err(e);
-            }
-            if let Some(rec) = &mut recorder {
-                if let Err(e) = rec.capture_due(&model, &state) {
-                    outcome = Err(e);
-                }
-            }
-            progress.set(state.step);
+    if outcome.is_ok() {
+        let looped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| driver.run(&mut [&mut forces, &mut frames, &mut recorder, &mut progress])));
+        match looped {
+            Ok(Ok(Status::Interrupted(reason))) => stopped = reason,
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => outcome = Err(e.to_string()),
+            // The panic hook stopped the run and had the haptic thread send zero; the panic was printed.
+            Err(_) => stopped = signals::stop_reason().or(Some(StopReason::Panic("the simulation thread panicked".into()))),
         }
-    }));
-    if looped.is_err() {
-        // The panic hook stopped the run and had the haptic thread send zero; the panic was printed.
-        stopped = signals::stop_reason().or(Some(StopReason::Panic("the simulation thread panicked".into())));
     }
-    let zeroed = if haptics.is_some() { "; the haptic device was sent zero wrench" } else { "" };
+    let zeroed = if driver.haptics().is_some() { "; the haptic device was sent zero wrench" } else { "" };
     match &stopped {
         Some(StopReason::Signal(sig)) => outcome = Err(format!("interrupted by {}{zeroed}", signals::signal_name(*sig))),
         Some(StopReason::Panic(m)) => outcome = Err(format!("{m}{zeroed}")),
@@ -291,19 +212,16 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     }
     progress.finish();
     let wall = start.elapsed().as_secs_f64();
-    let haptic_report = haptics.map(|h| h.finish());
+    let haptic_report = driver.take_haptics().map(|h| h.finish());
     // The rendered frames so far get their preview even when the run failed.
     let preview = recorder.map(|r| r.finish()).transpose();
-    let flush = forces.flush().map_err(|e| io_err(&forces_path, e));
+    let flush = forces.flush();
     let haptics_csv = match haptic_report.as_ref().and_then(|r| r.stats.log_error.clone()) {
         Some(e) => Err(e),
         None => Ok(()),
     };
-    if frame_interval > 0.0 {
-        let pvd = frames_dir.join("series.pvd");
-        write_pvd(&pvd, &frames).map_err(|e| io_err(&pvd, e))?;
-    }
-    let mut summary = summary_json(scene, &model, &state, wall, &outcome);
+    frames.finish()?;
+    let mut summary = summary_json(scene, driver.model(), driver.state(), wall, &outcome);
     if let Some(StopReason::Signal(sig)) = &stopped {
         summary["status"] = json!("interrupted");
         summary["signal"] = json!(signals::signal_name(*sig));
@@ -318,7 +236,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     flush?;
     haptics_csv?;
     preview?;
-    Ok(RunReport { steps: state.step, wall_seconds: wall, frames: frames.len(), haptics: haptic_report.map(|r| r.stats) })
+    Ok(RunReport { steps: driver.state().step, wall_seconds: wall, frames: frames.frames().len(), haptics: haptic_report.map(|r| r.stats) })
 }
 
 /// The `summary.json` document.

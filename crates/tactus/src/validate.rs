@@ -7,11 +7,10 @@
 use std::path::Path;
 
 use glam::Vec3;
-use tactus_core::{
-    build, step, BodyDesc, Inputs, MaterialDesc, MatterState, Model, SceneDesc, Shape, SolverDesc, State,
-    WorldDesc,
-};
+use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, Model, SceneDesc, Shape, SolverDesc, State, WorldDesc};
 
+use crate::driver::schedule::step_count;
+use crate::driver::{from_fn, make_backend, BackendChoice, Driver, DriverOptions, EachStep};
 use crate::output::csv::CsvWriter;
 use crate::output::plot::{line_plot, Series};
 
@@ -134,19 +133,21 @@ impl SphereDrop {
 
     fn simulate_here(&self, medium: MatterState, mut on_step: impl FnMut(u64, u64)) -> Result<Trace, String> {
         let desc = self.scene(medium);
-        let (model, mut state) = build(&desc).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
+        let (model, state) = build(&desc).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
         let sphere = model.body_index("sphere").expect("scene has a sphere");
         let k = model.bodies[sphere].rigid.expect("sphere is rigid");
-        let steps = (desc.world.duration as f64 / model.dt as f64).round() as u64;
+        let sphere_mass = model.rigids[k].mass;
+        let steps = step_count(desc.world.duration as f64, model.dt)?;
         let mut samples = Vec::with_capacity(steps as usize + 1);
-        let inputs = Inputs::default();
         let settle_from = desc.world.duration as f64 - self.settle_window;
         let (mut fraction_sum, mut surface_sum, mut n_settled) = (0.0, 0.0, 0usize);
-        tactus_core::step::compute_forces(&model, &mut state);
-        loop {
+        let mut record = from_fn(|tick| {
+            let state = tick.state();
             samples.push(Sample { time: state.time, force: state.body_force[sphere], sphere_y: state.rigids[k].position.y });
             if medium == MatterState::Fluid && state.time >= settle_from && state.step % 25 == 0 {
-                let surface = self.free_surface(&model, &state);
+                tick.sync();
+                let (model, state) = (tick.model(), tick.state());
+                let surface = self.free_surface(model, state);
                 // Submerged fraction of the sphere's particles (each stands for s³ of its volume).
                 let range = model.bodies[sphere].particles.clone();
                 let below = state.position[range.clone()].iter().filter(|p| (p.y as f64) < surface).count();
@@ -154,17 +155,19 @@ impl SphereDrop {
                 surface_sum += surface;
                 n_settled += 1;
             }
-            if state.step >= steps {
-                break;
-            }
-            step(&model, &mut state, &inputs).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
-            on_step(state.step, steps);
-        }
+            Ok(())
+        });
+        let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::until(steps));
+        driver.start(&mut [&mut record])?;
+        driver
+            .run(&mut [&mut record, &mut EachStep(|step| on_step(step, steps))])
+            .map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
+        drop(record);
         let settled = |sum: f64| (n_settled > 0).then(|| sum / n_settled as f64);
         Ok(Trace {
             medium,
             samples,
-            sphere_mass: model.rigids[k].mass,
+            sphere_mass,
             top: self.block_size.y as f64,
             submerged_fraction: settled(fraction_sum),
             surface: settled(surface_sum),

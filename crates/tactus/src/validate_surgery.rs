@@ -7,9 +7,11 @@
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
-use tactus_core::{step, Inputs, Model, State};
+use tactus_core::{Model, State};
 use tactus_haptics::{DeviceSpec, HapticReport};
 
+use crate::driver::schedule::step_count;
+use crate::driver::{from_fn, make_backend, BackendChoice, Driver, DriverOptions, EachStep};
 use crate::output::csv::CsvWriter;
 use crate::output::plot::{stacked_plot, Panel, Series, Shade};
 use crate::validate::Check;
@@ -153,7 +155,7 @@ pub fn simulate(
         Case::Needle => return Err(format!("the needle scene needs 4 keyframes (start, at the surface, inserted, held), it has {}", keys.len())),
     };
     crate::run::in_pool(|| {
-        let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
+        let (model, state) = scene.build().map_err(|e| e.to_string())?;
         let (muscle, probe) = (body(&model, "muscle")?, body(&model, &desc.proxy)?);
         let probe_rigid = model.bodies[probe].rigid.ok_or("the probe must be rigid")?;
         let muscle_top = model.rest_position[model.bodies[muscle].particles.clone()].iter().map(|p| p.y).fold(f32::MIN, f32::max) as f64
@@ -165,45 +167,37 @@ pub fn simulate(
         let com_y = state.rigids[probe_rigid].position.y;
         let probe_reach = com_y - model.rest_position[model.bodies[probe].particles.clone()].iter().map(|p| p.y).fold(f32::MAX, f32::min) as f64
             + 0.5 * model.spacing as f64;
-        let steps = (scene.desc.world.duration as f64 / model.dt as f64).round() as u64;
+        let steps = step_count(scene.desc.world.duration as f64, model.dt)?;
         let mut recorder = match clip {
             Some((dir, r)) => Some(crate::render_cmd::FrameRecorder::new(&scene.desc, &model, &state, dir, r.fps, r.size, r.camera.as_deref(), &Default::default())?),
             None => None,
         };
-        if let Some(rec) = &mut recorder {
-            rec.capture_due(&model, &state)?;
-        }
-        let mut session = tactus_haptics::setup::open(&model, &state, Some(desc), &DeviceSpec::Sim { realtime: false }).map_err(|e| e.to_string())?;
+        let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::until(steps));
+        driver.start(&mut [&mut recorder])?;
+        let session = tactus_haptics::setup::open(driver.model(), driver.state(), Some(desc), &DeviceSpec::Sim { realtime: false }).map_err(|e| e.to_string())?;
+        driver.attach_haptics(session);
         let mut rows = Vec::with_capacity(steps as usize + 1);
-        let mut inputs = Inputs::default();
-        let mut error = None;
-        let start = std::time::Instant::now();
-        tactus_core::step::compute_forces(&model, &mut state);
-        while state.step < steps {
-            inputs.wrenches.clear();
-            inputs.wrenches.push(session.wrench(&state));
-            if let Err(e) = step(&model, &mut state, &inputs) {
-                error = Some(e.to_string());
-                break;
+        // After each step: the probe, the torn bonds and the blood outside (the particle arrays).
+        let mut record = from_fn(|tick| {
+            if !tick.stepped() {
+                return Ok(());
             }
-            session.publish(&state);
+            tick.sync();
+            let (model, state) = (tick.model(), tick.state());
             rows.push(Row {
                 time: state.time,
                 probe: state.rigids[probe_rigid].position,
                 felt_force: 0.0,
                 broken_bonds: state.bonds.broken,
-                blood_outside: cavity.as_ref().map_or(0.0, |c| c.outside_fraction(&model, &state)),
+                blood_outside: cavity.as_ref().map_or(0.0, |c| c.outside_fraction(model, state)),
             });
-            if let Some(rec) = &mut recorder {
-                if let Err(e) = rec.capture_due(&model, &state) {
-                    error = Some(e);
-                    break;
-                }
-            }
-            on_step(state.step, steps);
-        }
+            Ok(())
+        });
+        let start = std::time::Instant::now();
+        let error = driver.run(&mut [&mut record, &mut recorder, &mut EachStep(|step| on_step(step, steps))]).err().map(|e| e.to_string());
+        drop(record);
         let wall_seconds = start.elapsed().as_secs_f64();
-        let haptics = session.finish();
+        let haptics = driver.take_haptics().expect("the session is attached").finish();
         if let Some(rec) = recorder {
             // The frames so far get their preview even when the run stopped early.
             rec.finish()?;
@@ -216,7 +210,7 @@ pub fn simulate(
             }
             r.felt_force = haptics.log.get(k).filter(|l| l.time <= r.time + 1e-9).map_or(0.0, |l| l.wrench.force.length());
         }
-        Ok(SurgeryRun { case, rows, phases, haptics, error, muscle_top, probe_reach, wall_seconds, steps: state.step })
+        Ok(SurgeryRun { case, rows, phases, haptics, error, muscle_top, probe_reach, wall_seconds, steps: driver.state().step })
     })
 }
 

@@ -1,6 +1,6 @@
-//! The simulation thread of `tactus view`: steps the world in real time, drives the haptic session,
-//! obeys the window's commands (pause, single step, reset, material changes) and publishes snapshots
-//! for the window to draw.
+//! The simulation thread of `tactus view`: steps the world in real time through the driver
+//! ([`crate::driver::Driver::advance`], which drives the haptic session), obeys the window's commands
+//! (pause, single step, reset, material changes) and publishes snapshots for the window to draw.
 //!
 //! The two sides share only a [`Snapshot`] behind a mutex, and the simulation thread only ever
 //! `try_lock`s it: when the window holds it (copying positions for a frame), the publication is
@@ -13,8 +13,10 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use glam::Vec3;
-use tactus_core::{step, Inputs, MatterState, Model, State};
-use tactus_haptics::{DeviceSpec, HapticSession, PointerTarget, Pose, Wrench};
+use tactus_core::MatterState;
+use tactus_haptics::{DeviceSpec, PointerTarget, Pose, Wrench};
+
+use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Observer, Status, Tick};
 
 /// What the window asks of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -253,22 +255,48 @@ pub fn spawn(scene: tactus_scene::Scene, driver: ProxyDriver, proxy: Option<Stri
     }
 }
 
+/// What the viewer takes from each step: the proxy, the felt wrench and the haptic loop's ticks (the
+/// rest of the snapshot is copied when it is published, at most every [`PUBLISH_EVERY`]).
+#[derive(Default)]
+struct StepRecord {
+    history: History,
+    proxy_view: Option<ProxyView>,
+    haptic_ticks: u64,
+}
+
+impl Observer for StepRecord {
+    fn observe(&mut self, tick: &mut Tick<'_>) -> Result<(), String> {
+        let Some(h) = tick.haptics.as_deref_mut() else { return Ok(()) };
+        let (ticks, d) = h.device_ticks();
+        let b = h.proxy_body();
+        self.haptic_ticks = ticks;
+        let k = tick.model().bodies[b].rigid.expect("the proxy is rigid");
+        let rs = &tick.state().rigids[k];
+        self.proxy_view = Some(ProxyView {
+            body: b,
+            pose: Pose { position: rs.position, orientation: rs.orientation },
+            device_pose: d.pose,
+            felt: d.sent,
+        });
+        self.history.push(WrenchSample { time: tick.state().time, force: d.sent.force.as_vec3(), torque: d.sent.torque.as_vec3() });
+        Ok(())
+    }
+}
+
 /// The state of the simulation thread.
 struct Sim {
     scene: tactus_scene::Scene,
-    driver: ProxyDriver,
+    proxy_driver: ProxyDriver,
     proxy_name: Option<String>,
-    model: Model,
-    state: State,
-    haptics: Option<HapticSession>,
-    inputs: Inputs,
+    /// The world, its backend and the haptic session.
+    driver: Driver,
     shared: Arc<Mutex<Snapshot>>,
     paused: bool,
     error: Option<String>,
     refused: Option<String>,
     generation: u64,
     serial: u64,
-    history: History,
+    record: StepRecord,
     /// Real-time anchor: the wall instant that corresponds to simulated time `anchor_sim`.
     anchor_wall: Instant,
     anchor_sim: f64,
@@ -278,30 +306,33 @@ struct Sim {
     steps_per_second: f64,
     real_time_factor: f64,
     haptic_rate_hz: f64,
-    haptic_ticks: u64,
     totals: SimTotals,
-    proxy_view: Option<ProxyView>,
+}
+
+/// The viewer's driver: no end, its own real-time clock ([`Sim::pace`]), stopped by a signal only
+/// while a haptic device is in the loop.
+fn make_driver(scene: &tactus_scene::Scene, proxy_driver: &ProxyDriver) -> Result<Driver, String> {
+    let (model, state) = scene.build().map_err(|e| e.to_string())?;
+    let watch_signals = !matches!(proxy_driver, ProxyDriver::None);
+    Ok(Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions { watch_signals, no_pacing: true, ..Default::default() }))
 }
 
 impl Sim {
-    fn new(scene: tactus_scene::Scene, driver: ProxyDriver, proxy_name: Option<String>, paused: bool, shared: Arc<Mutex<Snapshot>>) -> Result<Self, String> {
-        let (model, state) = scene.build().map_err(|e| e.to_string())?;
+    fn new(scene: tactus_scene::Scene, proxy_driver: ProxyDriver, proxy_name: Option<String>, paused: bool, shared: Arc<Mutex<Snapshot>>) -> Result<Self, String> {
+        let driver = make_driver(&scene, &proxy_driver)?;
         let now = Instant::now();
         let mut sim = Sim {
             scene,
-            driver,
+            proxy_driver,
             proxy_name,
-            model,
-            state,
-            haptics: None,
-            inputs: Inputs::default(),
+            driver,
             shared,
             paused,
             error: None,
             refused: None,
             generation: 0,
             serial: 0,
-            history: History::default(),
+            record: StepRecord::default(),
             anchor_wall: now,
             anchor_sim: 0.0,
             last_publish: now,
@@ -309,13 +340,10 @@ impl Sim {
             steps_per_second: 0.0,
             real_time_factor: 0.0,
             haptic_rate_hz: 0.0,
-            haptic_ticks: 0,
             totals: SimTotals::default(),
-            proxy_view: None,
         };
-        sim.inputs.wrenches.reserve(1);
         sim.open_haptics()?;
-        tactus_core::step::compute_forces(&sim.model, &mut sim.state);
+        sim.driver.start(&mut [])?;
         sim.publish(true);
         Ok(sim)
     }
@@ -331,29 +359,33 @@ impl Sim {
 
     fn open_haptics(&mut self) -> Result<(), String> {
         let desc = self.haptics_desc();
-        self.haptics = match &self.driver {
+        let (model, state) = (self.driver.model(), self.driver.state());
+        let session = match &self.proxy_driver {
             ProxyDriver::None => None,
             ProxyDriver::Pointer(target) => {
-                Some(tactus_haptics::setup::open_pointer(&self.model, &self.state, desc.as_ref(), target).map_err(|e| e.to_string())?)
+                Some(tactus_haptics::setup::open_pointer(model, state, desc.as_ref(), target).map_err(|e| e.to_string())?)
             }
             ProxyDriver::Device(spec) => {
                 let _ = tactus_haptics::install_ctrlc_handler();
                 tactus_haptics::signals::install_panic_hook();
-                let h = tactus_haptics::setup::open(&self.model, &self.state, desc.as_ref(), spec).map_err(|e| e.to_string())?;
+                let h = tactus_haptics::setup::open(model, state, desc.as_ref(), spec).map_err(|e| e.to_string())?;
                 if let Some(remedy) = h.scheduling().and_then(|s| s.remedy.as_ref()) {
                     eprintln!("{remedy}");
                 }
                 Some(h)
             }
         };
+        if let Some(h) = session {
+            self.driver.attach_haptics(h);
+        }
         Ok(())
     }
 
     /// Ends the haptic session (zero wrench, device closed), keeping its tick count.
     fn close_haptics(&mut self) {
-        if let Some(mut h) = self.haptics.take() {
+        if let Some(mut h) = self.driver.take_haptics() {
             self.totals.haptic_ticks += h.device_ticks().0;
-            self.haptic_ticks = 0;
+            self.record.haptic_ticks = 0;
             drop(h.finish());
         }
     }
@@ -376,7 +408,7 @@ impl Sim {
                 match c {
                     Command::Quit => {
                         self.close_haptics();
-                        self.totals.steps += self.state.step;
+                        self.totals.steps += self.driver.state().step;
                         return self.totals;
                     }
                     Command::Pause(p) => {
@@ -386,11 +418,11 @@ impl Sim {
                     Command::Step => step_once = true,
                     Command::Reset => self.reset(),
                     Command::SetViscosity { body, viscosity } => {
-                        self.refused = self.model.set_viscosity(body, viscosity).err();
+                        self.refused = self.driver.backend_mut().model_mut().set_viscosity(body, viscosity).err();
                     }
                     Command::SetYoungModulus { body, young_modulus } => {
-                        let nu = self.model.bodies.get(body).map_or(0.3, |b| b.material.poisson_ratio);
-                        self.refused = self.model.set_elasticity(body, young_modulus, nu).err();
+                        let nu = self.driver.model().bodies.get(body).map_or(0.3, |b| b.material.poisson_ratio);
+                        self.refused = self.driver.backend_mut().model_mut().set_elasticity(body, young_modulus, nu).err();
                     }
                 }
                 next = rx.try_recv().ok();
@@ -410,35 +442,11 @@ impl Sim {
         }
     }
 
-    /// One step with the haptic coupling applied.
+    /// One step with the haptic coupling applied (the driver's step, with [`StepRecord`] observing).
     fn advance(&mut self) {
-        self.inputs.wrenches.clear();
-        if let Some(h) = &mut self.haptics {
-            self.inputs.wrenches.push(h.wrench(&self.state));
-        }
-        if let Err(e) = step(&self.model, &mut self.state, &self.inputs) {
-            // The world is left as it was before the failing step's outputs; haptics go to zero.
-            self.error = Some(format!("{e}; press Reset to start again"));
-            self.close_haptics();
-            self.proxy_view = None;
-            return;
-        }
-        if let Some(h) = &mut self.haptics {
-            h.publish(&self.state);
-            let (ticks, d) = h.device_ticks();
-            self.haptic_ticks = ticks;
-            let b = h.proxy_body();
-            let k = self.model.bodies[b].rigid.expect("the proxy is rigid");
-            let rs = &self.state.rigids[k];
-            self.proxy_view = Some(ProxyView {
-                body: b,
-                pose: Pose { position: rs.position, orientation: rs.orientation },
-                device_pose: d.pose,
-                felt: d.sent,
-            });
-            self.history.push(WrenchSample { time: self.state.time, force: d.sent.force.as_vec3(), torque: d.sent.torque.as_vec3() });
-            if tactus_haptics::interrupted() {
-                let why = match tactus_haptics::signals::stop_reason() {
+        match self.driver.advance(&mut [&mut self.record]) {
+            Ok(Status::Interrupted(reason)) => {
+                let why = match reason {
                     Some(tactus_haptics::signals::StopReason::Signal(sig)) => tactus_haptics::signals::signal_name(sig),
                     Some(tactus_haptics::signals::StopReason::Panic(m)) => m,
                     None => "stopped".into(),
@@ -446,13 +454,20 @@ impl Sim {
                 self.error = Some(format!("interrupted ({why}): the device was sent zero wrench"));
                 self.close_haptics();
             }
+            Ok(_) => {}
+            Err(e) => {
+                // The world is left as it was before the failing step's outputs; haptics go to zero.
+                self.error = Some(format!("{e}; press Reset to start again"));
+                self.close_haptics();
+                self.record.proxy_view = None;
+            }
         }
     }
 
     /// Sleeps while the simulation is ahead of the wall clock; re-anchors when far behind (a slow
     /// machine runs below real time rather than in bursts).
     fn pace(&mut self) {
-        let ahead = (self.state.time - self.anchor_sim) - self.anchor_wall.elapsed().as_secs_f64();
+        let ahead = (self.driver.state().time - self.anchor_sim) - self.anchor_wall.elapsed().as_secs_f64();
         if ahead > 1e-3 {
             std::thread::sleep(Duration::from_secs_f64(ahead));
         } else if ahead < -MAX_LAG {
@@ -462,8 +477,8 @@ impl Sim {
 
     fn reanchor(&mut self) {
         self.anchor_wall = Instant::now();
-        self.anchor_sim = self.state.time;
-        self.window = (self.anchor_wall, self.state.step, self.state.time, self.haptic_ticks);
+        self.anchor_sim = self.driver.state().time;
+        self.window = (self.anchor_wall, self.driver.state().step, self.driver.state().time, self.record.haptic_ticks);
     }
 
     fn measure(&mut self) {
@@ -471,46 +486,46 @@ impl Sim {
         let wall = t0.elapsed();
         if wall >= RATE_WINDOW {
             let w = wall.as_secs_f64();
-            self.steps_per_second = (self.state.step - s0) as f64 / w;
-            self.real_time_factor = (self.state.time - sim0) / w;
-            if let Some(h) = &mut self.haptics {
-                self.haptic_ticks = h.device_ticks().0;
+            let (step, time) = (self.driver.state().step, self.driver.state().time);
+            self.steps_per_second = (step - s0) as f64 / w;
+            self.real_time_factor = (time - sim0) / w;
+            if let Some(h) = self.driver.haptics_mut() {
+                self.record.haptic_ticks = h.device_ticks().0;
             }
-            self.haptic_rate_hz = if self.haptics.is_some() { self.haptic_ticks.saturating_sub(h0) as f64 / w } else { 0.0 };
-            self.window = (Instant::now(), self.state.step, self.state.time, self.haptic_ticks);
+            self.haptic_rate_hz = if self.driver.haptics().is_some() { self.record.haptic_ticks.saturating_sub(h0) as f64 / w } else { 0.0 };
+            self.window = (Instant::now(), step, time, self.record.haptic_ticks);
         }
     }
 
     fn reset(&mut self) {
         self.close_haptics();
-        self.totals.steps += self.state.step;
+        self.totals.steps += self.driver.state().step;
         self.totals.resets += 1;
-        match self.scene.build() {
-            Ok((m, s)) => {
-                self.model = m;
-                self.state = s;
-            }
+        match make_driver(&self.scene, &self.proxy_driver) {
+            Ok(d) => self.driver = d,
             Err(e) => {
-                self.error = Some(e.to_string());
+                self.error = Some(e);
                 return;
             }
         }
         self.error = None;
         self.refused = None;
-        self.history.clear();
-        self.proxy_view = None;
-        self.haptic_ticks = 0;
+        self.record.history.clear();
+        self.record.proxy_view = None;
+        self.record.haptic_ticks = 0;
         if let Err(e) = self.open_haptics() {
             self.error = Some(e);
         }
-        tactus_core::step::compute_forces(&self.model, &mut self.state);
+        // The initial forces; no observer runs at the start.
+        let _ = self.driver.start(&mut []);
         self.generation += 1;
         self.reanchor();
         self.publish(true);
     }
 
     fn materials(&self) -> Vec<BodyMaterial> {
-        self.model
+        let model = self.driver.model();
+        model
             .bodies
             .iter()
             .enumerate()
@@ -519,10 +534,10 @@ impl Sim {
                 state: b.state,
                 particles: b.particles.len(),
                 viscosity: b.material.viscosity,
-                max_viscosity: self.model.max_stable_viscosity(i),
+                max_viscosity: model.max_stable_viscosity(i),
                 young_modulus: b.material.young_modulus,
                 poisson_ratio: b.material.poisson_ratio,
-                max_young_modulus: self.model.max_stable_young_modulus(i, b.material.poisson_ratio),
+                max_young_modulus: model.max_stable_young_modulus(i, b.material.poisson_ratio),
             })
             .collect()
     }
@@ -539,41 +554,44 @@ impl Sim {
             }
         };
         self.serial += 1;
+        // The particle arrays are drawn: bring them up to date.
+        self.driver.sync();
+        let (model, state) = (self.driver.model(), self.driver.state());
         let s = &mut *guard;
         s.generation = self.generation;
         s.serial = self.serial;
         s.positions.clear();
-        s.positions.extend_from_slice(&self.state.position);
+        s.positions.extend_from_slice(&state.position);
         s.rotations.clear();
-        s.rotations.extend_from_slice(&self.state.rotation);
+        s.rotations.extend_from_slice(&state.rotation);
         s.rigid_poses.clear();
-        s.rigid_poses.extend(self.state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())));
-        s.time = self.state.time;
-        s.step = self.state.step;
-        s.dt = self.model.dt as f64;
+        s.rigid_poses.extend(state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())));
+        s.time = state.time;
+        s.step = state.step;
+        s.dt = model.dt as f64;
         s.paused = self.paused;
         s.steps_per_second = self.steps_per_second;
         s.real_time_factor = self.real_time_factor;
         s.haptic_rate_hz = self.haptic_rate_hz;
-        s.haptic_ticks = self.totals.haptic_ticks + self.haptic_ticks;
-        s.device = self.haptics.as_ref().map(|h| h.device_name().to_string());
-        s.haptic_scheduling = self.haptics.as_ref().and_then(|h| Some(format!("{}; {} missed", h.scheduling()?.short(), h.deadline_misses())));
-        s.proxy = self.proxy_view.or_else(|| self.initial_proxy_view());
-        if force || s.materials.len() != self.model.bodies.len() || s.materials.iter().zip(&self.model.bodies).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
+        s.haptic_ticks = self.totals.haptic_ticks + self.record.haptic_ticks;
+        s.device = self.driver.haptics().map(|h| h.device_name().to_string());
+        s.haptic_scheduling = self.driver.haptics().and_then(|h| Some(format!("{}; {} missed", h.scheduling()?.short(), h.deadline_misses())));
+        s.proxy = self.record.proxy_view.or_else(|| self.initial_proxy_view());
+        if force || s.materials.len() != model.bodies.len() || s.materials.iter().zip(&model.bodies).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
             s.materials = self.materials();
         }
-        s.counts = self.model.particles_per_state();
+        s.counts = model.particles_per_state();
         s.error = self.error.clone();
         s.refused = self.refused.clone();
-        s.history.copy_from(&self.history);
+        s.history.copy_from(&self.record.history);
         self.last_publish = Instant::now();
     }
 
     /// The proxy before the first step (at rest where the scene puts it).
     fn initial_proxy_view(&self) -> Option<ProxyView> {
-        let h = self.haptics.as_ref()?;
+        let h = self.driver.haptics()?;
         let b = h.proxy_body();
-        let rs = &self.state.rigids[self.model.bodies[b].rigid?];
+        let rs = &self.driver.state().rigids[self.driver.model().bodies[b].rigid?];
         let pose = Pose { position: rs.position, orientation: rs.orientation };
         Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
     }

@@ -1,0 +1,40 @@
+//! Which backend steps the world: chosen here, in one place, for every command.
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+use tactus_core::{Backend, CpuBackend, Model, State};
+
+/// The backends this build can step with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(u8)]
+pub enum BackendChoice {
+    /// The CPU step of tactus-core, parallel with rayon.
+    #[default]
+    Cpu = 0,
+}
+
+impl BackendChoice {
+    /// Every backend of this build.
+    pub const ALL: [BackendChoice; 1] = [BackendChoice::Cpu];
+
+    /// The backend the commands of this process step with ([`BackendChoice::choose`]; CPU unless told).
+    pub fn chosen() -> BackendChoice {
+        let code = CHOSEN.load(Ordering::Relaxed);
+        Self::ALL.into_iter().find(|b| *b as u8 == code).unwrap_or_default()
+    }
+
+    /// Makes `self` the backend of every command run from now on in this process (main, from the
+    /// command line).
+    pub fn choose(self) {
+        CHOSEN.store(self as u8, Ordering::Relaxed);
+    }
+}
+
+static CHOSEN: AtomicU8 = AtomicU8::new(BackendChoice::Cpu as u8);
+
+/// The one place a backend is made: the world of `model` and `state`, stepped by `choice`.
+pub fn make_backend(model: Model, state: State, choice: BackendChoice) -> Result<Box<dyn Backend>, String> {
+    match choice {
+        BackendChoice::Cpu => Ok(Box::new(CpuBackend::new(model, state))),
+    }
+}

@@ -1,0 +1,224 @@
+//! The one loop that steps a world, shared by `run`, `render`, `validate`, `view` and `bench`
+//! (docs/architecture.md, "The driver loop").
+//!
+//! A [`Driver`] owns the backend (which owns the model and the state; [`make_backend`] chooses it), the
+//! step inputs and the optional haptic session. [`Driver::advance`] takes one step:
+//!
+//! 1. the device wrench: the haptic session's coupling wrench on the proxy (eq. 8-9's device term);
+//! 2. the step, through the backend;
+//! 3. the publication of the proxy to the haptic thread (and pacing to the wall clock in real time);
+//! 4. the observers ([`Observer`]: frames, probe CSV, rendered frames, the viewer's snapshot, progress);
+//! 5. the stop conditions: the end of the duration, a signal or a panic elsewhere (`watch_signals`),
+//!    divergence (the step's [`StepError`], returned as [`DriverError::Step`]).
+//!
+//! A command is a set of observers and options, never a new loop; a backend is a new member of
+//! [`BackendChoice`], never a change here.
+
+pub mod backend;
+pub mod frames;
+pub mod observer;
+pub mod probes;
+pub mod progress;
+pub mod schedule;
+
+pub use backend::{make_backend, BackendChoice};
+pub use observer::{from_fn, EachStep, Observer, Tick};
+
+use tactus_core::{Backend, Inputs, Model, Stage, State, StepError};
+use tactus_haptics::signals::{self, StopReason};
+use tactus_haptics::HapticSession;
+
+/// When the loop stops besides divergence, and how it paces itself.
+#[derive(Clone, Debug, Default)]
+pub struct DriverOptions {
+    /// Stop once the state has taken this many steps ([`schedule::step_count`] of the duration); None:
+    /// no end (the viewer, a benchmark).
+    pub end_step: Option<u64>,
+    /// Stop after a signal (SIGINT, SIGTERM, SIGHUP) or a panic in another thread during a run
+    /// ([`tactus_haptics::signals`]).
+    pub watch_signals: bool,
+    /// Don't sleep until the wall clock reaches the simulated time after each step of a real-time
+    /// haptic session (the viewer keeps its own clock).
+    pub no_pacing: bool,
+    /// Test hook (docs/reliability.md, `TACTUS_INJECT_FAULT=simulation-panic@N`): panic before step N.
+    pub panic_before_step: Option<u64>,
+}
+
+impl DriverOptions {
+    /// Run for `steps` steps and stop.
+    pub fn until(steps: u64) -> Self {
+        DriverOptions { end_step: Some(steps), ..Default::default() }
+    }
+}
+
+/// Where the loop stands after a step.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// No stop condition holds: the next step may be taken.
+    Running,
+    /// The end step is reached.
+    Finished,
+    /// A signal or a panic elsewhere stopped the run (with `watch_signals`): the reason, as
+    /// [`signals::stop_reason`] gives it.
+    Interrupted(Option<StopReason>),
+}
+
+/// Why a step could not be completed.
+#[derive(Clone, Debug)]
+pub enum DriverError {
+    /// The step failed: divergence (body and step named) or a bad input.
+    Step(StepError),
+    /// An observer failed (an output could not be written).
+    Output(String),
+}
+
+impl std::fmt::Display for DriverError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DriverError::Step(e) => e.fmt(f),
+            DriverError::Output(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for DriverError {}
+
+/// Steps a world: see the module's documentation.
+pub struct Driver {
+    backend: Box<dyn Backend>,
+    /// The external wrenches of a step; its capacity is kept, so stepping never allocates.
+    inputs: Inputs,
+    haptics: Option<HapticSession>,
+    options: DriverOptions,
+}
+
+impl Driver {
+    pub fn new(backend: Box<dyn Backend>, options: DriverOptions) -> Self {
+        let mut inputs = Inputs::default();
+        inputs.wrenches.reserve(1);
+        Driver { backend, inputs, haptics: None, options }
+    }
+
+    pub fn model(&self) -> &Model {
+        self.backend.model()
+    }
+
+    /// The host state: time, step, rigid bodies and body wrenches current; particle arrays as of the
+    /// last [`Driver::sync`].
+    pub fn state(&self) -> &State {
+        self.backend.state()
+    }
+
+    /// Brings the particle arrays of [`Driver::state`] up to date.
+    pub fn sync(&mut self) {
+        self.backend.sync();
+    }
+
+    pub fn backend(&self) -> &dyn Backend {
+        &*self.backend
+    }
+
+    /// The backend, for edits between steps (the viewer's materials).
+    pub fn backend_mut(&mut self) -> &mut dyn Backend {
+        &mut *self.backend
+    }
+
+    pub fn options(&self) -> &DriverOptions {
+        &self.options
+    }
+
+    /// From now on every step applies `session`'s coupling wrench and publishes the proxy to it.
+    pub fn attach_haptics(&mut self, session: HapticSession) {
+        self.inputs.wrenches.reserve(1);
+        self.haptics = Some(session);
+    }
+
+    pub fn haptics(&self) -> Option<&HapticSession> {
+        self.haptics.as_ref()
+    }
+
+    pub fn haptics_mut(&mut self) -> Option<&mut HapticSession> {
+        self.haptics.as_mut()
+    }
+
+    /// Detaches the haptic session (to finish it: zero wrench, device closed).
+    pub fn take_haptics(&mut self) -> Option<HapticSession> {
+        self.haptics.take()
+    }
+
+    /// The start of a run: the forces of the initial state (so the outputs at t = 0 mean something),
+    /// then `observers` at t = 0.
+    pub fn start(&mut self, observers: &mut [&mut dyn Observer]) -> Result<(), String> {
+        self.backend.compute_forces();
+        self.observe(observers)
+    }
+
+    /// Calls `observers` at the current state, as at the start (not after a step); the first error is
+    /// returned after all have run.
+    pub fn observe(&mut self, observers: &mut [&mut dyn Observer]) -> Result<(), String> {
+        self.notify(observers, false)
+    }
+
+    fn notify(&mut self, observers: &mut [&mut dyn Observer], stepped: bool) -> Result<(), String> {
+        let mut tick = Tick::new(&mut *self.backend, self.haptics.as_mut(), stepped);
+        let mut result = Ok(());
+        for o in observers.iter_mut() {
+            if let Err(e) = o.observe(&mut tick) {
+                if result.is_ok() {
+                    result = Err(e);
+                }
+            }
+        }
+        result
+    }
+
+    /// The stop condition at the current state: the end step first, then (with `watch_signals`) a
+    /// signal or a panic elsewhere.
+    pub fn status(&self) -> Status {
+        if self.options.end_step.is_some_and(|end| self.state().step >= end) {
+            return Status::Finished;
+        }
+        if self.options.watch_signals && signals::interrupted() {
+            return Status::Interrupted(signals::stop_reason());
+        }
+        Status::Running
+    }
+
+    /// One step: device wrench, step, publish, observers; then the stop condition ([`Driver::status`]).
+    /// A step that fails leaves the state as the step left it and calls no observer.
+    pub fn advance(&mut self, observers: &mut [&mut dyn Observer]) -> Result<Status, DriverError> {
+        self.advance_observed(observers, &mut |_| {})
+    }
+
+    /// [`Driver::advance`], calling `done(stage)` as each stage of the step finishes (`tactus bench`
+    /// times the stages so).
+    pub fn advance_observed(&mut self, observers: &mut [&mut dyn Observer], done: &mut dyn FnMut(Stage)) -> Result<Status, DriverError> {
+        let next = self.state().step + 1;
+        if self.options.panic_before_step == Some(next) {
+            panic!("injected fault: the simulation panics before step {next}");
+        }
+        self.inputs.wrenches.clear();
+        if let Some(h) = &mut self.haptics {
+            self.inputs.wrenches.push(h.wrench(self.backend.state()));
+        }
+        self.backend.step(&self.inputs, done).map_err(DriverError::Step)?;
+        if let Some(h) = &mut self.haptics {
+            h.publish(self.backend.state());
+            if !self.options.no_pacing && !signals::interrupted() {
+                h.pace(self.backend.state().time);
+            }
+        }
+        self.notify(observers, true).map_err(DriverError::Output)?;
+        Ok(self.status())
+    }
+
+    /// Steps until a stop condition holds (none may hold at the start: then no step is taken) and
+    /// returns it; a failed step or observer ends the loop with its error.
+    pub fn run(&mut self, observers: &mut [&mut dyn Observer]) -> Result<Status, DriverError> {
+        let mut status = self.status();
+        while status == Status::Running {
+            status = self.advance(observers)?;
+        }
+        Ok(status)
+    }
+}

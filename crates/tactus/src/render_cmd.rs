@@ -198,19 +198,6 @@ impl FrameRecorder {
         &self.renderer
     }
 
-    /// Simulated time of the next frame.
-    pub fn next_frame_time(&self) -> f64 {
-        self.schedule.next_time()
-    }
-
-    /// Writes every frame due by `state.time` (frame k is at k / fps; half a time step of slack).
-    pub fn capture_due(&mut self, model: &Model, state: &State) -> Result<(), String> {
-        while self.schedule.take(state.time, model.dt as f64) {
-            self.capture(model, state)?;
-        }
-        Ok(())
-    }
-
     /// Wall time spent in [`Observer::observe`] (rendering, read-back, PNG), s.
     pub fn render_seconds(&self) -> f64 {
         self.render_seconds

@@ -162,7 +162,6 @@ impl SphereDrop {
         driver
             .run(&mut [&mut record, &mut EachStep(|step| on_step(step, steps))])
             .map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
-        drop(record);
         let settled = |sum: f64| (n_settled > 0).then(|| sum / n_settled as f64);
         Ok(Trace {
             medium,

@@ -195,7 +195,6 @@ pub fn simulate(
         });
         let start = std::time::Instant::now();
         let error = driver.run(&mut [&mut record, &mut recorder, &mut EachStep(|step| on_step(step, steps))]).err().map(|e| e.to_string());
-        drop(record);
         let wall_seconds = start.elapsed().as_secs_f64();
         let haptics = driver.take_haptics().expect("the session is attached").finish();
         if let Some(rec) = recorder {

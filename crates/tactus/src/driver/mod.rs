@@ -222,3 +222,133 @@ impl Driver {
         Ok(status)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+    use tactus_core::{BodyDesc, CpuBackend, Inputs, MaterialDesc, MatterState, SceneDesc, Shape, WorldDesc};
+
+    /// A falling drop of water: a few particles, far from the domain's walls.
+    fn drop_of_water() -> (Model, State) {
+        let water = MaterialDesc { density: 1000.0, viscosity: 0.5, ..Default::default() };
+        let body = BodyDesc::new("water", MatterState::Fluid, Shape::Box { half_extents: Vec3::splat(0.05) }, Vec3::ZERO, water);
+        let world = WorldDesc { spacing: 0.025, domain_min: Vec3::splat(-2.0), domain_max: Vec3::splat(2.0), ..Default::default() };
+        tactus_core::build(&SceneDesc { world, bodies: vec![body] }).unwrap()
+    }
+
+    /// The CPU backend, counting the read-backs asked of it.
+    struct Counting {
+        cpu: CpuBackend,
+        syncs: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl Backend for Counting {
+        fn name(&self) -> String {
+            self.cpu.name()
+        }
+        fn model(&self) -> &Model {
+            self.cpu.model()
+        }
+        fn model_mut(&mut self) -> &mut Model {
+            self.cpu.model_mut()
+        }
+        fn compute_forces(&mut self) {
+            self.cpu.compute_forces()
+        }
+        fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
+            self.cpu.step(inputs, done)
+        }
+        fn state(&self) -> &State {
+            self.cpu.state()
+        }
+        fn sync(&mut self) {
+            self.syncs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            self.cpu.sync()
+        }
+        fn state_mut(&mut self) -> &mut State {
+            self.cpu.state_mut()
+        }
+    }
+
+    /// The same steps through the driver as through `tactus_core::step`: bit for bit the same state.
+    #[test]
+    fn the_driver_steps_as_the_core_does() {
+        let (model, mut state) = drop_of_water();
+        let mut driver = Driver::new(make_backend(model.clone(), state.clone(), BackendChoice::Cpu).unwrap(), DriverOptions::until(20));
+        assert_eq!(driver.run(&mut []).unwrap(), Status::Finished);
+        for _ in 0..20 {
+            tactus_core::step(&model, &mut state, &Inputs::default()).unwrap();
+        }
+        assert_eq!((driver.state().step, driver.state().time), (state.step, state.time));
+        assert_eq!(driver.state().position, state.position);
+        assert_eq!(driver.state().velocity, state.velocity);
+        // The drop falls: 20 steps moved it.
+        assert!(driver.state().position[0].y < model.rest_position[0].y);
+    }
+
+    /// Observers see t = 0 once (not stepped), then every step; the end step stops the loop, and a
+    /// duration of zero steps takes none.
+    #[test]
+    fn observers_see_the_start_and_every_step_until_the_end() {
+        let (model, state) = drop_of_water();
+        let dt = model.dt as f64;
+        let mut driver = Driver::new(make_backend(model.clone(), state.clone(), BackendChoice::Cpu).unwrap(), DriverOptions::until(5));
+        let mut seen = Vec::new();
+        let mut record = from_fn(|tick| {
+            seen.push((tick.state().step, tick.stepped()));
+            Ok(())
+        });
+        driver.start(&mut [&mut record]).unwrap();
+        assert_eq!(driver.run(&mut [&mut record]).unwrap(), Status::Finished);
+        assert_eq!(seen, vec![(0, false), (1, true), (2, true), (3, true), (4, true), (5, true)]);
+        assert!((driver.state().time - 5.0 * dt).abs() < 1e-12);
+        let mut none = Driver::new(make_backend(model, state, BackendChoice::Cpu).unwrap(), DriverOptions::until(0));
+        assert_eq!(none.run(&mut []).unwrap(), Status::Finished);
+        assert_eq!(none.state().step, 0);
+    }
+
+    /// A failing observer ends the run at the step it failed, with its message; every observer of that
+    /// step still ran.
+    #[test]
+    fn a_failing_observer_ends_the_run_with_its_message() {
+        let (model, state) = drop_of_water();
+        let mut driver = Driver::new(make_backend(model, state, BackendChoice::Cpu).unwrap(), DriverOptions::until(100));
+        let mut fails = from_fn(|tick| if tick.state().step == 3 { Err("cannot write frame 3".to_string()) } else { Ok(()) });
+        let mut after = 0;
+        let mut counts = from_fn(|_| {
+            after += 1;
+            Ok(())
+        });
+        let e = driver.run(&mut [&mut fails, &mut counts]).unwrap_err();
+        assert!(matches!(&e, DriverError::Output(m) if m == "cannot write frame 3"), "{e}");
+        assert_eq!((driver.state().step, after), (3, 3));
+    }
+
+    /// Particle arrays are read back once per tick however many observers ask, and not at all when none
+    /// does.
+    #[test]
+    fn sync_happens_once_per_tick_and_only_when_asked() {
+        let (model, state) = drop_of_water();
+        let syncs = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let backend = Counting { cpu: CpuBackend::new(model, state), syncs: syncs.clone() };
+        let mut driver = Driver::new(Box::new(backend), DriverOptions::until(4));
+        let mut quiet = from_fn(|tick| {
+            let _ = tick.state().time;
+            Ok(())
+        });
+        driver.run(&mut [&mut quiet]).unwrap();
+        assert_eq!(syncs.load(std::sync::atomic::Ordering::Relaxed), 0);
+        let mut a = from_fn(|tick| {
+            tick.sync();
+            Ok(())
+        });
+        let mut b = from_fn(|tick| {
+            tick.sync();
+            Ok(())
+        });
+        driver.options.end_step = Some(8);
+        driver.run(&mut [&mut a, &mut b]).unwrap();
+        assert_eq!(syncs.load(std::sync::atomic::Ordering::Relaxed), 4);
+    }
+}

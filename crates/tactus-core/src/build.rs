@@ -2,12 +2,12 @@
 
 use glam::{DMat3, DQuat, DVec3, Mat3, Quat, Vec3};
 
-use crate::desc::{BodyDesc, MatterState, SceneDesc, WorldDesc};
-use crate::kernel::Kernel;
+use crate::desc::{lame, BodyDesc, MatterState, SceneDesc, WorldDesc};
+use crate::solver::kernel::Kernel;
 use crate::math::outer;
 use crate::model::{Body, Bond, Model, RigidBody, TimeStepLimits, PAIR_BLOCK};
-use crate::neighbors::NeighborGrid;
-use crate::sampling;
+use crate::solver::neighbors::NeighborGrid;
+use crate::geometry;
 use crate::state::{RigidState, State};
 use crate::checks::{self, Limits};
 use crate::BuildError;
@@ -154,13 +154,6 @@ fn check_friction(b: usize, d: &BodyDesc) -> Result<(), BuildError> {
     Ok(())
 }
 
-/// Lamé parameters (λ, μ) from Young's modulus and Poisson ratio.
-pub fn lame(young: f32, poisson: f32) -> (f32, f32) {
-    let lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
-    let mu = young / (2.0 * (1.0 + poisson));
-    (lambda, mu)
-}
-
 /// [`build_with`] under the default [`Limits`]: no particle or memory budget, at most
 /// [`checks::DEFAULT_MAX_STEPS`] steps, no overlap allowed.
 pub fn build(desc: &SceneDesc) -> Result<(Model, State), BuildError> {
@@ -196,7 +189,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
     for (b, d) in desc.bodies.iter().enumerate() {
         check_body(b, d, &names)?;
         names.push(d.name.clone());
-        let local = sampling::sample(&d.shape, &d.fill, s).map_err(|e| {
+        let local = geometry::sample(&d.shape, &d.fill, s).map_err(|e| {
             // Errors about the shell point at `shell`, the others at the shape.
             let field = if e.0.starts_with("shell") { "fill.shell_thickness" } else { "shape" };
             body_err(b, field, e.0)
@@ -346,7 +339,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
     let pair_group: Vec<u32> = particle_body
         .iter()
         .map(|&b| match bodies[b as usize].state {
-            MatterState::Fluid => crate::neighbors::NO_GROUP,
+            MatterState::Fluid => crate::solver::neighbors::NO_GROUP,
             MatterState::Deformable | MatterState::Rigid => b,
             MatterState::Static => static_group,
         })
@@ -409,7 +402,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![Mat3::ZERO; n],
         pair_terms: vec![Default::default(); n],
-        bonds: crate::elastic::LiveBonds::new(&model),
+        bonds: crate::solver::elastic::LiveBonds::new(&model),
         contact_normal: vec![Vec3::ZERO; if friction_active { n } else { 0 }],
         stick_scale: vec![1.0; if friction_active { nb } else { 0 }],
         rigids: rigid_states,
@@ -461,12 +454,12 @@ fn elastic_bonds(bodies: &[Body], rest: &[Vec3], kernel: &Kernel, volume: f32) -
                 m += outer(x0_ji, kernel.gradient(rest[i] - rest[j]) * volume);
             }
             // Kernel gradient correction L_i = M_i^{-T}; identity where M_i is degenerate (too few neighbours).
-            let l = crate::elastic::kernel_correction(m).unwrap_or(Mat3::IDENTITY);
+            let l = crate::solver::elastic::kernel_correction(m).unwrap_or(Mat3::IDENTITY);
             per[i] = nb
                 .iter()
                 .map(|&lj| {
                     let j = r.start + lj as usize;
-                    Bond { j: j as u32, rest: rest[j] - rest[i], g_ij: l * (kernel.gradient(rest[i] - rest[j]) * volume), g_ji: Vec3::ZERO }
+                    Bond { j: j as u32, g_ij: l * (kernel.gradient(rest[i] - rest[j]) * volume), g_ji: Vec3::ZERO }
                 })
                 .collect();
         }

@@ -12,8 +12,8 @@ use rayon::prelude::*;
 
 use crate::desc::{MatterState, SceneDesc};
 use crate::model::{Body, TimeStepLimits};
-use crate::neighbors::NeighborGrid;
-use crate::sampling::{self, Material};
+use crate::solver::neighbors::NeighborGrid;
+use crate::geometry::{self, Material};
 use crate::BuildError;
 
 /// Default bound on the number of steps of a run (duration / dt).
@@ -23,7 +23,8 @@ pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
 /// static). Measured as the growth of the peak resident memory of `tactus run` (frames on) from a cube of
 /// 64,000 to one of 512,000 particles of each state at spacing 0.01: 473, 2607, 477 and 477 bytes
 /// (docs/reliability.md gives the runs), plus about 25% margin. A deformable particle carries its ~33
-/// elastic bonds of 40 bytes each (and their build-time copy); every particle its neighbour list.
+/// elastic bonds (40 bytes each when measured, 28 since `Bond.rest` went; the figure is kept as margin) and
+/// their build-time copy; every particle its neighbour list.
 pub const BYTES_PER_PARTICLE: [u64; 4] = [600, 3200, 600, 600];
 
 /// Fixed memory of a run besides the particles (threads, buffers), bytes.
@@ -58,10 +59,10 @@ pub struct Estimate {
     pub bytes: u64,
 }
 
-/// Estimates particles and memory from the shapes' volumes ([`sampling::estimate_count`]).
+/// Estimates particles and memory from the shapes' volumes ([`geometry::estimate_count`]).
 pub fn estimate(desc: &SceneDesc) -> Estimate {
     let s = desc.world.spacing;
-    let per_body: Vec<u64> = desc.bodies.iter().map(|b| sampling::estimate_count(&b.shape, &b.fill, s)).collect();
+    let per_body: Vec<u64> = desc.bodies.iter().map(|b| geometry::estimate_count(&b.shape, &b.fill, s)).collect();
     let particles = per_body.iter().sum();
     let bytes = desc
         .bodies

@@ -5,7 +5,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::sampling::Shape;
+use crate::geometry::Shape;
 
 /// The state of matter a body is simulated in. The paper's "state", hidden inside the model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -82,6 +82,13 @@ impl Default for MaterialDesc {
     fn default() -> Self {
         Self { density: 1000.0, viscosity: 0.0, young_modulus: 1.0e5, poisson_ratio: 0.3, friction: 0.0, static_friction: None, tear_strain: None, tear_stress: None }
     }
+}
+
+/// Lamé parameters (λ, μ) from Young's modulus and Poisson ratio.
+pub fn lame(young: f32, poisson: f32) -> (f32, f32) {
+    let lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
+    let mu = young / (2.0 * (1.0 + poisson));
+    (lambda, mu)
 }
 
 /// How a shape is filled with particles.

@@ -1,34 +1,36 @@
 //! tactus-core: one SPH world for fluid, deformable and rigid media (paper section 3).
 //!
 //! Pure computation: no files, no clocks, no threads of its own beyond rayon.
+//!
+//! The public API, as MuJoCo's: descriptions ([`SceneDesc`] and its parts) go into [`build`], which makes
+//! a [`Model`] (what does not change while stepping) and a [`State`] (what does); [`step`] advances the
+//! state with [`Inputs`], through a [`Backend`] where a driver wants to stay blind to what runs the step.
+//! The solver itself (`solver/`) is internal; a second backend reads what it needs of the model through
+//! [`Model::particles`], [`Model::bonds`] and [`Model::solver`]. Shapes and their sampling live in
+//! [`geometry`].
 
 pub mod backend;
-pub mod build;
+mod build;
 pub mod checks;
-pub mod density_diffusion;
-pub mod desc;
-pub mod elastic;
-pub mod fluid;
-pub mod friction;
-pub mod interaction;
-pub mod kernel;
+mod desc;
+pub mod geometry;
 pub mod math;
-pub mod model;
-pub mod neighbors;
-pub mod reorder;
-pub mod rigid;
-pub mod sampling;
-pub mod state;
+mod model;
+mod solver;
+mod state;
 pub mod step;
 
 pub use backend::{Backend, CpuBackend};
 pub use build::{build, build_with};
 pub use checks::Limits;
 pub use desc::*;
-pub use model::Model;
+pub use geometry::{Shape, TriMesh};
+pub use model::{Body, Bond, Model, RigidBody, TimeStepLimits, PAIR_BLOCK};
+pub use solver::elastic::LiveBonds;
+pub use solver::kernel::Kernel;
+pub use solver::neighbors::NeighborGrid;
 pub use state::{RigidState, State};
-pub use step::{step, step_observed, ExternalWrench, Inputs, Stage, StepError};
-pub use sampling::{Shape, TriMesh};
+pub use step::{compute_forces, step, step_observed, ExternalWrench, Inputs, Stage, StepError};
 
 /// Why a description could not be turned into a world. `body` is the index into `SceneDesc::bodies`
 /// (None for world-level problems); `field` is the dotted field name as in a scene file

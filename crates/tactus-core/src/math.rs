@@ -44,6 +44,42 @@ pub fn outer(a: Vec3, b: Vec3) -> Mat3 {
     Mat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
+/// The low 21 bits of `v`, spread to every third bit (the x lanes of a Morton key).
+#[inline]
+fn spread3(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | x << 32) & 0x1f_0000_0000_ffff;
+    x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x << 2) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// The inverse of [`spread3`]: every third bit, compacted into the low 21.
+#[inline]
+fn compact3(v: u64) -> u64 {
+    let mut x = v & 0x1249_2492_4924_9249;
+    x = (x | x >> 2) & 0x10c3_0c30_c30c_30c3;
+    x = (x | x >> 4) & 0x100f_00f0_0f00_f00f;
+    x = (x | x >> 8) & 0x1f_0000_ff00_00ff;
+    x = (x | x >> 16) & 0x1f_0000_0000_ffff;
+    x = (x | x >> 32) & 0x1f_ffff;
+    x
+}
+
+/// Morton (z-order) key of the cell (i, j, k): their low 21 bits interleaved, i lowest.
+#[inline]
+pub(crate) fn morton_encode(i: u64, j: u64, k: u64) -> u64 {
+    spread3(i) | spread3(j) << 1 | spread3(k) << 2
+}
+
+/// The cell (i, j, k) of a Morton key.
+#[inline]
+pub(crate) fn morton_decode(key: u64) -> (u64, u64, u64) {
+    (compact3(key), compact3(key >> 1), compact3(key >> 2))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -63,6 +99,18 @@ mod tests {
         assert!((q.length() - 1.0).abs() < 1e-6);
         let q = extract_rotation(&Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0)), Quat::IDENTITY, 20);
         assert!(q.is_finite() && (q.length() - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn morton_interleaves_and_decodes() {
+        assert_eq!(morton_encode(1, 0, 0), 1);
+        assert_eq!(morton_encode(0, 1, 0), 2);
+        assert_eq!(morton_encode(0, 0, 1), 4);
+        assert_eq!(morton_encode(3, 0, 0), 0b1001);
+        assert!(morton_encode(0x1f_ffff, 0x1f_ffff, 0x1f_ffff) == (1u64 << 63) - 1);
+        for (i, j, k) in [(0, 0, 0), (5, 17, 1023), (0x1f_ffff, 3, 0x10_0000)] {
+            assert_eq!(morton_decode(morton_encode(i, j, k)), (i, j, k));
+        }
     }
 }
 

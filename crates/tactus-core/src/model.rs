@@ -5,7 +5,7 @@ use glam::{DMat3, Vec3};
 use std::ops::Range;
 
 use crate::desc::{MaterialDesc, MatterState};
-use crate::kernel::Kernel;
+use crate::solver::kernel::Kernel;
 
 /// Particles per pair block (see `Model::pair_block`): the density and force passes hand out one block
 /// range `k·PAIR_BLOCK..(k+1)·PAIR_BLOCK` of particles per task, and evaluate each pair inside a block
@@ -47,8 +47,6 @@ pub struct RigidBody {
 #[derive(Clone, Copy, Debug)]
 pub struct Bond {
     pub j: u32,
-    /// x⁰_j − x⁰_i.
-    pub rest: Vec3,
     pub g_ij: Vec3,
     pub g_ji: Vec3,
 }
@@ -235,7 +233,7 @@ impl Model {
         if !(poisson_ratio.is_finite() && (0.0..0.5).contains(&poisson_ratio)) {
             return Err(format!("Poisson ratio must be in [0, 0.5), got {poisson_ratio}"));
         }
-        let (lambda, mu) = crate::build::lame(young_modulus, poisson_ratio);
+        let (lambda, mu) = crate::desc::lame(young_modulus, poisson_ratio);
         let limit = self.cfl * self.spacing / ((lambda + 2.0 * mu) / b.material.density).sqrt();
         if self.dt > limit {
             return Err(format!(

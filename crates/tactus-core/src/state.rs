@@ -3,7 +3,7 @@
 
 use glam::{DQuat, DVec3, Mat3, Quat, Vec3};
 
-use crate::neighbors::NeighborGrid;
+use crate::solver::neighbors::NeighborGrid;
 
 /// Pose and momenta of one rigid body (f64: sums over a body and the haptic loop need it).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,9 +49,9 @@ pub struct State {
     /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.
     pub(crate) stress: Vec<Mat3>,
     /// Packed neighbour terms of the force pass (scratch).
-    pub(crate) pair_terms: Vec<crate::interaction::PairTerm>,
+    pub(crate) pair_terms: Vec<crate::solver::fluid::PairTerm>,
     /// The elastic reference bonds as tearing left them (`elastic::tear`).
-    pub bonds: crate::elastic::LiveBonds,
+    pub bonds: crate::solver::elastic::LiveBonds,
     /// Friction scratch (empty without friction): each solid particle's outward surface normal in the world
     /// frame, and per body the factor of `Model::stick_inverse_mass` (rigid: its particles in contact).
     pub(crate) contact_normal: Vec<Vec3>,

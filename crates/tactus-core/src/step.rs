@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use crate::desc::MatterState;
 use crate::model::Model;
 use crate::state::State;
-use crate::{density_diffusion, elastic, fluid, interaction, rigid};
+use crate::solver::{density, density_diffusion, elastic, interaction, rigid};
 
 /// An external wrench on a rigid body (the device side of the haptic coupling, eq. 8-9), about its centre
 /// of mass, world frame, N and N·m. Held constant over the step.
@@ -126,7 +126,7 @@ fn update_neighbors(model: &Model, state: &mut State) {
             });
     if moved {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
-            crate::reorder::reorder_fluids(model, state, model.kernel.h);
+            crate::solver::reorder::reorder_fluids(model, state, model.kernel.h);
         }
         let (groups, fixed, blocks) = (Some(&state.bonds.pair_group[..]), Some(&model.fixed[..]), Some(&model.pair_block[..]));
         state.grid.update_blocked(&state.position, model.kernel.h + skin, groups, fixed, blocks);
@@ -153,7 +153,7 @@ fn compute_forces_observed(model: &Model, state: &mut State, done: &mut dyn FnMu
         update_neighbors(model, state);
     }
     done(Stage::Elastic);
-    fluid::compute_density(model, state);
+    density::compute_density(model, state);
     density_diffusion::diffuse(model, state, diffusion_dt);
     done(Stage::Density);
     interaction::compute_forces(model, state);

@@ -235,7 +235,7 @@ fn too_large_dt_is_refused_with_the_stable_limit() {
     assert_eq!(err.field, "world.dt");
     assert!(err.message.contains("elastic wave speed") && err.message.contains("\"jelly\""), "{}", err.message);
     // The limit it prints is accepted, and it is the P-wave CFL limit cfl · s / sqrt((λ + 2μ)/ρ).
-    let (l, m) = tactus_core::build::lame(1.0e6, 0.3);
+    let (l, m) = tactus_core::lame(1.0e6, 0.3);
     let expect = 0.4 * 0.02 / ((l + 2.0 * m) / 1000.0f32).sqrt();
     assert!(err.message.contains(&format!("{expect:.6e}")), "{} (expected {expect:.6e})", err.message);
     w.dt = Some(expect);
@@ -274,7 +274,7 @@ fn materials_change_between_steps_within_the_stability_limits() {
     assert!(model.set_viscosity(0, -1.0).is_err());
     assert!(model.viscosity[range].iter().all(|&m| m == 3.0));
     // The reported limits follow the materials.
-    let (l, m) = tactus_core::build::lame(4.0e4, 0.3);
+    let (l, m) = tactus_core::lame(4.0e4, 0.3);
     let expect = 0.4 * 0.02 / ((l + 2.0 * m) / 1000.0f32).sqrt();
     assert!((model.limits.elastic.as_ref().unwrap().0 - expect).abs() < 1e-9);
     assert!((model.limits.viscous.as_ref().unwrap().0 - 0.04f32 * 0.04 * 1000.0 / 90.0).abs() < 1e-6);

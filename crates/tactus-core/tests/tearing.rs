@@ -7,7 +7,6 @@ use std::collections::HashSet;
 
 use common::*;
 use glam::Vec3;
-use tactus_core::elastic::bond_strain;
 use tactus_core::*;
 
 const S: f32 = 0.01;
@@ -41,7 +40,12 @@ fn live_bonds(model: &Model, state: &State) -> HashSet<(usize, usize)> {
 }
 
 fn rest_of(model: &Model, i: usize, j: usize) -> Vec3 {
-    model.bonds_of(i).iter().find(|b| b.j as usize == j).unwrap().rest
+    model.rest_position[j] - model.rest_position[i]
+}
+
+/// The engineering strain of a bond: |x_j − x_i| / |x⁰_j − x⁰_i| − 1 (positive in tension).
+fn bond_strain(xi: Vec3, xj: Vec3, rest: Vec3) -> f32 {
+    (xj - xi).length() / rest.length() - 1.0
 }
 
 /// The two end slabs (two particles deep) of the bar.
@@ -126,7 +130,7 @@ fn bar_held_below_the_threshold_for_ten_seconds_breaks_no_bond() {
         if state.step % 100 == 0 {
             for i in model.bodies[0].particles.clone() {
                 for b in state.bonds.of(&model, i) {
-                    peak = peak.max(bond_strain(state.position[i], state.position[b.j as usize], b.rest));
+                    peak = peak.max(bond_strain(state.position[i], state.position[b.j as usize], rest_of(&model, i, b.j as usize)));
                 }
             }
         }

@@ -462,7 +462,7 @@ fn parse_ascii_stl(bytes: &[u8], path: &Path, scale: f32) -> Result<TriMesh, Mes
 mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use tactus_core::sampling::{analytic_volume, sample};
+    use tactus_core::geometry::{analytic_volume, sample};
     use tactus_core::{FillDesc, Shape};
 
     /// A temporary directory removed on drop.

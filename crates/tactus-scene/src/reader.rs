@@ -792,7 +792,7 @@ impl<'s> Cx<'s> {
     /// Refuses a mesh whose winding number says it encloses nothing; warns about an open, inside-out
     /// or inconsistently oriented one, with the winding number statistics.
     fn check_mesh(&mut self, mesh: &tactus_core::TriMesh, path: &Path, fv: &Val<'_>, field: &str) -> Option<()> {
-        let r = tactus_core::sampling::mesh_report(mesh);
+        let r = tactus_core::geometry::mesh_report(mesh);
         let mut defects = Vec::new();
         if r.boundary_edges > 0 {
             defects.push(format!("it is open ({} edges belong to a single triangle)", r.boundary_edges));
@@ -885,7 +885,7 @@ impl<'s> Cx<'s> {
                 None => good = false,
             }
         }
-        // Tearing (deformable only; the stress only with a strain): see tactus_core::elastic::tear.
+        // Tearing (deformable only; the stress only with a strain): see the tearing of tactus-core (solver/elastic.rs).
         for key in ["tear_strain", "tear_stress"] {
             let Some(v) = self.get(&t, key) else { continue };
             if let Some(s) = state.filter(|s| *s != MatterState::Deformable) {

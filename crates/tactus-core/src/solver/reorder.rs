@@ -11,22 +11,9 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
+use crate::math::morton_encode;
 use crate::model::Model;
 use crate::state::State;
-
-/// Interleave the low 21 bits of x, y, z.
-fn morton(x: u32, y: u32, z: u32) -> u64 {
-    fn spread(v: u32) -> u64 {
-        let mut x = (v as u64) & 0x1f_ffff;
-        x = (x | x << 32) & 0x1f_0000_0000_ffff;
-        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
-        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
-        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
-        x = (x | x << 2) & 0x1249_2492_4924_9249;
-        x
-    }
-    spread(x) | spread(y) << 1 | spread(z) << 2
-}
 
 /// Sort every fluid body's particles by the Morton key of their cell (cells of `cell` m).
 pub fn reorder_fluids(model: &Model, state: &mut State, cell: f32) {
@@ -40,7 +27,7 @@ pub fn reorder_fluids(model: &Model, state: &mut State, cell: f32) {
         let keys = &mut state.reorder_keys[..r.len()];
         keys.par_iter_mut().zip(pos.par_iter()).enumerate().with_min_len(4096).for_each(|(k, (key, &p))| {
             let c = ((p - lo) / cell).max(Vec3::ZERO);
-            let m = if c.is_finite() { morton(c.x as u32, c.y as u32, c.z as u32) } else { u64::MAX };
+            let m = if c.is_finite() { morton_encode(c.x as u32 as u64, c.y as u32 as u64, c.z as u32 as u64) } else { u64::MAX };
             *key = (m, k as u32);
         });
         keys.par_sort_unstable();
@@ -108,17 +95,8 @@ mod tests {
         let lo = state.position.iter().fold(Vec3::splat(f32::MAX), |a, &p| a.min(p));
         let key = |p: Vec3| {
             let c = (p - lo) / model.kernel.h;
-            morton(c.x as u32, c.y as u32, c.z as u32)
+            morton_encode(c.x as u32 as u64, c.y as u32 as u64, c.z as u32 as u64)
         };
         assert!(state.position.windows(2).all(|w| key(w[0]) <= key(w[1])), "not in Morton order");
-    }
-
-    #[test]
-    fn morton_interleaves() {
-        assert_eq!(morton(1, 0, 0), 1);
-        assert_eq!(morton(0, 1, 0), 2);
-        assert_eq!(morton(0, 0, 1), 4);
-        assert_eq!(morton(3, 0, 0), 0b1001);
-        assert!(morton(0x1f_ffff, 0x1f_ffff, 0x1f_ffff) == (1u64 << 63) - 1);
     }
 }

@@ -1,4 +1,4 @@
-//! Density (eq. 1), equation of state, and the pressure (eq. 2) and viscosity (eq. 3) pair forces.
+//! Density (eq. 1) and the equation of state (stage 2). The pair forces of eq. 2-3 are in `fluid.rs`.
 //!
 //! Density is a summation over the neighbours of all bodies with the number density δ_i = Σ_j W_ij
 //! (self included): ρ_i = ρ0_i δ_i / δ0, δ0 the value on the rest lattice, so that every medium is at
@@ -16,11 +16,11 @@ use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
-use crate::interaction::{first_lanes, lane_groups};
-use crate::kernel::Kernel;
+use crate::solver::fluid::{first_lanes, lane_groups};
+use crate::solver::kernel::Kernel;
 use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
-use crate::neighbors::NO_GROUP;
+use crate::solver::neighbors::NO_GROUP;
 use crate::state::State;
 
 const FLUID: u8 = MatterState::Fluid as u8;
@@ -100,24 +100,4 @@ fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shar
         }
     }
     acc.element_sum()
-}
-
-/// Pressure force on i from j (eq. 2 for one pair), in its variationally consistent number-density form
-/// −(P_i V_i² + P_j V_j²) ∇W(x_i − x_j) with V = 1/δ. Exactly antisymmetric in (i, j), and conservative
-/// for an equation of state P(δ) with δ by summation.
-///
-/// The paper's −V_i V_j (P_i + P_j)/2 ∇W has the same pair structure but, since Σ_j V_j ∇W ≈ 0 inside a
-/// fluid, it approximates only −½ V_i ∇P (half the pressure gradient) and does not derive from an energy;
-/// with it, a tank at rest compresses twice as much and a soft body in contact keeps ringing.
-#[inline(always)]
-/// `pv2_i` = P_i V_i², `pv2_j` = P_j V_j².
-pub fn pressure_pair(pv2_i: f32, pv2_j: f32, grad: Vec3) -> Vec3 {
-    grad * -(pv2_i + pv2_j)
-}
-
-/// Viscosity force on i from j (eq. 3 for one pair): μ V_i V_j (v_j − v_i) ∇²W(r).
-/// Exactly antisymmetric in (i, j).
-#[inline(always)]
-pub fn viscosity_pair(mu: f32, vi: f32, vj: f32, dv_ji: Vec3, lap: f32) -> Vec3 {
-    dv_ji * (mu * (vi * vj) * lap)
 }

@@ -32,9 +32,9 @@ use glam::{Mat4, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
-use crate::interaction::{first_lanes, lane_groups, PairTerm};
+use crate::solver::fluid::{first_lanes, lane_groups, PairTerm};
 use crate::math::sqrt4;
-use crate::kernel::Kernel;
+use crate::solver::kernel::Kernel;
 use crate::model::{Model, PAIR_BLOCK};
 use crate::state::State;
 

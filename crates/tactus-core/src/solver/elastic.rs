@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use crate::desc::MatterState;
 use crate::math::{extract_rotation, outer};
 use crate::model::{Body, Bond, Model};
-use crate::neighbors::NO_GROUP;
+use crate::solver::neighbors::NO_GROUP;
 use crate::state::State;
 
 /// Polar decomposition iterations per step (warm-started, so few are needed).
@@ -52,7 +52,7 @@ pub fn kernel_correction(m: Mat3) -> Option<Mat3> {
 /// The engineering strain of a bond: |x_j − x_i| / |x⁰_ji| − 1, the stretch of its corotated
 /// displacement (see the module doc). Positive in tension.
 #[inline(always)]
-pub fn bond_strain(xi: Vec3, xj: Vec3, rest: Vec3) -> f32 {
+pub(crate) fn bond_strain(xi: Vec3, xj: Vec3, rest: Vec3) -> f32 {
     (xj - xi).length() / rest.length() - 1.0
 }
 
@@ -146,14 +146,21 @@ fn corotated_stress(f: &Mat3, q: Quat, lambda: f32, mu: f32) -> (Mat3, Mat3, Mat
     (rot, grad_u, stress)
 }
 
-/// Whether bond `b` of particle i (at `xi`, normal stress tensor `sigma`) is over the thresholds.
+/// x⁰_j − x⁰_i of the bond from i to `b.j` (deformable particles keep their index: `reorder.rs` sorts fluids only).
 #[inline(always)]
-fn over_threshold(b: &Bond, xi: Vec3, xj: Vec3, sigma: &Mat3, (max_strain, max_stress): (f32, f32)) -> bool {
-    if bond_strain(xi, xj, b.rest) > max_strain {
+fn rest_vector(model: &Model, i: usize, b: &Bond) -> Vec3 {
+    model.rest_position[b.j as usize] - model.rest_position[i]
+}
+
+/// Whether a bond of particle i (at `xi`, normal stress tensor `sigma`) to j (at `xj`), `rest` = x⁰_j − x⁰_i,
+/// is over the thresholds.
+#[inline(always)]
+fn over_threshold(rest: Vec3, xi: Vec3, xj: Vec3, sigma: &Mat3, (max_strain, max_stress): (f32, f32)) -> bool {
+    if bond_strain(xi, xj, rest) > max_strain {
         return true;
     }
     max_stress.is_finite() && {
-        let n = b.rest.normalize();
+        let n = rest.normalize();
         n.dot(*sigma * n) > max_stress
     }
 }
@@ -183,7 +190,7 @@ pub fn compute_stress(model: &Model, state: &mut State) {
                 let (rot, grad_u, sigma) = corotated_stress(&f, *q, lambda, mu);
                 *s = rot * (Mat3::IDENTITY + grad_u) * sigma * v0;
                 if let Some(t) = tear {
-                    *over = mine.iter().any(|b| over_threshold(b, pos[i], pos[b.j as usize], &sigma, t));
+                    *over = mine.iter().any(|b| over_threshold(rest_vector(model, i, b), pos[i], pos[b.j as usize], &sigma, t));
                 }
             });
     }
@@ -204,7 +211,7 @@ fn break_bond(model: &Model, live: &mut LiveBonds, i: usize, k: usize) {
         .find(|&m| live.bonds[m].j as usize == i)
         .expect("reference bonds are symmetric");
     remove(live, j, kj);
-    let w = model.kernel.w(b.rest.length());
+    let w = model.kernel.w(rest_vector(model, i, &b).length());
     live.own_number_density[i] -= w;
     live.own_number_density[j] -= w;
     live.broken += 1;
@@ -220,7 +227,8 @@ fn rebuild_correction(model: &Model, live: &mut LiveBonds, i: usize) -> bool {
     let range = model.bond_start[i] as usize..live.end[i] as usize;
     let mut m = Mat3::ZERO;
     for b in &live.bonds[range.clone()] {
-        m += outer(b.rest, k.gradient(-b.rest) * v);
+        let rest = rest_vector(model, i, b);
+        m += outer(rest, k.gradient(-rest) * v);
     }
     let l = kernel_correction(m).filter(|l| {
         let norm2 = l.x_axis.length_squared() + l.y_axis.length_squared() + l.z_axis.length_squared();
@@ -239,7 +247,7 @@ fn rebuild_correction(model: &Model, live: &mut LiveBonds, i: usize) -> bool {
     let mut sum = Vec3::ZERO;
     for m in range {
         let b = live.bonds[m];
-        let g = l * (k.gradient(-b.rest) * v);
+        let g = l * (k.gradient(-rest_vector(model, i, &b)) * v);
         live.bonds[m].g_ij = g;
         sum += g;
         let j = b.j as usize;
@@ -280,7 +288,7 @@ pub fn tear(model: &Model, state: &mut State) -> bool {
             let mut k = model.bond_start[i] as usize;
             while k < live.end[i] as usize {
                 let b = live.bonds[k];
-                if over_threshold(&b, pos[i], pos[b.j as usize], &sigma, t) {
+                if over_threshold(rest_vector(model, i, &b), pos[i], pos[b.j as usize], &sigma, t) {
                     // The last live bond moves into slot k: look at it next.
                     break_bond(model, live, i, k);
                 } else {

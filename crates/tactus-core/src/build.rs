@@ -2,10 +2,10 @@
 
 use glam::{DMat3, DQuat, DVec3, Mat3, Quat, Vec3};
 
-use crate::desc::{lame, BodyDesc, MatterState, SceneDesc, WorldDesc};
+use crate::desc::{BodyDesc, MatterState, SceneDesc, WorldDesc};
 use crate::solver::kernel::Kernel;
 use crate::math::outer;
-use crate::model::{Body, Bond, Model, RigidBody, TimeStepLimits, PAIR_BLOCK};
+use crate::model::{material_limits, sound_limit, Body, Bond, Model, ParticleCache, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
 use crate::solver::neighbors::NeighborGrid;
 use crate::geometry;
 use crate::state::{RigidState, State};
@@ -177,11 +177,30 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
     }
     checks::check_budget(desc, budget)?;
     let s = w.spacing;
-    let h = w.solver.support_radius.unwrap_or(2.0 * s);
-    let kernel = Kernel::new(h);
+    let kernel = Kernel::new(w.solver.support_radius.unwrap_or(2.0 * s));
     let rest_volume = s * s * s;
 
-    // Sample bodies into one particle set, bodies contiguous.
+    let Sampled { mut bodies, position, mut velocity } = sample_bodies(desc)?;
+    let cache = ParticleCache::derive(&bodies, rest_volume);
+    checks::check_overlap(desc, &bodies, &cache.particle_body, &position, budget)?;
+    let rigid = rigid_bodies(desc, &mut bodies, &cache.mass, &position, &mut velocity);
+    let solver = solver_params(desc, &bodies, &cache.particle_body, &position, &velocity, kernel, budget)?;
+    let model = make_model(desc, bodies, rigid.rigids, solver, cache, position.clone(), rigid.offset);
+    let state = initial_state(&model, position, velocity, rigid.states);
+    Ok((model, state))
+}
+
+/// The bodies sampled into one particle set, bodies contiguous, with their initial velocities.
+struct Sampled {
+    bodies: Vec<Body>,
+    position: Vec<Vec3>,
+    velocity: Vec<Vec3>,
+}
+
+/// Check and sample every body, in the world frame; initial velocities v + ω × (x − centroid) (rigid
+/// bodies get theirs about the centre of mass in [`rigid_bodies`]).
+fn sample_bodies(desc: &SceneDesc) -> Result<Sampled, BuildError> {
+    let (w, s) = (&desc.world, desc.world.spacing);
     let mut names: Vec<String> = Vec::new();
     let mut bodies = Vec::with_capacity(desc.bodies.len());
     let mut position: Vec<Vec3> = Vec::new();
@@ -209,7 +228,6 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
             let v = if d.state == MatterState::Static { Vec3::ZERO } else { d.velocity + d.angular_velocity.cross(p - centroid) };
             velocity.push(v);
         }
-        let lame = if d.state == MatterState::Deformable { lame(d.material.young_modulus, d.material.poisson_ratio) } else { (0.0, 0.0) };
         bodies.push(Body {
             name: d.name.clone(),
             state: d.state,
@@ -217,41 +235,25 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
             color: d.color,
             particles: start..position.len(),
             rigid: None,
-            lame,
         });
     }
-    let n = position.len();
+    Ok(Sampled { bodies, position, velocity })
+}
 
-    // Per-particle constants.
-    let mut particle_body = vec![0u32; n];
-    let mut mass = vec![0f32; n];
-    let mut rest_density = vec![0f32; n];
-    let mut viscosity = vec![0f32; n];
-    let mut particle_state = vec![0u8; n];
-    let (mut friction, mut static_friction) = (vec![0f32; n], vec![0f32; n]);
-    for (b, body) in bodies.iter().enumerate() {
-        let m = &body.material;
-        for i in body.particles.clone() {
-            particle_body[i] = b as u32;
-            mass[i] = body.material.density * rest_volume;
-            rest_density[i] = body.material.density;
-            viscosity[i] = body.material.viscosity;
-            particle_state[i] = body.state.code();
-            friction[i] = m.friction;
-            static_friction[i] = m.static_friction.unwrap_or(m.friction);
-        }
-    }
-    checks::check_overlap(desc, &bodies, &particle_body, &position, budget)?;
-    let friction_active = static_friction.iter().any(|&f| f > 0.0);
-    if !friction_active {
-        // Nothing reads them: no memory for them either.
-        (friction, static_friction) = (Vec::new(), Vec::new());
-    }
+/// The rigid bodies' mass properties, initial states and particle offsets.
+struct Rigids {
+    rigids: Vec<RigidBody>,
+    states: Vec<RigidState>,
+    offset: Vec<Vec3>,
+}
 
-    // Rigid bodies: mass properties from the particles; body frame = world frame at t = 0.
+/// Rigid bodies: mass properties from the particles; body frame = world frame at t = 0. Sets `Body::rigid`
+/// and the rigid velocity field v + ω × (x − com) of their particles.
+fn rigid_bodies(desc: &SceneDesc, bodies: &mut [Body], mass: &[f32], position: &[Vec3], velocity: &mut [Vec3]) -> Rigids {
+    let s = desc.world.spacing;
     let mut rigids = Vec::new();
-    let mut rigid_states = Vec::new();
-    let mut rigid_offset = vec![Vec3::ZERO; n];
+    let mut states = Vec::new();
+    let mut offset = vec![Vec3::ZERO; position.len()];
     for (b, body) in bodies.iter_mut().enumerate() {
         if body.state != MatterState::Rigid {
             continue;
@@ -267,14 +269,14 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
             inertia += (DMat3::from_diagonal(DVec3::splat(r.length_squared() + (s as f64).powi(2) / 6.0))
                 - DMat3::from_cols(r * r.x, r * r.y, r * r.z))
                 * m;
-            rigid_offset[i] = (position[i].as_dvec3() - com).as_vec3();
+            offset[i] = (position[i].as_dvec3() - com).as_vec3();
         }
         let d = &desc.bodies[b];
         let omega = d.angular_velocity.as_dvec3();
         body.rigid = Some(rigids.len());
         rigids.push(RigidBody { body: b, mass: m_total, inertia, inv_inertia: inertia.inverse() });
         let v = d.velocity.as_dvec3();
-        rigid_states.push(RigidState {
+        states.push(RigidState {
             position: com,
             orientation: DQuat::IDENTITY,
             linear_momentum: v * m_total,
@@ -286,12 +288,25 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
             velocity[i] = (v + omega.cross(position[i].as_dvec3() - com)).as_vec3();
         }
     }
+    Rigids { rigids, states, offset }
+}
 
-    // Solver constants.
+/// The solver constants: speed of sound (given, checked against the scene's speeds, or derived), stiffness,
+/// time step limits and dt (refused above the largest stable one), checked against `budget.max_steps`.
+fn solver_params(
+    desc: &SceneDesc,
+    bodies: &[Body],
+    particle_body: &[u32],
+    position: &[Vec3],
+    velocity: &[Vec3],
+    kernel: Kernel,
+    budget: &Limits,
+) -> Result<SolverParams, BuildError> {
+    let (w, s, h) = (&desc.world, desc.world.spacing, kernel.h);
     let g = w.gravity.length();
     let (mut lo, mut hi) = (f32::MAX, f32::MIN);
     let (mut v0, mut fastest) = (0.0f32, None);
-    for i in 0..n {
+    for i in 0..position.len() {
         let b = particle_body[i] as usize;
         if bodies[b].state != MatterState::Static {
             lo = lo.min(position[i].y);
@@ -314,8 +329,8 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
-    let (elastic, viscous) = crate::model::material_limits(&bodies, h, s, cfl);
-    let limits = TimeStepLimits { sound: cfl * s / c, elastic, viscous };
+    let (elastic, viscous) = material_limits(bodies, h, s, cfl);
+    let limits = TimeStepLimits { sound: sound_limit(cfl, s, c), elastic, viscous };
     let stable = limits.largest_stable();
     let dt = match w.dt {
         Some(dt) if dt > stable * (1.0 + 1e-6) => {
@@ -330,36 +345,14 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         Some(dt) => dt,
         None => stable,
     };
-    checks::check_steps(desc, &bodies, &limits, dt, c, budget.max_steps)?;
-
-    let (bond_start, bonds) = elastic_bonds(&bodies, &position, &kernel, rest_volume);
-    let own_number_density = own_number_density(&bodies, &position, &kernel);
-    let fixed: Vec<bool> = particle_state.iter().map(|&k| k == MatterState::Static.code()).collect();
-    let static_group = bodies.len() as u32;
-    let pair_group: Vec<u32> = particle_body
-        .iter()
-        .map(|&b| match bodies[b as usize].state {
-            MatterState::Fluid => crate::solver::neighbors::NO_GROUP,
-            MatterState::Deformable | MatterState::Rigid => b,
-            MatterState::Static => static_group,
-        })
-        .collect();
-
-    let (rest_normal, stick_inverse_mass) = if friction_active {
-        (rest_normals(&bodies, &position, &kernel, rest_volume), stick_inverse_masses(&bodies, &rigids, &mass))
-    } else {
-        (Vec::new(), Vec::new())
-    };
-    let model = Model {
-        friction_active,
-        friction,
-        static_friction,
-        rest_normal,
-        stick_inverse_mass,
-        rigids,
+    checks::check_steps(desc, bodies, &limits, dt, c, budget.max_steps)?;
+    Ok(SolverParams {
         kernel,
         spacing: s,
+        rest_volume: s * s * s,
         dt,
+        cfl,
+        limits,
         gravity: w.gravity,
         domain_min: w.domain_min,
         domain_max: w.domain_max,
@@ -368,33 +361,77 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         rest_number_density: kernel.lattice_sum(s),
         max_speed: w.solver.max_speed.unwrap_or(c),
         density_diffusion: w.solver.density_diffusion,
-        limits,
-        cfl,
-        particle_body,
-        mass,
-        rest_density,
-        rest_volume,
-        viscosity,
-        particle_state,
+    })
+}
+
+/// The model: the bodies and solver constants, the per-particle caches, and what derives from the rest
+/// shapes (elastic bonds, own-body number densities, pair groups and blocks, friction normals).
+fn make_model(
+    desc: &SceneDesc,
+    bodies: Vec<Body>,
+    rigids: Vec<RigidBody>,
+    solver: SolverParams,
+    cache: ParticleCache,
+    rest_position: Vec<Vec3>,
+    rigid_offset: Vec<Vec3>,
+) -> Model {
+    let (kernel, rest_volume, n) = (solver.kernel, solver.rest_volume, rest_position.len());
+    let (bond_start, bonds) = elastic_bonds(&bodies, &rest_position, &kernel, rest_volume);
+    let own_number_density = own_number_density(&bodies, &rest_position, &kernel);
+    let fixed: Vec<bool> = cache.particle_state.iter().map(|&k| k == MatterState::Static).collect();
+    let static_group = bodies.len() as u32;
+    let pair_group: Vec<u32> = cache
+        .particle_body
+        .iter()
+        .map(|&b| match bodies[b as usize].state {
+            MatterState::Fluid => crate::solver::neighbors::NO_GROUP,
+            MatterState::Deformable | MatterState::Rigid => b,
+            MatterState::Static => static_group,
+        })
+        .collect();
+    let (rest_normal, stick_inverse_mass) = if cache.friction_active {
+        (rest_normals(&bodies, &rest_position, &kernel, rest_volume), stick_inverse_masses(&bodies, &rigids, &cache.mass))
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    Model {
+        rigids,
+        solver,
+        particle_body: cache.particle_body,
+        particle_state: cache.particle_state,
+        mass: cache.mass,
+        rest_density: cache.rest_density,
+        viscosity: cache.viscosity,
+        friction: cache.friction,
+        static_friction: cache.static_friction,
+        friction_active: cache.friction_active,
         own_number_density,
         fixed,
         pair_block: pair_blocks(&bodies, n),
         pair_group,
+        rest_normal,
+        stick_inverse_mass,
         bond_gradient_sum: (0..n).map(|i| bonds[bond_start[i] as usize..bond_start[i + 1] as usize].iter().map(|b| b.g_ij).sum()).collect(),
-        static_force: vec![false; desc.bodies.len()],
-        rest_position: position.clone(),
+        static_force: desc.bodies.iter().map(|d| d.probe).collect(),
+        rest_position,
         rigid_offset,
         bond_start,
         bonds,
         bodies,
-    };
-    let nb = model.bodies.len();
-    let state = State {
+    }
+}
+
+/// The state at t = 0: the sampled positions and initial velocities, rest densities, no forces yet, and
+/// the scratch buffers of the step (allocated here, never in the step loop).
+fn initial_state(model: &Model, position: Vec<Vec3>, velocity: Vec<Vec3>, rigids: Vec<RigidState>) -> State {
+    let (n, nb) = (position.len(), model.bodies.len());
+    let friction = model.friction_active;
+    State {
         time: 0.0,
         step: 0,
         particle_id: (0..n as u32).collect(),
         force: vec![Vec3::ZERO; n],
-        number_density: vec![model.rest_number_density; n],
+        number_density: vec![model.solver.rest_number_density; n],
         density: model.rest_density.clone(),
         pressure: vec![0.0; n],
         density_diffusion: vec![0.0; n],
@@ -402,10 +439,10 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![Mat3::ZERO; n],
         pair_terms: vec![Default::default(); n],
-        bonds: crate::solver::elastic::LiveBonds::new(&model),
-        contact_normal: vec![Vec3::ZERO; if friction_active { n } else { 0 }],
-        stick_scale: vec![1.0; if friction_active { nb } else { 0 }],
-        rigids: rigid_states,
+        bonds: crate::solver::elastic::LiveBonds::new(model),
+        contact_normal: vec![Vec3::ZERO; if friction { n } else { 0 }],
+        stick_scale: vec![1.0; if friction { nb } else { 0 }],
+        rigids,
         body_force: vec![DVec3::ZERO; nb],
         body_torque: vec![DVec3::ZERO; nb],
         grid: NeighborGrid::new(),
@@ -418,8 +455,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         forces_ready: false,
         position,
         velocity,
-    };
-    Ok((model, state))
+    }
 }
 
 /// `Model::pair_block`: the aligned ranges of `PAIR_BLOCK` indices cut to each fluid body's particles;

@@ -7,17 +7,19 @@ use glam::{Quat, Vec3};
 
 use crate::geometry::Shape;
 
-/// The state of matter a body is simulated in. The paper's "state", hidden inside the model.
+/// The state of matter a body is simulated in. The paper's "state", hidden inside the model. One byte, its
+/// code (`MatterState::code`), per particle in `Model::particles().state`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
 pub enum MatterState {
     /// Weakly compressible SPH fluid: pressure (eq. 2) and viscosity (eq. 3).
-    Fluid,
+    Fluid = 0,
     /// Corotated SPH elasticity (eq. 4-6) plus internal viscous damping.
-    Deformable,
+    Deformable = 1,
     /// Particle-sampled rigid body, integrated with rigid body dynamics (eq. 8-9).
-    Rigid,
+    Rigid = 2,
     /// Immovable rigid particle set: ground, tank walls.
-    Static,
+    Static = 3,
 }
 
 impl MatterState {
@@ -49,6 +51,14 @@ impl MatterState {
     /// Index used in outputs (`state` field of particle frames): fluid 0, deformable 1, rigid 2, static 3.
     pub fn code(self) -> u8 {
         self as u8
+    }
+
+    /// The codes of a slice of states, without a copy (what a particle frame or a device buffer takes).
+    pub fn codes(states: &[MatterState]) -> &[u8] {
+        // SAFETY: MatterState is `repr(u8)`: each element is one initialised byte, with the alignment and
+        // size of u8, so the slice has the same layout as `[u8]` of the same length; reading an enum as
+        // its integer representation is always valid (the reverse direction is not done here).
+        unsafe { std::slice::from_raw_parts(states.as_ptr().cast::<u8>(), states.len()) }
     }
 }
 
@@ -119,6 +129,9 @@ pub struct BodyDesc {
     pub material: MaterialDesc,
     /// Display colour, linear RGB in [0, 1].
     pub color: [f32; 3],
+    /// A probe: its interaction force and torque are read every step (`State::body_force`). For a static
+    /// body this turns on the forces on its particles, which are skipped otherwise (they never move).
+    pub probe: bool,
 }
 
 impl BodyDesc {
@@ -135,6 +148,7 @@ impl BodyDesc {
             angular_velocity: Vec3::ZERO,
             material,
             color: state.default_color(),
+            probe: false,
         }
     }
 

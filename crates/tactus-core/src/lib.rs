@@ -25,10 +25,10 @@ pub use build::{build, build_with};
 pub use checks::Limits;
 pub use desc::*;
 pub use geometry::{Shape, TriMesh};
-pub use model::{Body, Bond, Model, RigidBody, TimeStepLimits, PAIR_BLOCK};
+pub use model::{elastic_limit, sound_limit, viscous_limit, Body, Bond, Bonds, Model, Particles, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
 pub use solver::elastic::LiveBonds;
 pub use solver::kernel::Kernel;
-pub use solver::neighbors::NeighborGrid;
+pub use solver::neighbors::{NeighborGrid, NO_GROUP};
 pub use state::{RigidState, State};
 pub use step::{compute_forces, step, step_observed, ExternalWrench, Inputs, Stage, StepError};
 

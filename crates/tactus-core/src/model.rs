@@ -4,7 +4,7 @@
 use glam::{DMat3, Vec3};
 use std::ops::Range;
 
-use crate::desc::{MaterialDesc, MatterState};
+use crate::desc::{lame, MaterialDesc, MatterState};
 use crate::solver::kernel::Kernel;
 
 /// Particles per pair block (see `Model::pair_block`): the density and force passes hand out one block
@@ -23,8 +23,17 @@ pub struct Body {
     pub particles: Range<usize>,
     /// Index into `Model::rigids` / `State::rigids` for rigid bodies.
     pub rigid: Option<usize>,
-    /// Lamé parameters (λ, μ) in Pa, deformable bodies only.
-    pub lame: (f32, f32),
+}
+
+impl Body {
+    /// Lamé parameters (λ, μ) in Pa of a deformable body's material ([`lame`]); (0, 0) for other states.
+    pub fn lame(&self) -> (f32, f32) {
+        if self.state == MatterState::Deformable {
+            lame(self.material.young_modulus, self.material.poisson_ratio)
+        } else {
+            (0.0, 0.0)
+        }
+    }
 }
 
 /// Mass properties of one rigid (non-static) body, in its body frame (which is the world frame at t = 0).
@@ -54,13 +63,29 @@ pub struct Bond {
 /// Largest stable time steps for this model, with what limits them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeStepLimits {
-    /// cfl · spacing / c: the speed of sound of the equation of state (all contacts use it).
+    /// [`sound_limit`]: the speed of sound of the equation of state (all contacts use it).
     pub sound: f32,
-    /// cfl · spacing / c_p for the stiffest deformable body, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed
-    /// (≥ sqrt(E/ρ)).
+    /// [`elastic_limit`] for the stiffest deformable body, with its name.
     pub elastic: Option<(f32, String)>,
-    /// h² ρ / (30 μ) for the most viscous body (explicit diffusion limit of eq. 3).
+    /// [`viscous_limit`] for the most viscous body, with its name.
     pub viscous: Option<(f32, String)>,
+}
+
+/// The acoustic CFL limit cfl · spacing / c.
+pub fn sound_limit(cfl: f32, spacing: f32, c: f32) -> f32 {
+    cfl * spacing / c
+}
+
+/// The elastic CFL limit cfl · spacing / c_p of a deformable body with Lamé parameters (λ, μ) and density
+/// ρ, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed (≥ sqrt(E/ρ)).
+pub fn elastic_limit(cfl: f32, spacing: f32, (lambda, mu): (f32, f32), rho: f32) -> f32 {
+    cfl * spacing / ((lambda + 2.0 * mu) / rho).sqrt()
+}
+
+/// The explicit diffusion limit h² ρ / (30 μ) of eq. 3 for a body of density ρ and viscosity μ. The same
+/// expression with a time step in place of μ is the largest viscosity stable at that step.
+pub fn viscous_limit(h: f32, rho: f32, mu: f32) -> f32 {
+    h * h * rho / (30.0 * mu)
 }
 
 impl TimeStepLimits {
@@ -92,20 +117,20 @@ impl TimeStepLimits {
     }
 }
 
-/// The tightest elastic (P-wave CFL) and viscous time step limits over `bodies`, with the body that sets
-/// each: cfl · spacing / sqrt((λ + 2μ)/ρ) and h² ρ / (30 μ).
+/// The tightest elastic and viscous time step limits over `bodies` ([`elastic_limit`], [`viscous_limit`]),
+/// with the body that sets each.
 pub(crate) fn material_limits(bodies: &[Body], h: f32, spacing: f32, cfl: f32) -> (Option<(f32, String)>, Option<(f32, String)>) {
     let (mut elastic, mut viscous): (Option<(f32, String)>, Option<(f32, String)>) = (None, None);
     for b in bodies {
         let rho = b.material.density;
         if b.state == MatterState::Deformable {
-            let dt = cfl * spacing / ((b.lame.0 + 2.0 * b.lame.1) / rho).sqrt();
+            let dt = elastic_limit(cfl, spacing, b.lame(), rho);
             if elastic.as_ref().is_none_or(|(e, _)| dt < *e) {
                 elastic = Some((dt, b.name.clone()));
             }
         }
         if b.material.viscosity > 0.0 && b.state != MatterState::Static {
-            let dt = h * h * rho / (30.0 * b.material.viscosity);
+            let dt = viscous_limit(h, rho, b.material.viscosity);
             if viscous.as_ref().is_none_or(|(v, _)| dt < *v) {
                 viscous = Some((dt, b.name.clone()));
             }
@@ -114,15 +139,23 @@ pub(crate) fn material_limits(bodies: &[Body], h: f32, spacing: f32, cfl: f32) -
     (elastic, viscous)
 }
 
-/// The static part of a world.
+/// The solver's constants: resolution, time step and its limits, the equation of state, bounds.
 #[derive(Clone, Debug)]
-pub struct Model {
-    pub bodies: Vec<Body>,
-    pub rigids: Vec<RigidBody>,
+pub struct SolverParams {
+    /// The smoothing kernel (support radius `kernel.h`, m).
     pub kernel: Kernel,
+    /// Particle spacing (lattice step), m.
     pub spacing: f32,
+    /// Rest volume V⁰ = spacing³ of every particle, m³ (eq. 4-5).
+    pub rest_volume: f32,
+    /// The fixed time step, s.
     pub dt: f32,
+    /// Courant number the limits were computed with.
+    pub cfl: f32,
+    /// Largest stable time steps for the current materials.
+    pub limits: TimeStepLimits,
     pub gravity: Vec3,
+    /// Domain bounds: a particle leaving them stops the run.
     pub domain_min: Vec3,
     pub domain_max: Vec3,
     /// Numerical speed of sound c, m/s.
@@ -134,94 +167,243 @@ pub struct Model {
     pub rest_number_density: f32,
     /// Divergence bound on speed, m/s.
     pub max_speed: f32,
-    /// δ-SPH density diffusion coefficient δ (0: off; `density_diffusion.rs`).
+    /// δ-SPH density diffusion coefficient δ (0: off; `solver/density_diffusion.rs`).
     pub density_diffusion: f32,
-    pub limits: TimeStepLimits,
-    /// Courant number the limits were computed with.
-    pub cfl: f32,
+}
 
-    // Per particle (index = particle).
-    pub particle_body: Vec<u32>,
+/// What a backend reads of the model per particle (index = particle), read-only: [`Model::particles`].
+#[derive(Clone, Copy, Debug)]
+pub struct Particles<'a> {
+    /// Body of each particle (index into [`Model::bodies`]).
+    pub body: &'a [u32],
+    /// State of matter of each particle (its body's).
+    pub state: &'a [MatterState],
     /// Mass m = ρ0 · spacing³, kg.
-    pub mass: Vec<f32>,
+    pub mass: &'a [f32],
     /// Rest density ρ0 of the particle's body, kg/m³.
-    pub rest_density: Vec<f32>,
-    /// Rest volume V⁰ = spacing³, m³ (eq. 4-5).
-    pub rest_volume: f32,
+    pub rest_density: &'a [f32],
     /// Viscosity μ of the particle's body, Pa·s.
+    pub viscosity: &'a [f32],
+    /// Solid particles: their own body's number density at rest (self included), 1/m³; 0 for fluid. (As
+    /// tearing leaves it: `State::bonds`.)
+    pub own_number_density: &'a [f32],
+    /// Neighbour-search pair group: `NO_GROUP` (u32::MAX) for fluid particles, the body id for deformable
+    /// and rigid ones, one shared id for all static particles; pairs within a group are never listed.
+    pub pair_group: &'a [u32],
+    /// Static particles (they never move).
+    pub fixed: &'a [bool],
+    /// Index range of each particle's pair block ([`PAIR_BLOCK`]).
+    pub pair_block: &'a [(u32, u32)],
+    /// Rest positions x⁰ (deformable reference shape; initial positions for all), m.
+    pub rest_position: &'a [Vec3],
+    /// Rigid particles: offset from the centre of mass in the body frame, m.
+    pub rigid_offset: &'a [Vec3],
+    /// Kinetic and static friction coefficients of the particle's body; empty without friction
+    /// ([`Model::friction_active`]).
+    pub friction: &'a [f32],
+    pub static_friction: &'a [f32],
+    /// Outward unit surface normal in the body's rest frame (zero inside a body and for fluid); empty
+    /// without friction.
+    pub rest_normal: &'a [Vec3],
+    /// The inverse mass the sticking term of friction is scaled by (1/m deformable, 1/M rigid, 0 static);
+    /// empty without friction.
+    pub stick_inverse_mass: &'a [f32],
+}
+
+/// The elastic reference bonds at rest, in CSR form, read-only: [`Model::bonds`].
+#[derive(Clone, Copy, Debug)]
+pub struct Bonds<'a> {
+    /// Particle i owns `bonds[start[i]..start[i + 1]]`.
+    pub start: &'a [u32],
+    pub bonds: &'a [Bond],
+    /// G_i = Σ_j g_ij over the bonds of i (eq. 6 regrouped).
+    pub gradient_sum: &'a [Vec3],
+}
+
+/// The per-particle caches of the bodies' states and materials: the one place they are derived (at build,
+/// and by [`Model`] when a material changes); materials themselves live once, in [`Body::material`].
+pub(crate) struct ParticleCache {
+    pub particle_body: Vec<u32>,
+    pub particle_state: Vec<MatterState>,
+    /// m = ρ0 · V⁰.
+    pub mass: Vec<f32>,
+    pub rest_density: Vec<f32>,
     pub viscosity: Vec<f32>,
-    /// Solid particles: their own body's number density at rest (self included), 1/m³; 0 for fluid.
-    pub own_number_density: Vec<f32>,
-    /// State code per particle (`MatterState::code`).
-    pub particle_state: Vec<u8>,
-    /// Neighbour-search pair group (`neighbors::NO_GROUP` for fluid particles; the body id for deformable
-    /// and rigid ones; one shared id for all static particles): pairs within a group are never listed.
-    pub pair_group: Vec<u32>,
-    /// Static particles (they never move: the neighbour search sorts them once).
-    pub fixed: Vec<bool>,
+    /// μ_k and μ_s (μ_k when not given); both empty, and `friction_active` false, when no body has friction.
+    pub friction: Vec<f32>,
+    pub static_friction: Vec<f32>,
+    pub friction_active: bool,
+}
+
+impl ParticleCache {
+    pub fn derive(bodies: &[Body], rest_volume: f32) -> Self {
+        let n = bodies.last().map_or(0, |b| b.particles.end);
+        let mut c = ParticleCache {
+            particle_body: vec![0; n],
+            particle_state: vec![MatterState::Fluid; n],
+            mass: vec![0.0; n],
+            rest_density: vec![0.0; n],
+            viscosity: vec![0.0; n],
+            friction: vec![0.0; n],
+            static_friction: vec![0.0; n],
+            friction_active: false,
+        };
+        for (b, body) in bodies.iter().enumerate() {
+            let m = &body.material;
+            for i in body.particles.clone() {
+                c.particle_body[i] = b as u32;
+                c.particle_state[i] = body.state;
+                c.mass[i] = m.density * rest_volume;
+                c.rest_density[i] = m.density;
+                c.viscosity[i] = m.viscosity;
+                c.friction[i] = m.friction;
+                c.static_friction[i] = m.static_friction.unwrap_or(m.friction);
+            }
+        }
+        c.friction_active = c.static_friction.iter().any(|&f| f > 0.0);
+        if !c.friction_active {
+            // Nothing reads them: no memory for them either.
+            (c.friction, c.static_friction) = (Vec::new(), Vec::new());
+        }
+        c
+    }
+}
+
+/// The static part of a world. Read through its accessors; only [`Model::set_viscosity`] and
+/// [`Model::set_elasticity`] change it, keeping the per-particle arrays derived from the bodies' materials.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub(crate) bodies: Vec<Body>,
+    pub(crate) rigids: Vec<RigidBody>,
+    pub(crate) solver: SolverParams,
+
+    // Per particle (index = particle). Derived from the bodies by `Model::derive_per_particle`.
+    pub(crate) particle_body: Vec<u32>,
+    pub(crate) particle_state: Vec<MatterState>,
+    pub(crate) mass: Vec<f32>,
+    pub(crate) rest_density: Vec<f32>,
+    pub(crate) viscosity: Vec<f32>,
+    /// Friction coefficients μ_k ≤ μ_s per particle (0 for fluid); empty without friction.
+    pub(crate) friction: Vec<f32>,
+    pub(crate) static_friction: Vec<f32>,
+    /// Any solid body with friction: without, the force pass skips the friction term entirely.
+    pub(crate) friction_active: bool,
+
+    // Per particle, from the rest shapes (see `Particles`).
+    pub(crate) own_number_density: Vec<f32>,
+    pub(crate) pair_group: Vec<u32>,
+    pub(crate) fixed: Vec<bool>,
     /// Index range of the pair block of each particle: a fluid body's particles are cut into blocks of
     /// the aligned index ranges of [`PAIR_BLOCK`] particles, and a pair inside a block is evaluated once,
     /// for both particles (`NeighborGrid::update_blocked`). Other particles are blocks of their own.
-    pub pair_block: Vec<(u32, u32)>,
-    /// Rest positions x⁰ (deformable reference shape; initial positions for all).
-    pub rest_position: Vec<Vec3>,
-    /// Rigid particles: offset from the centre of mass in the body frame, m.
-    pub rigid_offset: Vec<Vec3>,
+    pub(crate) pair_block: Vec<(u32, u32)>,
+    pub(crate) rest_position: Vec<Vec3>,
+    pub(crate) rigid_offset: Vec<Vec3>,
+    pub(crate) rest_normal: Vec<Vec3>,
+    pub(crate) stick_inverse_mass: Vec<f32>,
 
     /// Elastic reference bonds in CSR form: particle i owns `bonds[bond_start[i]..bond_start[i+1]]`.
-    pub bond_start: Vec<u32>,
-    pub bonds: Vec<Bond>,
-    /// G_i = Σ_j g_ij over the bonds of i (eq. 6 regrouped).
-    pub bond_gradient_sum: Vec<Vec3>,
-    /// Per body: compute the forces on a static body's particles (for a probe). Off by default: static
-    /// particles never move, so only a reading needs them. Other states always have their forces.
-    pub static_force: Vec<bool>,
-
-    // Friction (`friction::friction_force`); `friction_active` false: none of it is used.
-    /// Any solid body with friction: without, the force pass skips the friction term entirely.
-    pub friction_active: bool,
-    /// Per particle: the body's kinetic and static friction coefficients μ_k ≤ μ_s (0 for fluid). Empty
-    /// without friction.
-    pub friction: Vec<f32>,
-    pub static_friction: Vec<f32>,
-    /// Per particle: the outward unit surface normal in the body's rest frame, from the colour gradient
-    /// −Σ_j V⁰ ∇W(x⁰_i − x⁰_j) over its own body; zero inside a body (where the gradient vanishes) and for
-    /// fluid. Empty without friction.
-    pub rest_normal: Vec<Vec3>,
-    /// Per particle: the inverse mass the sticking term is scaled by: 1/m for deformable particles, 1/M for
-    /// rigid ones (times the body's count of particles in contact, each step), 0 for static ones. Empty
-    /// without friction.
-    pub stick_inverse_mass: Vec<f32>,
+    pub(crate) bond_start: Vec<u32>,
+    pub(crate) bonds: Vec<Bond>,
+    pub(crate) bond_gradient_sum: Vec<Vec3>,
+    /// Per body: compute the forces on a static body's particles (a probe, `BodyDesc::probe`). Off by
+    /// default: static particles never move, so only a reading needs them.
+    pub(crate) static_force: Vec<bool>,
 }
 
 impl Model {
+    /// The bodies, in the order of `SceneDesc::bodies`.
+    pub fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+
+    /// Mass properties of the rigid bodies (`Body::rigid` indexes them).
+    pub fn rigids(&self) -> &[RigidBody] {
+        &self.rigids
+    }
+
+    /// The solver's constants (dt, kernel, speed of sound, stiffness, limits, ...).
+    pub fn solver(&self) -> &SolverParams {
+        &self.solver
+    }
+
+    /// The per-particle constants, read-only (what a second backend uploads).
+    pub fn particles(&self) -> Particles<'_> {
+        Particles {
+            body: &self.particle_body,
+            state: &self.particle_state,
+            mass: &self.mass,
+            rest_density: &self.rest_density,
+            viscosity: &self.viscosity,
+            own_number_density: &self.own_number_density,
+            pair_group: &self.pair_group,
+            fixed: &self.fixed,
+            pair_block: &self.pair_block,
+            rest_position: &self.rest_position,
+            rigid_offset: &self.rigid_offset,
+            friction: &self.friction,
+            static_friction: &self.static_friction,
+            rest_normal: &self.rest_normal,
+            stick_inverse_mass: &self.stick_inverse_mass,
+        }
+    }
+
+    /// The elastic reference bonds at rest (CSR), read-only. Tearing changes a copy: `State::bonds`.
+    pub fn bonds(&self) -> Bonds<'_> {
+        Bonds { start: &self.bond_start, bonds: &self.bonds, gradient_sum: &self.bond_gradient_sum }
+    }
+
+    /// Whether the friction term is evaluated at all (some solid body has friction).
+    pub fn friction_active(&self) -> bool {
+        self.friction_active
+    }
+
+    /// Whether the forces on static body `b`'s particles are computed (it is a probe: `BodyDesc::probe`).
+    pub fn static_force(&self, b: usize) -> bool {
+        self.static_force.get(b).copied().unwrap_or(false)
+    }
+
+    /// Make body `b` a probe between steps, as `BodyDesc::probe` does at build (an interactive reading, the
+    /// Python API's `World.body`): a static body's particles then get their forces from the next step on.
+    pub fn set_probe(&mut self, b: usize) {
+        if let Some(f) = self.static_force.get_mut(b) {
+            *f = true;
+        }
+    }
+
+    /// Rebuild the per-particle caches of the bodies' states and materials ([`ParticleCache::derive`]).
+    fn derive_per_particle(&mut self) {
+        let c = ParticleCache::derive(&self.bodies, self.solver.rest_volume);
+        (self.particle_body, self.particle_state, self.mass, self.rest_density, self.viscosity) =
+            (c.particle_body, c.particle_state, c.mass, c.rest_density, c.viscosity);
+        (self.friction, self.static_friction, self.friction_active) = (c.friction, c.static_friction, c.friction_active);
+    }
+
     /// Change a body's viscosity μ (Pa·s) between steps (interactive tuning). Refused, leaving the model
     /// as it was, when μ is negative or not finite, or when the fixed dt would exceed the viscous limit
-    /// h² ρ / (30 μ).
+    /// ([`viscous_limit`]).
     pub fn set_viscosity(&mut self, body: usize, mu: f32) -> Result<(), String> {
         let b = self.bodies.get(body).ok_or_else(|| format!("no body #{body}"))?;
         if !(mu.is_finite() && mu >= 0.0) {
             return Err(format!("viscosity must be a non-negative number of Pa·s, got {mu}"));
         }
         if mu > 0.0 && b.state != MatterState::Static {
-            let limit = self.kernel.h * self.kernel.h * b.material.density / (30.0 * mu);
-            if self.dt > limit {
+            let limit = viscous_limit(self.solver.kernel.h, b.material.density, mu);
+            if self.solver.dt > limit {
                 return Err(format!(
                     "viscosity {mu} Pa·s of body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
-                    b.name, self.dt
+                    b.name, self.solver.dt
                 ));
             }
         }
-        let range = b.particles.clone();
         self.bodies[body].material.viscosity = mu;
-        self.viscosity[range].fill(mu);
-        self.update_limits();
+        self.material_changed();
         Ok(())
     }
 
     /// Change a deformable body's Young's modulus (Pa) and Poisson ratio between steps. Refused, leaving
     /// the model as it was, for a body that is not deformable, values out of range (E > 0, 0 ≤ ν < 0.5),
-    /// or when the fixed dt would exceed the elastic limit cfl · spacing / sqrt((λ + 2μ)/ρ).
+    /// or when the fixed dt would exceed the elastic limit ([`elastic_limit`]).
     pub fn set_elasticity(&mut self, body: usize, young_modulus: f32, poisson_ratio: f32) -> Result<(), String> {
         let b = self.bodies.get(body).ok_or_else(|| format!("no body #{body}"))?;
         if b.state != MatterState::Deformable {
@@ -233,50 +415,52 @@ impl Model {
         if !(poisson_ratio.is_finite() && (0.0..0.5).contains(&poisson_ratio)) {
             return Err(format!("Poisson ratio must be in [0, 0.5), got {poisson_ratio}"));
         }
-        let (lambda, mu) = crate::desc::lame(young_modulus, poisson_ratio);
-        let limit = self.cfl * self.spacing / ((lambda + 2.0 * mu) / b.material.density).sqrt();
-        if self.dt > limit {
+        let p = &self.solver;
+        let limit = elastic_limit(p.cfl, p.spacing, lame(young_modulus, poisson_ratio), b.material.density);
+        if p.dt > limit {
             return Err(format!(
                 "E = {young_modulus} Pa, ν = {poisson_ratio} for body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
-                b.name, self.dt
+                b.name, p.dt
             ));
         }
-        let b = &mut self.bodies[body];
-        b.material.young_modulus = young_modulus;
-        b.material.poisson_ratio = poisson_ratio;
-        b.lame = (lambda, mu);
-        self.update_limits();
+        let m = &mut self.bodies[body].material;
+        m.young_modulus = young_modulus;
+        m.poisson_ratio = poisson_ratio;
+        self.material_changed();
         Ok(())
     }
 
     /// The largest viscosity (Pa·s) body `body` may take at the fixed dt: μ ≤ h² ρ / (30 dt), the
-    /// explicit limit of eq. 3 (infinite for static bodies, whose viscosity only enters their contacts).
+    /// explicit limit of eq. 3 ([`viscous_limit`] solved for μ; infinite for static bodies, whose viscosity
+    /// only enters their contacts).
     pub fn max_stable_viscosity(&self, body: usize) -> f32 {
         match self.bodies.get(body) {
-            Some(b) if b.state != MatterState::Static => self.kernel.h * self.kernel.h * b.material.density / (30.0 * self.dt),
+            Some(b) if b.state != MatterState::Static => viscous_limit(self.solver.kernel.h, b.material.density, self.solver.dt),
             Some(_) => f32::INFINITY,
             None => 0.0,
         }
     }
 
     /// The largest Young's modulus (Pa) deformable body `body` may take with Poisson ratio `nu` at the
-    /// fixed dt: the P-wave CFL limit dt ≤ cfl · spacing / sqrt((λ + 2μ)/ρ) solved for E, with
-    /// λ + 2μ = E (1 − ν) / ((1 + ν)(1 − 2ν)). Zero for bodies that are not deformable.
+    /// fixed dt: [`elastic_limit`] solved for E, with λ + 2μ = E (1 − ν) / ((1 + ν)(1 − 2ν)). Zero for
+    /// bodies that are not deformable.
     pub fn max_stable_young_modulus(&self, body: usize, nu: f32) -> f32 {
         match self.bodies.get(body) {
             Some(b) if b.state == MatterState::Deformable && (0.0..0.5).contains(&nu) => {
-                let c = self.cfl * self.spacing / self.dt;
+                let c = self.solver.cfl * self.solver.spacing / self.solver.dt;
                 b.material.density * c * c * (1.0 + nu) * (1.0 - 2.0 * nu) / (1.0 - nu)
             }
             _ => 0.0,
         }
     }
 
-    /// Recompute the elastic and viscous time step limits from the bodies' current materials.
-    fn update_limits(&mut self) {
-        let (elastic, viscous) = material_limits(&self.bodies, self.kernel.h, self.spacing, self.cfl);
-        self.limits.elastic = elastic;
-        self.limits.viscous = viscous;
+    /// After a body's material changed: the per-particle caches and the elastic and viscous limits.
+    fn material_changed(&mut self) {
+        self.derive_per_particle();
+        let p = &self.solver;
+        let (elastic, viscous) = material_limits(&self.bodies, p.kernel.h, p.spacing, p.cfl);
+        self.solver.limits.elastic = elastic;
+        self.solver.limits.viscous = viscous;
     }
 
     pub fn particle_count(&self) -> usize {
@@ -299,10 +483,5 @@ impl Model {
     #[inline(always)]
     pub fn bonds_of(&self, i: usize) -> &[Bond] {
         &self.bonds[self.bond_start[i] as usize..self.bond_start[i + 1] as usize]
-    }
-
-    /// Total mass of a body, kg.
-    pub fn body_mass(&self, b: usize) -> f64 {
-        self.bodies[b].particles.clone().map(|i| self.mass[i] as f64).sum()
     }
 }

@@ -111,7 +111,7 @@ pub const REORDER_EVERY: u64 = 16;
 /// Pairs that no pass uses are left out: two particles of one rigid or deformable body, two static
 /// particles (see `Model::pair_group`, as tearing left it: `State::bonds`); the lists are ordered by pair block (`Model::pair_block`).
 fn update_neighbors(model: &Model, state: &mut State) {
-    let skin = SKIN * model.kernel.h;
+    let skin = SKIN * model.solver.kernel.h;
     let limit2 = 0.25 * skin * skin;
     let moved = !state.grid_valid
         || state
@@ -126,10 +126,10 @@ fn update_neighbors(model: &Model, state: &mut State) {
             });
     if moved {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
-            crate::solver::reorder::reorder_fluids(model, state, model.kernel.h);
+            crate::solver::reorder::reorder_fluids(model, state, model.solver.kernel.h);
         }
         let (groups, fixed, blocks) = (Some(&state.bonds.pair_group[..]), Some(&model.fixed[..]), Some(&model.pair_block[..]));
-        state.grid.update_blocked(&state.position, model.kernel.h + skin, groups, fixed, blocks);
+        state.grid.update_blocked(&state.position, model.solver.kernel.h + skin, groups, fixed, blocks);
         state.neighbor_anchor.copy_from_slice(&state.position);
         state.grid_valid = true;
         state.neighbor_rebuilds += 1;
@@ -174,11 +174,11 @@ fn external_for(inputs: &Inputs, body: usize) -> (DVec3, DVec3) {
 /// Half kick of everything with the current forces. The rigid particles' velocities are left for the
 /// caller: the drift after the first kick sets them anyway.
 fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
-    let g = model.gravity;
+    let g = model.solver.gravity;
     let (kind, mass, force) = (&model.particle_state, &model.mass, &state.force);
     state.velocity.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
         let s = kind[i];
-        if s == MatterState::Fluid as u8 || s == MatterState::Deformable as u8 {
+        if s == MatterState::Fluid || s == MatterState::Deformable {
             *v += (force[i] / mass[i] + g) * half_dt;
         }
     });
@@ -192,7 +192,7 @@ fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
     }
 }
 
-/// Advance the world by one fixed time step `model.dt`.
+/// Advance the world by one fixed time step `model.solver.dt`.
 pub fn step(model: &Model, state: &mut State, inputs: &Inputs) -> Result<(), StepError> {
     step_observed(model, state, inputs, &mut |_| {})
 }
@@ -212,14 +212,14 @@ pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &m
     if !state.forces_ready {
         compute_forces(model, state);
     }
-    let dt = model.dt;
+    let dt = model.solver.dt;
     kick(model, state, inputs, 0.5 * dt);
     done(Stage::Kick);
     // Drift.
     let kind = &model.particle_state;
     state.position.par_iter_mut().zip(state.velocity.par_iter()).enumerate().with_min_len(1024).for_each(|(i, (x, v))| {
         let s = kind[i];
-        if s == MatterState::Fluid as u8 || s == MatterState::Deformable as u8 {
+        if s == MatterState::Fluid || s == MatterState::Deformable {
             *x += *v * dt;
         }
     });
@@ -252,13 +252,13 @@ const FREE_FLIGHT: f32 = 0.05;
 /// [`FREE_FLIGHT`] of its weight) was thrown or fell out: that is the domain's or the walls' fault, not
 /// the time step's, and the remedy says so.
 pub fn check_divergence(model: &Model, state: &State) -> Result<(), StepError> {
-    let (lo, hi, vmax2) = (model.domain_min, model.domain_max, model.max_speed * model.max_speed);
+    let (lo, hi, vmax2) = (model.solver.domain_min, model.solver.domain_max, model.solver.max_speed * model.solver.max_speed);
     let bad = |x: Vec3, v: Vec3| -> Option<String> {
         if !x.is_finite() || !v.is_finite() {
             return Some("non-finite position or velocity".into());
         }
         if v.length_squared() > vmax2 {
-            return Some(format!("speed {:.3} m/s exceeds the bound {:.3} m/s", v.length(), model.max_speed));
+            return Some(format!("speed {:.3} m/s exceeds the bound {:.3} m/s", v.length(), model.solver.max_speed));
         }
         if !(x.cmpge(lo).all() && x.cmple(hi).all()) {
             return Some(format!("particle left the domain at {x}"));
@@ -318,7 +318,7 @@ pub fn check_divergence(model: &Model, state: &State) -> Result<(), StepError> {
 /// Whether particle `i` feels (nearly) no contact force: the force on it, or for a rigid body the sum on
 /// the body, is below [`FREE_FLIGHT`] of its weight (of a unit acceleration without gravity).
 fn free_flight(model: &Model, state: &State, i: usize) -> bool {
-    let g = model.gravity.length().max(1.0);
+    let g = model.solver.gravity.length().max(1.0);
     let b = model.particle_body[i] as usize;
     match model.bodies[b].rigid {
         Some(k) => state.body_force[b].length() <= (FREE_FLIGHT * g) as f64 * model.rigids[k].mass,

@@ -27,7 +27,7 @@ pub fn tank(spacing: f32, inner: Vec3, layers: u32) -> BodyDesc {
 }
 
 pub fn run(model: &Model, state: &mut State, seconds: f64) {
-    let steps = (seconds / model.dt as f64).round() as u64;
+    let steps = (seconds / model.solver().dt as f64).round() as u64;
     let inputs = Inputs::default();
     for _ in 0..steps {
         step(model, state, &inputs).unwrap_or_else(|e| panic!("{e}"));
@@ -36,11 +36,11 @@ pub fn run(model: &Model, state: &mut State, seconds: f64) {
 
 pub fn total_momentum(model: &Model, state: &State) -> glam::DVec3 {
     let mut p = glam::DVec3::ZERO;
-    for (b, body) in model.bodies.iter().enumerate() {
+    for (b, body) in model.bodies().iter().enumerate() {
         match body.state {
             MatterState::Fluid | MatterState::Deformable => {
                 for i in body.particles.clone() {
-                    p += state.velocity[i].as_dvec3() * model.mass[i] as f64;
+                    p += state.velocity[i].as_dvec3() * model.particles().mass[i] as f64;
                 }
             }
             MatterState::Rigid => p += state.rigids[body.rigid.unwrap()].linear_momentum,

@@ -31,7 +31,7 @@ fn a_particle_thrown_out_of_the_domain_is_told_to_enlarge_the_domain() {
     blob.velocity = Vec3::new(0.8, -0.5, 0.3);
     let desc = SceneDesc { world: w, bodies: vec![ground(s, 0.4, 2), blob] };
     let (model, mut state) = build(&desc).unwrap();
-    let blob_ids = model.bodies[1].particles.clone();
+    let blob_ids = model.bodies()[1].particles.clone();
     let e = run_to_divergence(&model, &mut state, 100_000);
     let StepError::Diverged { body, step, particle, reason, remedy, .. } = &e else { panic!("{e}") };
     assert_eq!(body, "blob", "{e}");
@@ -43,7 +43,7 @@ fn a_particle_thrown_out_of_the_domain_is_told_to_enlarge_the_domain() {
     let id = particle.expect("a particle is named");
     let i = state.particle_id.iter().position(|&p| p == id).unwrap();
     let x = state.position[i];
-    assert!(!(x.cmpge(model.domain_min).all() && x.cmple(model.domain_max).all()), "particle_id {id} at {x} is inside");
+    assert!(!(x.cmpge(model.solver().domain_min).all() && x.cmple(model.solver().domain_max).all()), "particle_id {id} at {x} is inside");
     assert!(blob_ids.contains(&(id as usize)), "{id} is not one of the blob's ids {blob_ids:?}");
     assert!(state.particle_id.iter().enumerate().any(|(k, &p)| p as usize != k), "the fluid was never re-sorted: {} rebuilds, {e}", state.neighbor_rebuilds);
     assert!(e.to_string().contains(&format!("in body \"blob\", particle_id {id}:")), "{e}");

@@ -37,7 +37,7 @@ fn slope_track(scene: &SceneDesc, q: Quat, seconds: f64) -> (Model, State, Vec<(
     let (model, mut state) = build(scene).unwrap();
     let inv = q.inverse().as_dquat();
     let mut track = Vec::new();
-    let steps = (seconds / model.dt as f64).round() as u64;
+    let steps = (seconds / model.solver().dt as f64).round() as u64;
     for _ in 0..steps {
         step(&model, &mut state, &Inputs::default()).unwrap_or_else(|e| panic!("{e}"));
         let p = inv * state.rigids[0].position;
@@ -113,10 +113,10 @@ fn pushed_block_stops_after_the_coulomb_distance() {
     run(&model, &mut state, 0.2);
     let v0 = 1.0f64;
     let rs = &mut state.rigids[0];
-    rs.linear_momentum = DVec3::new(v0 * model.rigids[0].mass, rs.linear_momentum.y, rs.linear_momentum.z);
+    rs.linear_momentum = DVec3::new(v0 * model.rigids()[0].mass, rs.linear_momentum.y, rs.linear_momentum.z);
     let x0 = rs.position.x;
     let mut stopped = None;
-    let steps = (0.6 / model.dt as f64).round() as u64;
+    let steps = (0.6 / model.solver().dt as f64).round() as u64;
     for _ in 0..steps {
         step(&model, &mut state, &Inputs::default()).unwrap();
         if stopped.is_none() && state.rigids[0].velocity.x <= 0.0 {
@@ -150,7 +150,7 @@ fn sphere_rolls_down_a_ramp_with_friction() {
     // with the sampled body's own inertia about z.
     let samples: Vec<(f64, f64)> = track.iter().filter(|s| s.0 >= 0.1).map(|s| (s.0, s.1)).collect();
     let a = fitted_acceleration(&samples);
-    let rb = &model.rigids[0];
+    let rb = &model.rigids()[0];
     let ratio = rb.inertia.z_axis.z / (rb.mass * r * r);
     let rolling = G * theta.sin() / (1.0 + ratio);
     println!(
@@ -184,7 +184,7 @@ fn friction_conserves_momentum_in_an_isolated_collision() {
         ball.material.friction = mu;
         let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![jel, ball] }).unwrap();
         let p0 = total_momentum(&model, &state);
-        let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.mass[i]) as f64).sum();
+        let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
         let mut peak = 0.0f64;
         for _ in 0..12 {
             run(&model, &mut state, 0.01);
@@ -241,7 +241,7 @@ fn rod_standing_on_its_end_stays_calm() {
     let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![floor, rod] }).unwrap();
     run(&model, &mut state, 0.2);
     let mut peak = 0.0f64;
-    let steps = (1.0 / model.dt as f64).round() as u64;
+    let steps = (1.0 / model.solver().dt as f64).round() as u64;
     for _ in 0..steps {
         step(&model, &mut state, &Inputs::default()).unwrap();
         let rs = &state.rigids[0];

@@ -17,7 +17,7 @@ fn tank_at_rest_is_hydrostatic() {
     let desc = SceneDesc { world: world(s), bodies: vec![water, tank(s, inner, 3)] };
     let (model, mut state) = build(&desc).unwrap();
     run(&model, &mut state, 1.5);
-    let fluid = model.bodies[0].particles.clone();
+    let fluid = model.bodies()[0].particles.clone();
     let rho0 = 1000.0f32;
     let max_compression = fluid.clone().map(|i| state.density[i] / rho0 - 1.0).fold(f32::MIN, f32::max);
     assert!(max_compression < 0.01, "max density error {:.3}%", max_compression * 100.0);
@@ -75,7 +75,7 @@ fn rigid_free_fall_matches_analytic() {
     for _ in 0..steps {
         step(&model, &mut state, &Inputs::default()).unwrap();
     }
-    let t = steps as f64 * model.dt as f64;
+    let t = steps as f64 * model.solver().dt as f64;
     let fall = y0 - state.rigids[0].position.y;
     let expected = 0.5 * 9.81f32 as f64 * t * t;
     assert!(((fall - expected) / expected).abs() < 1e-4, "fell {fall} m, expected {expected} m");
@@ -104,8 +104,8 @@ fn spinning_rigid_body_keeps_angular_momentum() {
     assert!(((e - e0) / e0).abs() < 1e-3, "rotational energy drifted {e0} -> {e}");
     // The body really rotated, and its particles follow the pose.
     assert!(state.rigids[0].orientation.angle_between(glam::DQuat::IDENTITY) > 0.5);
-    let i = model.bodies[0].particles.start;
-    let expect = state.rigids[0].position + state.rigids[0].orientation * model.rigid_offset[i].as_dvec3();
+    let i = model.bodies()[0].particles.start;
+    let expect = state.rigids[0].position + state.rigids[0].orientation * model.particles().rigid_offset[i].as_dvec3();
     assert!((expect - state.position[i].as_dvec3()).length() < 1e-5);
 }
 
@@ -126,11 +126,11 @@ fn rotated_rest_shape_feels_no_elastic_force() {
     let mut w = world(0.02);
     w.gravity = Vec3::ZERO;
     let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![jelly(5.0e4)] }).unwrap();
-    let range = model.bodies[0].particles.clone();
+    let range = model.bodies()[0].particles.clone();
     let c = Vec3::new(0.0, 0.5, 0.0);
     let stretch = |state: &mut State, f: &dyn Fn(Vec3) -> Vec3| {
         for i in range.clone() {
-            state.position[i] = f(model.rest_position[i] - c) + c;
+            state.position[i] = f(model.particles().rest_position[i] - c) + c;
         }
         step::compute_forces(&model, state);
     };
@@ -154,13 +154,13 @@ fn uniaxial_stretch_gives_youngs_modulus() {
     bar.material = MaterialDesc { density: 1000.0, viscosity: 0.0, young_modulus: young, poisson_ratio: 0.0, ..Default::default() };
     let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![bar] }).unwrap();
     let strain = 0.002f32;
-    let range = model.bodies[0].particles.clone();
+    let range = model.bodies()[0].particles.clone();
     for i in range.clone() {
-        state.position[i] = model.rest_position[i] * Vec3::new(1.0 + strain, 1.0, 1.0);
+        state.position[i] = model.particles().rest_position[i] * Vec3::new(1.0 + strain, 1.0, 1.0);
     }
     step::compute_forces(&model, &mut state);
     // Net force on the right half = −(E A ε): the left half pulls it back.
-    let fx: f64 = range.filter(|&i| model.rest_position[i].x > 0.0).map(|i| state.force[i].x as f64).sum();
+    let fx: f64 = range.filter(|&i| model.particles().rest_position[i].x > 0.0).map(|i| state.force[i].x as f64).sum();
     let expected = -(young * 0.1 * 0.1 * strain) as f64;
     assert!(((fx - expected) / expected).abs() < 0.05, "force {fx} N, expected {expected} N");
 }
@@ -175,10 +175,10 @@ fn dropped_deformable_block_returns_to_rest_shape() {
     let desc = SceneDesc { world: world(s), bodies: vec![b, ground(s, 0.6, 3)] };
     let (model, mut state) = build(&desc).unwrap();
     run(&model, &mut state, 2.0);
-    let r = model.bodies[0].particles.clone();
+    let r = model.bodies()[0].particles.clone();
     let n = r.len() as f32;
     let com = r.clone().map(|i| state.position[i]).sum::<Vec3>() / n;
-    let com0 = r.clone().map(|i| model.rest_position[i]).sum::<Vec3>() / n;
+    let com0 = r.clone().map(|i| model.particles().rest_position[i]).sum::<Vec3>() / n;
     assert!((com.x - com0.x).abs() < 0.005 && (com.z - com0.z).abs() < 0.005, "drifted: {com0} -> {com}");
     assert!(com.y > 0.04 && com.y < 0.08, "should rest on the ground: centre at y = {}", com.y);
     let vmax = r.clone().map(|i| state.velocity[i].length()).fold(0.0, f32::max);
@@ -186,10 +186,10 @@ fn dropped_deformable_block_returns_to_rest_shape() {
     // Shape error after removing the best rigid motion (rotation from the moment matrix).
     let mut a = glam::Mat3::ZERO;
     for i in r.clone() {
-        a += tactus_core::math::outer(state.position[i] - com, model.rest_position[i] - com0);
+        a += tactus_core::math::outer(state.position[i] - com, model.particles().rest_position[i] - com0);
     }
     let q = tactus_core::math::extract_rotation(&a, Quat::IDENTITY, 50);
-    let rms = (r.clone().map(|i| (state.position[i] - com - q * (model.rest_position[i] - com0)).length_squared()).sum::<f32>() / n).sqrt();
+    let rms = (r.clone().map(|i| (state.position[i] - com - q * (model.particles().rest_position[i] - com0)).length_squared()).sum::<f32>() / n).sqrt();
     assert!(rms < 0.25 * s, "shape error {rms} m RMS after 2 s");
 }
 
@@ -213,7 +213,7 @@ fn isolated_scene_conserves_momentum() {
     ball.material.density = 700.0;
     let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![fluid, jel, ball] }).unwrap();
     let p0 = total_momentum(&model, &state);
-    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.mass[i]) as f64).sum();
+    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
     let mut peak = 0.0f64;
     for _ in 0..15 {
         run(&model, &mut state, 0.01);
@@ -250,10 +250,10 @@ fn materials_change_between_steps_within_the_stability_limits() {
     w.gravity = Vec3::ZERO;
     w.dt = Some(5.0e-4);
     let (mut model, mut state) = build(&SceneDesc { world: w, bodies: vec![jelly(2.0e4)] }).unwrap();
-    let range = model.bodies[0].particles.clone();
+    let range = model.bodies()[0].particles.clone();
     let stretch = |model: &Model, state: &mut State| {
         for i in range.clone() {
-            state.position[i] = model.rest_position[i] * Vec3::new(1.01, 1.0, 1.0);
+            state.position[i] = model.particles().rest_position[i] * Vec3::new(1.01, 1.0, 1.0);
         }
         step::compute_forces(model, state);
         max_force(state, range.clone())
@@ -266,18 +266,18 @@ fn materials_change_between_steps_within_the_stability_limits() {
     let err = model.set_elasticity(0, 1.0e9, 0.3).unwrap_err();
     assert!(err.contains("needs dt"), "{err}");
     assert!(model.set_elasticity(0, 4.0e4, 0.5).is_err());
-    assert_eq!(model.bodies[0].material.young_modulus, 4.0e4);
+    assert_eq!(model.bodies()[0].material.young_modulus, 4.0e4);
     // Viscosity: set on every particle of the body; an unstable value is refused.
     model.set_viscosity(0, 3.0).unwrap();
-    assert!(model.viscosity[range.clone()].iter().all(|&m| m == 3.0));
+    assert!(model.particles().viscosity[range.clone()].iter().all(|&m| m == 3.0));
     assert!(model.set_viscosity(0, 1.0e6).unwrap_err().contains("needs dt"));
     assert!(model.set_viscosity(0, -1.0).is_err());
-    assert!(model.viscosity[range].iter().all(|&m| m == 3.0));
+    assert!(model.particles().viscosity[range].iter().all(|&m| m == 3.0));
     // The reported limits follow the materials.
     let (l, m) = tactus_core::lame(4.0e4, 0.3);
     let expect = 0.4 * 0.02 / ((l + 2.0 * m) / 1000.0f32).sqrt();
-    assert!((model.limits.elastic.as_ref().unwrap().0 - expect).abs() < 1e-9);
-    assert!((model.limits.viscous.as_ref().unwrap().0 - 0.04f32 * 0.04 * 1000.0 / 90.0).abs() < 1e-6);
+    assert!((model.solver().limits.elastic.as_ref().unwrap().0 - expect).abs() < 1e-9);
+    assert!((model.solver().limits.viscous.as_ref().unwrap().0 - 0.04f32 * 0.04 * 1000.0 / 90.0).abs() < 1e-6);
     // The largest stable values (what the viewer's sliders offer) sit exactly on the edge of what the
     // setters accept.
     let e_max = model.max_stable_young_modulus(0, 0.3);

@@ -34,7 +34,7 @@ fn resting_tank(seconds: f64, edit: impl FnOnce(&mut SceneDesc)) -> Rest {
     edit(&mut desc);
     let (model, mut state) = build(&desc).unwrap();
     run(&model, &mut state, seconds);
-    let fluid = model.bodies[0].particles.clone();
+    let fluid = model.bodies()[0].particles.clone();
     let n = fluid.len() as f64;
     let rms_speed = (fluid.clone().map(|i| state.velocity[i].length_squared() as f64).sum::<f64>() / n).sqrt();
     let max_compression = fluid.clone().map(|i| (state.density[i] / 1000.0 - 1.0) as f64).fold(f64::MIN, f64::max);
@@ -110,7 +110,7 @@ fn density_diffusion_conserves_the_diffused_density() {
             continue;
         }
         let (mut net, mut gross) = (0.0f64, 0.0f64);
-        for i in model.bodies[0].particles.clone() {
+        for i in model.bodies()[0].particles.clone() {
             let dv = ((state.density_diffusion[i] - before[i]) / state.number_density[i]) as f64;
             net += dv;
             gross += dv.abs();

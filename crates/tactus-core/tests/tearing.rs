@@ -40,7 +40,7 @@ fn live_bonds(model: &Model, state: &State) -> HashSet<(usize, usize)> {
 }
 
 fn rest_of(model: &Model, i: usize, j: usize) -> Vec3 {
-    model.rest_position[j] - model.rest_position[i]
+    model.particles().rest_position[j] - model.particles().rest_position[i]
 }
 
 /// The engineering strain of a bond: |x_j − x_i| / |x⁰_j − x⁰_i| − 1 (positive in tension).
@@ -50,10 +50,10 @@ fn bond_strain(xi: Vec3, xj: Vec3, rest: Vec3) -> f32 {
 
 /// The two end slabs (two particles deep) of the bar.
 fn ends(model: &Model) -> (Vec<usize>, Vec<usize>) {
-    let r = model.bodies[0].particles.clone();
-    let (lo, hi) = r.clone().map(|i| model.rest_position[i].x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
-    let left = r.clone().filter(|&i| model.rest_position[i].x < lo + 1.5 * S).collect();
-    let right = r.filter(|&i| model.rest_position[i].x > hi - 1.5 * S).collect();
+    let r = model.bodies()[0].particles.clone();
+    let (lo, hi) = r.clone().map(|i| model.particles().rest_position[i].x).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    let left = r.clone().filter(|&i| model.particles().rest_position[i].x < lo + 1.5 * S).collect();
+    let right = r.filter(|&i| model.particles().rest_position[i].x > hi - 1.5 * S).collect();
     (left, right)
 }
 
@@ -61,7 +61,7 @@ fn ends(model: &Model) -> (Vec<usize>, Vec<usize>) {
 fn hold_ends(model: &Model, state: &mut State, (left, right): &(Vec<usize>, Vec<usize>), pull: f32, speed: f32) {
     for (set, sign) in [(left, -1.0f32), (right, 1.0)] {
         for &i in set {
-            state.position[i] = model.rest_position[i] + Vec3::X * (sign * pull);
+            state.position[i] = model.particles().rest_position[i] + Vec3::X * (sign * pull);
             state.velocity[i] = Vec3::X * (sign * speed);
         }
     }
@@ -81,7 +81,7 @@ fn pulled_bar_breaks_where_the_strain_first_exceeds_the_threshold_and_never_belo
     while t < 1.0 {
         hold_ends(&model, &mut state, &held, speed * t, speed);
         step(&model, &mut state, &Inputs::default()).unwrap();
-        t += model.dt;
+        t += model.solver().dt;
         // Positions do not change after the force pass of a step: the strains now are those tearing saw.
         let now = live_bonds(&model, &state);
         for &(i, j) in live.difference(&now) {
@@ -102,10 +102,10 @@ fn pulled_bar_breaks_where_the_strain_first_exceeds_the_threshold_and_never_belo
     let mean = 2.0 * speed * first / (16.0 * S - S);
     assert!(mean > 0.25 * tear && mean <= tear, "first tear at mean strain {mean}, threshold {tear}");
     // Torn through: some cross-section has no bond left across it.
-    let r = model.bodies[0].particles.clone();
+    let r = model.bodies()[0].particles.clone();
     let cut = (1..15).any(|k| {
         let x = -8.0 * S + k as f32 * S;
-        !live.iter().any(|&(i, j)| (model.rest_position[i].x - x) * (model.rest_position[j].x - x) < 0.0)
+        !live.iter().any(|&(i, j)| (model.particles().rest_position[i].x - x) * (model.particles().rest_position[j].x - x) < 0.0)
     });
     assert!(cut, "the bar is not torn through after 1 s ({} of {total} bonds broken)", total - live.len());
     assert!(r.clone().all(|i| state.position[i].is_finite()));
@@ -126,9 +126,9 @@ fn bar_held_below_the_threshold_for_ten_seconds_breaks_no_bond() {
         let ramp = (t / 1.0).min(1.0);
         hold_ends(&model, &mut state, &held, pull * ramp, if t < 1.0 { pull } else { 0.0 });
         step(&model, &mut state, &Inputs::default()).unwrap();
-        t += model.dt;
+        t += model.solver().dt;
         if state.step % 100 == 0 {
-            for i in model.bodies[0].particles.clone() {
+            for i in model.bodies()[0].particles.clone() {
                 for b in state.bonds.of(&model, i) {
                     peak = peak.max(bond_strain(state.position[i], state.position[b.j as usize], rest_of(&model, i, b.j as usize)));
                 }
@@ -143,15 +143,15 @@ fn bar_held_below_the_threshold_for_ten_seconds_breaks_no_bond() {
 #[test]
 fn momentum_is_conserved_through_fracture() {
     let (model, mut state) = build(&SceneDesc { world: zero_g_world(), bodies: vec![bar(16, 0.1, 0.5)] }).unwrap();
-    let r = model.bodies[0].particles.clone();
+    let r = model.bodies()[0].particles.clone();
     // A fast uneven stretch (strain rates 20 and 5 /s) plus a drift, so the total momentum is not zero by
     // symmetry: the bar breaks into pieces and free particles.
     for i in r.clone() {
-        let x = model.rest_position[i];
+        let x = model.particles().rest_position[i];
         state.velocity[i] = Vec3::new(20.0 * x.x + 0.3, 5.0 * x.y, 0.1);
     }
     let p0 = total_momentum(&model, &state);
-    let scale: f64 = r.clone().map(|i| (state.velocity[i].length() * model.mass[i]) as f64).sum();
+    let scale: f64 = r.clone().map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
     run(&model, &mut state, 0.3);
     assert!(state.bonds.broken > 20, "only {} bonds broke", state.bonds.broken);
     assert!(state.bonds.freed > 0, "no particle was freed: the free-particle path is not exercised");
@@ -171,9 +171,9 @@ fn torn_body_stays_finite_and_settles() {
     let mut floor = ground(S, 0.8, 3);
     floor.material.viscosity = 2.0;
     let (model, mut state) = build(&SceneDesc { world: world(S), bodies: vec![b, edge, floor] }).unwrap();
-    let r = model.bodies[0].particles.clone();
-    let kinetic = |state: &State| r.clone().map(|i| 0.5 * model.mass[i] as f64 * state.velocity[i].length_squared() as f64).sum::<f64>();
-    let k0 = kinetic(&state) + r.clone().map(|i| model.mass[i] as f64 * 9.81 * 0.2).sum::<f64>();
+    let r = model.bodies()[0].particles.clone();
+    let kinetic = |state: &State| r.clone().map(|i| 0.5 * model.particles().mass[i] as f64 * state.velocity[i].length_squared() as f64).sum::<f64>();
+    let k0 = kinetic(&state) + r.clone().map(|i| model.particles().mass[i] as f64 * 9.81 * 0.2).sum::<f64>();
     run(&model, &mut state, 3.0);
     assert!(state.bonds.broken > 0, "the bar did not tear on the edge");
     assert!(r.clone().all(|i| state.position[i].is_finite() && state.velocity[i].is_finite()));
@@ -219,7 +219,7 @@ fn a_body_without_tear_strain_never_tears() {
     while t < 0.5 {
         hold_ends(&model, &mut state, &held, 0.05 * t, 0.05);
         step(&model, &mut state, &Inputs::default()).unwrap();
-        t += model.dt;
+        t += model.solver().dt;
     }
     assert_eq!(state.bonds.broken, 0);
 }

@@ -443,10 +443,10 @@ impl HapticSession {
     pub fn new(model: &Model, state: &State, config: &HapticConfig, device: Box<dyn Device>, mode: Mode) -> Result<Self, HapticError> {
         let bad = |m: String| HapticError::Config(m);
         let b = model.body_index(&config.proxy).ok_or_else(|| {
-            let names: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
+            let names: Vec<&str> = model.bodies().iter().map(|b| b.name.as_str()).collect();
             bad(format!("no body is named {:?} to be the proxy; bodies: {}", config.proxy, names.join(", ")))
         })?;
-        let body = &model.bodies[b];
+        let body = &model.bodies()[b];
         let k = match (body.state, body.rigid) {
             (MatterState::Rigid, Some(k)) => k,
             _ => return Err(bad(format!("the proxy {:?} must be a rigid body, but it is {}", config.proxy, body.state.name()))),
@@ -465,10 +465,10 @@ impl HapticSession {
         if !limits.is_valid() {
             return Err(bad(format!("device limits must be positive numbers, got {limits:?}")));
         }
-        let rb = &model.rigids[k];
+        let rb = &model.rigids()[k];
         let inertia_min = principal_moments(&rb.inertia)[0].max(1e-12);
         let haptic_dt = 1.0 / config.rate_hz;
-        let gains = CouplingGains::with_overrides(&limits, rb.mass, inertia_min, model.dt as f64, haptic_dt, config.workspace_scale, &config.gains);
+        let gains = CouplingGains::with_overrides(&limits, rb.mass, inertia_min, model.solver().dt as f64, haptic_dt, config.workspace_scale, &config.gains);
         if !gains.is_valid() {
             return Err(bad(format!("coupling gains must be numbers ≥ 0, got {gains:?}")));
         }
@@ -496,8 +496,8 @@ impl HapticSession {
             // The controller's damping is bounded by ten times the larger of the damping in use and the
             // critical damping of the proxy on the coupling spring.
             // f32 dt: 1 ms is 1.0000000475e-3 s.
-            local: (config.local_model && model.dt as f64 > haptic_dt * (1.0 + 1e-6))
-                .then(|| LocalProxy::new(rb.mass, model.gravity.as_dvec3(), model.dt as f64)),
+            local: (config.local_model && model.solver().dt as f64 > haptic_dt * (1.0 + 1e-6))
+                .then(|| LocalProxy::new(rb.mass, model.solver().gravity.as_dvec3(), model.solver().dt as f64)),
             passivity: PassivityObserver {
                 force_rate: limits.max_force_rate,
                 torque_rate: limits.max_torque_rate,
@@ -547,7 +547,7 @@ impl HapticSession {
             proxy_rigid: k,
             proxy_name: config.proxy.clone(),
             mass: rb.mass,
-            gravity: model.gravity.as_dvec3(),
+            gravity: model.solver().gravity.as_dvec3(),
             gravity_compensation: config.gravity_compensation,
             gains,
             limits,

@@ -43,7 +43,7 @@ pub fn config_from_desc(d: &HapticsDesc) -> HapticConfig {
 
 /// The proxy when the scene has no `[haptics]` table: its only rigid body.
 fn only_rigid_body(model: &Model) -> Result<String, HapticError> {
-    let rigid: Vec<&str> = model.bodies.iter().filter(|b| b.state == MatterState::Rigid).map(|b| b.name.as_str()).collect();
+    let rigid: Vec<&str> = model.bodies().iter().filter(|b| b.state == MatterState::Rigid).map(|b| b.name.as_str()).collect();
     match rigid.as_slice() {
         [one] => Ok(one.to_string()),
         [] => Err(HapticError::Config("the scene has no rigid body to be the haptic proxy".into())),
@@ -72,7 +72,7 @@ pub fn open_pointer(model: &Model, state: &State, desc: Option<&HapticsDesc>, ta
     config.workspace_offset = Some(DVec3::ZERO);
     config.log = HapticLog::Off;
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
-    let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
+    let k = model.bodies()[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];
     target.set(Pose { position: rs.position, orientation: rs.orientation });
     HapticSession::new(model, state, &config, Box::new(PointerDevice::new(target.clone())), Mode::RealTime)
@@ -98,7 +98,7 @@ pub fn open_with(
     let mut config = scene_config(model, desc)?;
     adjust(&mut config);
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
-    let k = model.bodies[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
+    let k = model.bodies()[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];
     let (device, mode): (Box<dyn Device>, Mode) = match spec {
         DeviceSpec::Sim { realtime } => {

@@ -120,7 +120,7 @@ fn twist_scene(with_block: bool) -> SceneDesc {
 /// Mean torque felt about y after twisting the device +20° about y.
 fn twist(with_block: bool) -> (f64, tactus_haptics::HapticReport) {
     let (model, mut state) = build(&twist_scene(with_block)).unwrap();
-    let k = model.bodies[model.body_index("probe").unwrap()].rigid.unwrap();
+    let k = model.bodies()[model.body_index("probe").unwrap()].rigid.unwrap();
     let start = state.rigids[k].position;
     let q = DQuat::from_rotation_y(20f64.to_radians());
     let dev = sim_device(vec![key(0.0, start, DQuat::IDENTITY), key(0.2, start, q)]);

@@ -35,7 +35,7 @@ fn ctrl_c_zeroes_the_wrench() {
     session.step(&model, &mut state).unwrap();
     assert_eq!(session.device_sample().sent, Wrench::ZERO);
     let w = session.wrench(&state);
-    let weight = -model.gravity.as_dvec3() * model.rigids[0].mass;
+    let weight = -model.solver().gravity.as_dvec3() * model.rigids()[0].mass;
     assert!((w.force - weight).length() < 1e-9, "only the weight compensation remains: {}", w.force);
     assert_eq!(w.torque, DVec3::ZERO);
     let report = session.finish();

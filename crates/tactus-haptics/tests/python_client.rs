@@ -71,6 +71,7 @@ fn reference_client_drives_a_realtime_session() {
         angular_velocity: glam::Vec3::ZERO,
         material: MaterialDesc::default(),
         color: [0.5; 3],
+        probe: false,
     };
     let world = WorldDesc { spacing: 0.02, domain_min: glam::Vec3::splat(-1.0), domain_max: glam::Vec3::splat(1.0), ..Default::default() };
     let (model, mut state) = build(&SceneDesc { world, bodies: vec![probe] }).unwrap();

@@ -82,7 +82,7 @@ fn heavy_box_with(passivity_controller: Option<bool>, edit: impl FnOnce(&mut tac
     }
     edit(&mut cfg);
     let mut session = HapticSession::new(&model, &state, &cfg, dev, Mode::Lockstep).unwrap();
-    println!("heavy box: {:.2} kg, gains {:?}", model.body_mass(2), session.gains());
+    println!("heavy box: {:.2} kg, gains {:?}", model.rigids()[model.bodies()[2].rigid.unwrap()].mass, session.gains());
     run(&model, &mut state, &mut session, 1.0, |_, _, _| {});
     session.finish()
 }

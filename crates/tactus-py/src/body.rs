@@ -28,13 +28,13 @@ impl Body {
 impl Body {
     #[getter]
     fn name(&self, py: Python<'_>) -> PyResult<String> {
-        self.with(py, |e, b| Ok(e.model.bodies[b].name.clone()))
+        self.with(py, |e, b| Ok(e.model.bodies()[b].name.clone()))
     }
 
     /// `fluid`, `deformable`, `rigid` or `static`.
     #[getter]
     fn state(&self, py: Python<'_>) -> PyResult<&'static str> {
-        self.with(py, |e, b| Ok(e.model.bodies[b].state.name()))
+        self.with(py, |e, b| Ok(e.model.bodies()[b].state.name()))
     }
 
     /// Index of the body (its particles' `body_ids` value).
@@ -59,7 +59,7 @@ impl Body {
     /// Orientation (x, y, z, w): a rigid body's body frame to the world; identity for other bodies.
     #[getter]
     fn orientation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = self.with(py, |e, b| Ok(e.model.bodies[b].rigid.map_or(DQuat::IDENTITY, |k| e.state.rigids[k].orientation)))?;
+        let q = self.with(py, |e, b| Ok(e.model.bodies()[b].rigid.map_or(DQuat::IDENTITY, |k| e.state.rigids[k].orientation)))?;
         Ok(array4(py, q))
     }
 
@@ -67,10 +67,10 @@ impl Body {
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.with(py, |e, b| {
-            Ok(match e.model.bodies[b].rigid {
+            Ok(match e.model.bodies()[b].rigid {
                 Some(k) => e.state.rigids[k].velocity,
                 None => {
-                    let r = e.model.bodies[b].particles.clone();
+                    let r = e.model.bodies()[b].particles.clone();
                     let n = r.len().max(1) as f64;
                     e.state.velocity[r].iter().fold(DVec3::ZERO, |a, v| a + v.as_dvec3()) / n
                 }
@@ -82,7 +82,7 @@ impl Body {
     /// Angular velocity of a rigid body, rad/s (zero for other bodies).
     #[getter]
     fn angular_velocity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let w = self.with(py, |e, b| Ok(e.model.bodies[b].rigid.map_or(DVec3::ZERO, |k| e.state.rigids[k].angular_velocity)))?;
+        let w = self.with(py, |e, b| Ok(e.model.bodies()[b].rigid.map_or(DVec3::ZERO, |k| e.state.rigids[k].angular_velocity)))?;
         Ok(array3(py, w))
     }
 
@@ -112,7 +112,7 @@ impl Body {
             None => DVec3::ZERO,
         };
         self.with(py, |e, b| {
-            let body = &e.model.bodies[b];
+            let body = &e.model.bodies()[b];
             if body.state != MatterState::Rigid {
                 return Err(PyTypeError::new_err(format!("body {:?} is {}: a wrench can only be applied to a rigid body", body.name, body.state.name())));
             }
@@ -148,7 +148,7 @@ impl Body {
     #[getter]
     fn material(&self, py: Python<'_>) -> PyResult<std::collections::BTreeMap<&'static str, f64>> {
         self.with(py, |e, b| {
-            let m = e.model.bodies[b].material;
+            let m = e.model.bodies()[b].material;
             Ok([("density", m.density), ("viscosity", m.viscosity), ("young_modulus", m.young_modulus), ("poisson_ratio", m.poisson_ratio)]
                 .into_iter()
                 .map(|(k, v)| (k, v as f64))
@@ -157,6 +157,6 @@ impl Body {
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
-        self.with(py, |e, b| Ok(format!("tactus.Body({:?}, {})", e.model.bodies[b].name, e.model.bodies[b].state.name())))
+        self.with(py, |e, b| Ok(format!("tactus.Body({:?}, {})", e.model.bodies()[b].name, e.model.bodies()[b].state.name())))
     }
 }

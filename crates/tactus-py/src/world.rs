@@ -40,9 +40,9 @@ pub struct Engine {
 
 impl Engine {
     pub fn new(model: Model, state: State, haptics_desc: Option<HapticsDesc>) -> Self {
-        let applied = vec![None; model.bodies.len()];
+        let applied = vec![None; model.bodies().len()];
         // Room for every applied wrench and the haptic one: the step loop never allocates.
-        let inputs = Inputs { wrenches: Vec::with_capacity(model.bodies.len() + 1) };
+        let inputs = Inputs { wrenches: Vec::with_capacity(model.bodies().len() + 1) };
         Engine { model, state, applied, haptics: None, haptics_desc, inputs }
     }
 
@@ -72,7 +72,7 @@ impl Engine {
 
     pub fn body_index(&self, name: &str) -> PyResult<usize> {
         self.model.body_index(name).ok_or_else(|| {
-            let names: Vec<&str> = self.model.bodies.iter().map(|b| b.name.as_str()).collect();
+            let names: Vec<&str> = self.model.bodies().iter().map(|b| b.name.as_str()).collect();
             PyKeyError::new_err(format!("no body is named {name:?}; bodies: {}", names.join(", ")))
         })
     }
@@ -96,14 +96,10 @@ pub struct World {
 
 impl World {
     pub fn from_scene(py: Python<'_>, scene: &tactus_scene::Scene) -> PyResult<World> {
-        let (mut model, mut state) = scene.build().map_err(|e| crate::errors::scene_error(py, &e))?;
-        // As `tactus run`: the probes' forces are computed even on static bodies, and the forces (and
-        // densities, pressures) are those of the initial positions before the first step.
-        for name in &scene.output.probes {
-            if let Some(b) = model.body_index(name) {
-                model.static_force[b] = true;
-            }
-        }
+        // As `tactus run`: the probes' forces are computed even on static bodies (the scene's probes are
+        // `BodyDesc::probe`), and the forces (and densities, pressures) are those of the initial positions
+        // before the first step.
+        let (model, mut state) = scene.build().map_err(|e| crate::errors::scene_error(py, &e))?;
         tactus_core::step::compute_forces(&model, &mut state);
         Ok(World { engine: Arc::new(Mutex::new(Engine::new(model, state, scene.haptics.clone()))) })
     }
@@ -179,19 +175,19 @@ impl World {
     /// The fixed time step, s.
     #[getter]
     fn dt(&self) -> PyResult<f64> {
-        Ok(self.engine()?.model.dt as f64)
+        Ok(self.engine()?.model.solver().dt as f64)
     }
 
     /// Particle spacing, m.
     #[getter]
     fn spacing(&self) -> PyResult<f64> {
-        Ok(self.engine()?.model.spacing as f64)
+        Ok(self.engine()?.model.solver().spacing as f64)
     }
 
     /// Gravity, m/s².
     #[getter]
     fn gravity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(crate::convert::array3(py, self.engine()?.model.gravity.as_dvec3()))
+        Ok(crate::convert::array3(py, self.engine()?.model.solver().gravity.as_dvec3()))
     }
 
     #[getter]
@@ -202,7 +198,7 @@ impl World {
     /// Names of the bodies, in `body_ids` order.
     #[getter]
     fn body_names(&self) -> PyResult<Vec<String>> {
-        Ok(self.engine()?.model.bodies.iter().map(|b| b.name.clone()).collect())
+        Ok(self.engine()?.model.bodies().iter().map(|b| b.name.clone()).collect())
     }
 
     /// Particle positions, (N, 3) float32, m.
@@ -250,7 +246,7 @@ impl World {
     fn body_ids<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
         let (ptr, n) = {
             let e = slf.get().engine()?;
-            (e.model.particle_body.as_ptr(), e.model.particle_body.len())
+            (e.model.particles().body.as_ptr(), e.model.particles().body.len())
         };
         unsafe { view(slf, ptr, n, 0) }
     }
@@ -260,7 +256,7 @@ impl World {
     fn states<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
         let (ptr, n) = {
             let e = slf.get().engine()?;
-            (e.model.particle_state.as_ptr(), e.model.particle_state.len())
+            (e.model.particles().state.as_ptr().cast::<u8>(), e.model.particles().state.len())
         };
         unsafe { view(slf, ptr, n, 0) }
     }
@@ -285,8 +281,8 @@ impl World {
             "velocities" => e.state.velocity.as_ptr() as usize,
             "densities" => e.state.density.as_ptr() as usize,
             "pressures" => e.state.pressure.as_ptr() as usize,
-            "body_ids" => e.model.particle_body.as_ptr() as usize,
-            "states" => e.model.particle_state.as_ptr() as usize,
+            "body_ids" => e.model.particles().body.as_ptr() as usize,
+            "states" => e.model.particles().state.as_ptr() as usize,
             "particle_ids" => e.state.particle_id.as_ptr() as usize,
             _ => return Err(PyValueError::new_err(format!("no particle array is named {name:?}"))),
         })
@@ -299,7 +295,7 @@ impl World {
             let b = e.body_index(name)?;
             // A probe of a static body needs the forces on its particles (otherwise skipped): they
             // are computed from the next step on (the scene's `output.probes` have them from t = 0).
-            e.model.static_force[b] = true;
+            e.model.set_probe(b);
             b
         };
         Ok(Body { world: slf.clone().unbind(), index })
@@ -317,9 +313,9 @@ impl World {
         Ok(format!(
             "tactus.World({} particles, {} bodies, t = {:.6} s, dt = {:.3e} s)",
             e.model.particle_count(),
-            e.model.bodies.len(),
+            e.model.bodies().len(),
             e.state.time,
-            e.model.dt
+            e.model.solver().dt
         ))
     }
 }

@@ -196,8 +196,14 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Parsed, SceneError> {
     let output = cx.output(&top);
     let haptics = cx.haptics(&top);
     match bodies.into_iter().collect::<Option<Vec<_>>>() {
-        Some(bodies) if cx.errors.is_empty() => Ok(Parsed {
-            desc: SceneDesc { world, bodies },
+        Some(mut bodies) if cx.errors.is_empty() => Ok(Parsed {
+            desc: {
+                // `[output] probes` declare their bodies probes (the forces on a static one are computed).
+                for b in bodies.iter_mut() {
+                    b.probe = output.probes.contains(&b.name);
+                }
+                SceneDesc { world, bodies }
+            },
             output,
             haptics,
             spans: cx.spans,
@@ -702,6 +708,8 @@ impl<'s> Cx<'s> {
             angular_velocity,
             material,
             color: color.map(|c: Vec3| c.to_array()).unwrap_or_else(|| default_color(state)),
+            // Set from `[output] probes` once the bodies are read.
+            probe: false,
         })
     }
 

@@ -586,14 +586,14 @@ fn build_when_core_is_ready() {
     for (p, _) in example_scenes() {
         let scene = load(&p).unwrap();
         let (model, state) = scene.build().unwrap_or_else(|e| panic!("{e}"));
-        let spacing = model.spacing;
+        let spacing = model.solver().spacing;
         let counts: Vec<String> =
-            model.bodies.iter().map(|b| format!("{} {}", b.name, b.particles.len())).collect();
-        eprintln!("{}: {} particles ({}), dt {:.3e} s", p.display(), state.particle_count(), counts.join(", "), model.dt);
-        let closest = closest_foreign_pair(&state.position, &model.particle_body, spacing);
+            model.bodies().iter().map(|b| format!("{} {}", b.name, b.particles.len())).collect();
+        eprintln!("{}: {} particles ({}), dt {:.3e} s", p.display(), state.particle_count(), counts.join(", "), model.solver().dt);
+        let closest = closest_foreign_pair(&state.position, model.particles().body, spacing);
         assert!(closest >= 0.99 * spacing, "{}: particles of different bodies {closest} m apart", p.display());
         if p.ends_with("dam-break.toml") {
-            let water = model.bodies.iter().find(|b| b.name == "water").unwrap();
+            let water = model.bodies().iter().find(|b| b.name == "water").unwrap();
             assert_eq!(water.particles.len(), 8000);
         }
     }

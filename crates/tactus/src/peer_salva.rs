@@ -7,7 +7,7 @@
 //!   salva boundary object, so both engines step exactly the same particle count;
 //! - particle radius spacing/2 and kernel support radius 2 × spacing (salva: `smoothing_factor` = 2, its
 //!   kernel radius being `particle_radius × smoothing_factor × 2`), both cubic splines of compact support;
-//! - gravity and the time step: tactus's `model.dt` and `model.gravity`. salva 0.11's `LiquidWorld::step(dt)`
+//! - gravity and the time step: tactus's `model.solver().dt` and `model.solver().gravity`. salva 0.11's `LiquidWorld::step(dt)`
 //!   runs substeps until `dt` is consumed, but its `TimestepManager::compute_substep` returns the whole
 //!   `dt` (the CFL-adaptive substepping is commented out in its source), so each `step(dt)` is a single
 //!   substep of exactly `dt`; nothing had to be forced. The run checks it: `substeps_per_step` counts
@@ -47,7 +47,7 @@ pub struct PeerResult {
     pub boundary_particles: usize,
     pub steps_per_second: f64,
     pub ms_per_step: f64,
-    /// The dt passed to `LiquidWorld::step`, s (tactus's `model.dt`).
+    /// The dt passed to `LiquidWorld::step`, s (tactus's `model.solver().dt`).
     pub dt_s: f64,
     /// salva substeps per `step` call over the timed steps (1: a single substep of dt).
     pub substeps_per_step: f64,
@@ -91,10 +91,10 @@ impl SalvaCase {
         let desc = bench::scene(medium, particles, spacing);
         let (model, state) = build(&desc).map_err(|e| e.to_string())?;
         let b = model.body_index("medium").ok_or("bench scene without a medium body")?;
-        let body = &model.bodies[b];
+        let body = &model.bodies()[b];
         let medium_pts: Vec<Vector<f32>> = state.position[body.particles.clone()].iter().map(|&p| vector(p)).collect();
         let static_pts: Vec<Vector<f32>> = model
-            .bodies
+            .bodies()
             .iter()
             .filter(|o| o.state == MatterState::Static)
             .flat_map(|o| state.position[o.particles.clone()].iter().map(|&p| vector(p)))
@@ -102,15 +102,15 @@ impl SalvaCase {
 
         let radius = spacing * 0.5;
         // Kernel radius = radius × smoothing_factor × 2 = 2 × spacing = tactus's support radius.
-        let smoothing_factor = model.kernel.h / (2.0 * radius);
+        let smoothing_factor = model.solver().kernel.h / (2.0 * radius);
         let mut world = LiquidWorld::new(DFSPHSolver::<salva3d::kernel::CubicSplineKernel>::new(), radius, smoothing_factor, 1.0);
-        debug_assert!((world.h() - model.kernel.h).abs() < 1e-6);
+        debug_assert!((world.h() - model.solver().kernel.h).abs() < 1e-6);
         let material = body.material;
         let mut fluid = Fluid::new(medium_pts, radius, material.density, InteractionGroups::default());
         let mut forces = Vec::new();
         if material.viscosity > 0.0 {
             // Monaghan: kinematic viscosity ν ≈ α c h / 10 in 3-D; salva's μ_ij uses its kernel radius.
-            let c = model.speed_of_sound;
+            let c = model.solver().speed_of_sound;
             let alpha = 10.0 * material.viscosity / material.density / (c * world.h());
             let mut visc = ArtificialViscosity::new(alpha, alpha);
             visc.speed_of_sound = c;
@@ -125,7 +125,7 @@ impl SalvaCase {
         let fluid = world.add_fluid(fluid);
         let boundary_particles = static_pts.len();
         let _ = world.add_boundary(Boundary::new(static_pts, InteractionGroups::default()));
-        Ok(Self { world, fluid, dt: model.dt, gravity: vector(model.gravity), boundary_particles, forces, substeps: 0, steps: 0 })
+        Ok(Self { world, fluid, dt: model.solver().dt, gravity: vector(model.solver().gravity), boundary_particles, forces, substeps: 0, steps: 0 })
     }
 
     /// One `LiquidWorld::step(dt)`.

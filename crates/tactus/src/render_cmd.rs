@@ -44,7 +44,7 @@ pub fn parse_scale(s: &str) -> Result<f32, String> {
 
 /// Whether a body is a container wall (a static shell): cut away where it faces the camera.
 pub fn is_wall(desc: &SceneDesc, model: &Model, b: usize) -> bool {
-    model.bodies[b].state == MatterState::Static && desc.bodies.get(b).is_some_and(|d| d.fill.shell_thickness.is_some())
+    model.bodies()[b].state == MatterState::Static && desc.bodies.get(b).is_some_and(|d| d.fill.shell_thickness.is_some())
 }
 
 /// Preview frames are scaled down to at most this width (GIF and MP4 alike).
@@ -54,7 +54,7 @@ const PREVIEW_MAX_WIDTH: u32 = 480;
 pub fn body_table(model: &Model) -> BodyTable {
     BodyTable {
         bodies: model
-            .bodies
+            .bodies()
             .iter()
             .map(|b| BodyStyle {
                 color: b.color,
@@ -65,7 +65,7 @@ pub fn body_table(model: &Model) -> BodyTable {
                 },
             })
             .collect(),
-        particle_radius: model.spacing * 0.5,
+        particle_radius: model.solver().spacing * 0.5,
     }
 }
 
@@ -109,8 +109,8 @@ pub fn scene_camera(
         Some(spec) => Camera::parse(spec, (hi - lo).length() * 0.5),
         None => {
             let (mut focus, mut occluders) = (Vec::new(), Vec::new());
-            for (p, &b) in state.position.iter().zip(&model.particle_body) {
-                if model.bodies[b as usize].state == MatterState::Static {
+            for (p, &b) in state.position.iter().zip(model.particles().body) {
+                if model.bodies()[b as usize].state == MatterState::Static {
                     if !see_through(b as usize) {
                         occluders.push(*p);
                     }
@@ -118,7 +118,7 @@ pub fn scene_camera(
                     focus.push(*p);
                 }
             }
-            Ok(Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.spacing * 0.5))
+            Ok(Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.solver().spacing * 0.5))
         }
     }
 }
@@ -197,7 +197,7 @@ impl FrameRecorder {
 
     /// Writes every frame due by `state.time` (frame k is at k / fps; half a time step of slack).
     pub fn capture_due(&mut self, model: &Model, state: &State) -> Result<(), String> {
-        while self.next_frame_time() <= state.time + 0.5 * model.dt as f64 {
+        while self.next_frame_time() <= state.time + 0.5 * model.solver().dt as f64 {
             self.capture(model, state)?;
         }
         Ok(())
@@ -205,11 +205,11 @@ impl FrameRecorder {
 
     /// Renders `state` as the next frame.
     pub fn capture(&mut self, model: &Model, state: &State) -> Result<(), String> {
-        let particles = RenderParticles { positions: &state.position, body: &model.particle_body };
+        let particles = RenderParticles { positions: &state.position, body: model.particles().body };
         let pixels = if self.renderer.settings.show_particles {
             self.renderer.render(&particles, &self.bodies, &self.camera)
         } else {
-            self.surfaces.update(&model.rest_position, &state.position, &state.rotation);
+            self.surfaces.update(model.particles().rest_position, &state.position, &state.rotation);
             let poses = rigid_poses(state);
             let surfaces = self.surfaces.instances(&poses);
             let frame = Frame { particles, surfaces: &surfaces, edges: self.surfaces.edges() };
@@ -417,7 +417,7 @@ fn render_scene_here(
     }
     let mut recorder = FrameRecorder::new(&scene.desc, &model, &state, out, fps, size, camera, style)?;
     let adapter = recorder.renderer().info().adapter_name.clone();
-    let steps = (duration / model.dt as f64).round() as u64;
+    let steps = (duration / model.solver().dt as f64).round() as u64;
     let inputs = Inputs::default();
     let mut render_time = 0.0;
     let mut timed = |recorder: &mut FrameRecorder, state: &State| -> Result<(), String> {
@@ -426,7 +426,7 @@ fn render_scene_here(
         render_time += t.elapsed().as_secs_f64();
         Ok(())
     };
-    let mut progress = RunProgress::new(steps, model.dt as f64, true);
+    let mut progress = RunProgress::new(steps, model.solver().dt as f64, true);
     let mut outcome = timed(&mut recorder, &state);
     while outcome.is_ok() && state.step < steps {
         outcome = step(&model, &mut state, &inputs).map_err(|e| e.to_string()).and_then(|()| timed(&mut recorder, &state));

@@ -66,10 +66,10 @@ pub const FORCES_HEADER: [&str; 11] = [
 
 /// Position reported for a probe body: centre of mass (rigid) or centroid of its particles.
 pub fn body_position(model: &Model, state: &State, b: usize) -> glam::DVec3 {
-    match model.bodies[b].rigid {
+    match model.bodies()[b].rigid {
         Some(k) => state.rigids[k].position,
         None => {
-            let r = model.bodies[b].particles.clone();
+            let r = model.bodies()[b].particles.clone();
             let n = r.len().max(1) as f64;
             state.position[r].iter().fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3()) / n
         }
@@ -84,8 +84,8 @@ pub fn write_frame(model: &Model, state: &State, path: &Path) -> std::io::Result
         velocity: &state.velocity,
         density: &state.density,
         pressure: &state.pressure,
-        body: &model.particle_body,
-        state: &model.particle_state,
+        body: model.particles().body,
+        state: MatterState::codes(model.particles().state),
         id: &state.particle_id,
     };
     write_vtu(path, &frame)
@@ -149,21 +149,20 @@ fn haptic_device(scene: &tactus_scene::Scene, opts: &RunOptions) -> Result<Optio
 }
 
 fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option<&DeviceSpec>, haptic_cpu: Option<usize>) -> Result<RunReport, String> {
-    let (mut model, mut state) = scene.build().map_err(|e| e.to_string())?;
+    // The scene's `[output] probes` are probes of its description (`BodyDesc::probe`): build computes
+    // the forces on a static one.
+    let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
     let probes: Vec<usize> = scene
         .output
         .probes
         .iter()
         .map(|name| model.body_index(name).ok_or_else(|| format!("probe body \"{name}\" does not exist")))
         .collect::<Result<_, _>>()?;
-    for &b in &probes {
-        model.static_force[b] = true;
-    }
     let duration = opts.duration.unwrap_or(scene.desc.world.duration as f64);
     if !(duration.is_finite() && duration >= 0.0) {
         return Err(format!("--duration must be a non-negative number of seconds, got {duration}"));
     }
-    let dt = model.dt as f64;
+    let dt = model.solver().dt as f64;
     let steps = (duration / dt).round() as u64;
     let haptic_rate = if device.is_some() { scene.haptics.as_ref().map_or(1000.0, |h| h.rate_hz) } else { 0.0 };
     let size = crate::output::size::estimate(model.particle_count(), dt, duration, scene.output.frame_interval, probes.len(), haptic_rate);
@@ -189,7 +188,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
         for &b in &probes {
             let (f, t, p) = (state.body_force[b], state.body_torque[b], body_position(model, state, b));
             forces
-                .row_with_label(&model.bodies[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
+                .row_with_label(&model.bodies()[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
                 .map_err(|e| io_err(&forces_path, e))?;
         }
         if frame_interval > 0.0 {
@@ -335,22 +334,22 @@ pub fn summary_json(
         particles.insert(s.name().into(), json!(per_state[s.code() as usize]));
     }
     particles.insert("total".into(), json!(model.particle_count()));
-    let limits = &model.limits;
+    let limits = &model.solver().limits;
     json!({
         "scene": scene.path.display().to_string(),
         "status": match outcome { Ok(()) => "ok".to_string(), Err(_) => "error".to_string() },
         "error": outcome.as_ref().err(),
         "signal": serde_json::Value::Null,
         "particles": particles,
-        "bodies": model.bodies.iter().map(|b| json!({
+        "bodies": model.bodies().iter().map(|b| json!({
             "name": b.name, "state": b.state.name(), "particles": b.particles.len(),
         })).collect::<Vec<_>>(),
-        "dt_s": model.dt,
+        "dt_s": model.solver().dt,
         "largest_stable_dt_s": limits.largest_stable(),
         "dt_limited_by": limits.limited_by(),
-        "speed_of_sound_m_s": model.speed_of_sound,
-        "support_radius_m": model.kernel.h,
-        "spacing_m": model.spacing,
+        "speed_of_sound_m_s": model.solver().speed_of_sound,
+        "support_radius_m": model.solver().kernel.h,
+        "spacing_m": model.solver().spacing,
         "steps": state.step,
         "simulated_time_s": state.time,
         "wall_time_s": wall,

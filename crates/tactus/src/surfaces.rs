@@ -54,11 +54,11 @@ impl BodySurfaces {
     pub fn new(desc: &SceneDesc, model: &Model, state: &State) -> Self {
         let mut items = Vec::new();
         let empty = |items| Self { items, edge_positions: Vec::new(), edge_body: Vec::new() };
-        if desc.bodies.len() != model.bodies.len() {
+        if desc.bodies.len() != model.bodies().len() {
             return empty(items);
         }
-        let s = model.spacing;
-        for (b, (d, body)) in desc.bodies.iter().zip(&model.bodies).enumerate() {
+        let s = model.solver().spacing;
+        for (b, (d, body)) in desc.bodies.iter().zip(model.bodies()).enumerate() {
             let shell = d.fill.shell_thickness.map(|t| Shell { thickness: t, open_top: d.fill.open_top });
             let placed = Affine3A::from_rotation_translation(d.rotation, d.position);
             let motion = match body.state {
@@ -79,7 +79,7 @@ impl BodySurfaces {
                     let tess = Tessellation { segments: 48, max_edge: s };
                     let rest = shape_surface(&d.shape, shell, &tess).transformed(&placed);
                     let r = body.particles.clone();
-                    let skin = Skin::bind(rest, &model.rest_position[r.clone()], 2.0 * s, 2.0 * s);
+                    let skin = Skin::bind(rest, &model.particles().rest_position[r.clone()], 2.0 * s, 2.0 * s);
                     Motion::Skinned { skin, first: r.start, count: r.len() }
                 }
             };

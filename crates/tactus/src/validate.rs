@@ -136,8 +136,8 @@ impl SphereDrop {
         let desc = self.scene(medium);
         let (model, mut state) = build(&desc).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
         let sphere = model.body_index("sphere").expect("scene has a sphere");
-        let k = model.bodies[sphere].rigid.expect("sphere is rigid");
-        let steps = (desc.world.duration as f64 / model.dt as f64).round() as u64;
+        let k = model.bodies()[sphere].rigid.expect("sphere is rigid");
+        let steps = (desc.world.duration as f64 / model.solver().dt as f64).round() as u64;
         let mut samples = Vec::with_capacity(steps as usize + 1);
         let inputs = Inputs::default();
         let settle_from = desc.world.duration as f64 - self.settle_window;
@@ -148,7 +148,7 @@ impl SphereDrop {
             if medium == MatterState::Fluid && state.time >= settle_from && state.step % 25 == 0 {
                 let surface = self.free_surface(&model, &state);
                 // Submerged fraction of the sphere's particles (each stands for s³ of its volume).
-                let range = model.bodies[sphere].particles.clone();
+                let range = model.bodies()[sphere].particles.clone();
                 let below = state.position[range.clone()].iter().filter(|p| (p.y as f64) < surface).count();
                 fraction_sum += below as f64 / range.len() as f64;
                 surface_sum += surface;
@@ -164,7 +164,7 @@ impl SphereDrop {
         Ok(Trace {
             medium,
             samples,
-            sphere_mass: model.rigids[k].mass,
+            sphere_mass: model.rigids()[k].mass,
             top: self.block_size.y as f64,
             submerged_fraction: settled(fraction_sum),
             surface: settled(surface_sum),
@@ -178,8 +178,8 @@ impl SphereDrop {
     fn free_surface(&self, model: &Model, state: &State) -> f64 {
         let s3 = (self.spacing as f64).powi(3);
         let area = (self.block_size.x * self.block_size.z) as f64;
-        let fluid = model.bodies[model.body_index("medium").expect("medium")].particles.len() as f64 * s3;
-        let sphere = model.bodies[model.body_index("sphere").expect("sphere")].particles.clone();
+        let fluid = model.bodies()[model.body_index("medium").expect("medium")].particles.len() as f64 * s3;
+        let sphere = model.bodies()[model.body_index("sphere").expect("sphere")].particles.clone();
         let below = |h: f64| state.position[sphere.clone()].iter().filter(|p| (p.y as f64) < h).count() as f64 * s3;
         let (mut lo, mut hi) = (0.0f64, 2.0f64);
         for _ in 0..40 {

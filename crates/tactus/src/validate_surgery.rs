@@ -89,10 +89,10 @@ pub struct Cavity {
 
 impl Cavity {
     pub fn new(model: &Model, wall: usize, blood: usize) -> Self {
-        let blood = model.bodies[blood].particles.clone();
-        let lumen = model.rest_position[blood.clone()].to_vec();
-        let wall = model.bodies[wall].particles.clone();
-        let mut depth: Vec<f32> = model.rest_position[wall.clone()]
+        let blood = model.bodies()[blood].particles.clone();
+        let lumen = model.particles().rest_position[blood.clone()].to_vec();
+        let wall = model.bodies()[wall].particles.clone();
+        let mut depth: Vec<f32> = model.particles().rest_position[wall.clone()]
             .iter()
             .map(|&x| lumen.iter().map(|&p| (p - x).length_squared()).fold(f32::MAX, f32::min))
             .collect();
@@ -113,7 +113,7 @@ impl Cavity {
                     .clone()
                     .min_by(|&a, &b| (state.position[a] - x).length_squared().total_cmp(&(state.position[b] - x).length_squared()))
                     .expect("the intestine has particles");
-                let x0 = model.rest_position[j] + state.rotation[j].inverse() * (x - state.position[j]);
+                let x0 = model.particles().rest_position[j] + state.rotation[j].inverse() * (x - state.position[j]);
                 self.lumen.iter().all(|&p| (p - x0).length_squared() > self.limit2)
             })
             .count();
@@ -155,17 +155,17 @@ pub fn simulate(
     crate::run::in_pool(|| {
         let (model, mut state) = scene.build().map_err(|e| e.to_string())?;
         let (muscle, probe) = (body(&model, "muscle")?, body(&model, &desc.proxy)?);
-        let probe_rigid = model.bodies[probe].rigid.ok_or("the probe must be rigid")?;
-        let muscle_top = model.rest_position[model.bodies[muscle].particles.clone()].iter().map(|p| p.y).fold(f32::MIN, f32::max) as f64
-            + 0.5 * model.spacing as f64;
+        let probe_rigid = model.bodies()[probe].rigid.ok_or("the probe must be rigid")?;
+        let muscle_top = model.particles().rest_position[model.bodies()[muscle].particles.clone()].iter().map(|p| p.y).fold(f32::MIN, f32::max) as f64
+            + 0.5 * model.solver().spacing as f64;
         let cavity = match case {
             Case::Organ => Some(Cavity::new(&model, body(&model, "intestine")?, body(&model, "blood")?)),
             Case::Needle => None,
         };
         let com_y = state.rigids[probe_rigid].position.y;
-        let probe_reach = com_y - model.rest_position[model.bodies[probe].particles.clone()].iter().map(|p| p.y).fold(f32::MAX, f32::min) as f64
-            + 0.5 * model.spacing as f64;
-        let steps = (scene.desc.world.duration as f64 / model.dt as f64).round() as u64;
+        let probe_reach = com_y - model.particles().rest_position[model.bodies()[probe].particles.clone()].iter().map(|p| p.y).fold(f32::MAX, f32::min) as f64
+            + 0.5 * model.solver().spacing as f64;
+        let steps = (scene.desc.world.duration as f64 / model.solver().dt as f64).round() as u64;
         let mut recorder = match clip {
             Some((dir, r)) => Some(crate::render_cmd::FrameRecorder::new(&scene.desc, &model, &state, dir, r.fps, r.size, r.camera.as_deref(), &Default::default())?),
             None => None,
@@ -381,11 +381,11 @@ mod tests {
         let (wall, blood) = (model.body_index("intestine").unwrap(), model.body_index("blood").unwrap());
         let cavity = Cavity::new(&model, wall, blood);
         assert_eq!(cavity.outside_fraction(&model, &state), 0.0);
-        let r = model.bodies[blood].particles.clone();
+        let r = model.bodies()[blood].particles.clone();
         // No blood particle closer than 0.8 spacing to a wall particle (no overlap at build).
-        let s = model.spacing;
+        let s = model.solver().spacing;
         for i in r.clone() {
-            for j in model.bodies[wall].particles.clone() {
+            for j in model.bodies()[wall].particles.clone() {
                 assert!((state.position[i] - state.position[j]).length() > 0.8 * s, "blood {i} overlaps wall {j}");
             }
         }

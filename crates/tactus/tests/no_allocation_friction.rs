@@ -13,6 +13,6 @@ static ALLOC: CountingAlloc = CountingAlloc;
 #[test]
 fn steady_state_step_with_friction_does_not_allocate() {
     let (model, mut state) = build(&steady::scene(true)).unwrap();
-    assert!(model.friction_active);
+    assert!(model.friction_active());
     tactus::run::in_pool(|| steady::steady_state(&model, &mut state));
 }

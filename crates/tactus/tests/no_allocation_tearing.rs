@@ -28,7 +28,7 @@ fn tearing_does_not_allocate() {
 fn measure(model: &Model, state: &mut State) {
     let inputs = Inputs::default();
     // Warm-up (thread pool start, buffer growth) with neighbour rebuilds: the bar drifts to and fro.
-    let bar = model.bodies[0].particles.clone();
+    let bar = model.bodies()[0].particles.clone();
     for (k, v) in state.velocity[bar.clone()].iter_mut().enumerate() {
         *v = Vec3::new(if k % 2 == 0 { 0.2 } else { -0.2 }, 0.0, 0.0) * 0.1;
     }

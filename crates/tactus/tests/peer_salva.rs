@@ -10,11 +10,11 @@ const PARTICLES: usize = 2_000;
 
 fn check_moves(medium: MatterState) {
     let (model, _) = build(&tactus::bench::scene(medium, PARTICLES, SPACING)).unwrap();
-    let n_tactus = model.bodies[model.body_index("medium").unwrap()].particles.len();
+    let n_tactus = model.bodies()[model.body_index("medium").unwrap()].particles.len();
     let mut case = SalvaCase::new(medium, PARTICLES, SPACING).unwrap();
     assert_eq!(case.particle_count(), n_tactus, "{}: salva particles != tactus particles", medium.name());
     assert_eq!(case.boundary_particles, model.particle_count() - n_tactus);
-    assert_eq!(case.dt, model.dt);
+    assert_eq!(case.dt, model.solver().dt);
     assert!((case.world.h() - 2.0 * SPACING).abs() < 1e-6, "kernel radius {}", case.world.h());
     let y0: f64 = case.positions().iter().map(|p| p.y as f64).sum::<f64>() / n_tactus as f64;
     for _ in 0..30 {

@@ -202,8 +202,8 @@ fn the_default_view_of_a_closed_tank_shows_the_fluid_inside() {
         let cam = tactus::render_cmd::scene_camera(&model, &state, size.0 as f32 / size.1 as f32, None, &see_through).unwrap();
         let view_proj = cam.projection(size.0 as f32 / size.1 as f32) * cam.view();
         let mut region = vec![false; (size.0 * size.1) as usize];
-        for (p, &b) in state.position.iter().zip(&model.particle_body) {
-            if model.bodies[b as usize].state != tactus_core::MatterState::Fluid {
+        for (p, &b) in state.position.iter().zip(model.particles().body) {
+            if model.bodies()[b as usize].state != tactus_core::MatterState::Fluid {
                 continue;
             }
             let c = view_proj * p.extend(1.0);

@@ -23,8 +23,8 @@ use crate::model::{Model, PAIR_BLOCK};
 use crate::solver::neighbors::NO_GROUP;
 use crate::state::State;
 
-const FLUID: u8 = MatterState::Fluid as u8;
-const STATIC: u8 = MatterState::Static as u8;
+const FLUID: MatterState = MatterState::Fluid;
+const STATIC: MatterState = MatterState::Static;
 
 /// Stage 2 (density): δ, ρ and the clamped linear equation of state P = max(0, B (δ/δ0 − 1)).
 ///
@@ -32,10 +32,10 @@ const STATIC: u8 = MatterState::Static as u8;
 /// evaluated once, from its lower particle, and W_ij added to both sums (W is symmetric); every other
 /// listed pair is evaluated from both sides. The sums only depend on the lists, not on the threads.
 pub fn compute_density(model: &Model, state: &mut State) {
-    let k = &model.kernel;
+    let k = &model.solver.kernel;
     let w0 = k.w(0.0);
-    let inv_d0 = 1.0 / model.rest_number_density;
-    let b = model.stiffness;
+    let inv_d0 = 1.0 / model.solver.rest_number_density;
+    let b = model.solver.stiffness;
     let grid = &state.grid;
     let pos = &state.position;
     let (rest_density, own, body, kind) = (&model.rest_density, &state.bonds.own_number_density, &model.particle_body, &model.particle_state);

@@ -38,7 +38,7 @@ use crate::solver::kernel::Kernel;
 use crate::model::{Model, PAIR_BLOCK};
 use crate::state::State;
 
-const FLUID: u8 = MatterState::Fluid as u8;
+const FLUID: MatterState = MatterState::Fluid;
 
 /// One step of density diffusion after the density pass of the new positions: advances d_i by `dt` and
 /// sets the density and pressure from s_i = δ_i/δ0 + d_i. Nothing when the coefficient is zero or the
@@ -48,14 +48,14 @@ const FLUID: u8 = MatterState::Fluid as u8;
 /// particle that takes no part (not fluid, or at the free surface), in the force pass's buffer (packed
 /// again for the forces afterwards), four neighbours at a time.
 pub fn diffuse(model: &Model, state: &mut State, dt: f32) {
-    let coefficient = model.density_diffusion;
+    let coefficient = model.solver.density_diffusion;
     if coefficient <= 0.0 || !model.bodies.iter().any(|b| b.state == MatterState::Fluid) {
         return;
     }
-    let (k, inv_d0, b) = (&model.kernel, 1.0 / model.rest_number_density, model.stiffness);
-    let scale = dt * coefficient * 0.5 * k.h * model.speed_of_sound;
+    let (k, inv_d0, b) = (&model.solver.kernel, 1.0 / model.solver.rest_number_density, model.solver.stiffness);
+    let scale = dt * coefficient * 0.5 * k.h * model.solver.speed_of_sound;
     let (kind, body, rest_density) = (&model.particle_state, &model.particle_body, &model.rest_density);
-    let g = model.gravity;
+    let g = model.solver.gravity;
     {
         let (pos, delta, d) = (&state.position, &state.number_density, &state.density_diffusion);
         state.pair_terms.par_iter_mut().enumerate().with_min_len(2048).for_each(|(i, t)| {

@@ -114,7 +114,7 @@ impl LiveBonds {
 
     /// Whether deformable particle i has been freed by tearing.
     pub fn is_free(&self, model: &Model, i: usize) -> bool {
-        model.particle_state[i] == MatterState::Deformable as u8 && self.pair_group[i] == NO_GROUP
+        model.particle_state[i] == MatterState::Deformable && self.pair_group[i] == NO_GROUP
     }
 
     /// Broken bonds of the particles of `range` (each pair once when `range` holds both ends).
@@ -172,9 +172,9 @@ pub fn compute_stress(model: &Model, state: &mut State) {
     let LiveBonds { bonds, end, over, .. } = live;
     let (bonds, end, pos) = (&*bonds, &*end, &*pos);
     for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
-        let (lambda, mu) = body.lame;
+        let (lambda, mu) = body.lame();
         let tear = tear_thresholds(body);
-        let v0 = model.rest_volume;
+        let v0 = model.solver.rest_volume;
         let r = body.particles.clone();
         rotation[r.clone()]
             .par_iter_mut()
@@ -211,7 +211,7 @@ fn break_bond(model: &Model, live: &mut LiveBonds, i: usize, k: usize) {
         .find(|&m| live.bonds[m].j as usize == i)
         .expect("reference bonds are symmetric");
     remove(live, j, kj);
-    let w = model.kernel.w(rest_vector(model, i, &b).length());
+    let w = model.solver.kernel.w(rest_vector(model, i, &b).length());
     live.own_number_density[i] -= w;
     live.own_number_density[j] -= w;
     live.broken += 1;
@@ -223,7 +223,7 @@ fn rebuild_correction(model: &Model, live: &mut LiveBonds, i: usize) -> bool {
     if live.pair_group[i] == NO_GROUP {
         return false; // already free
     }
-    let (k, v) = (&model.kernel, model.rest_volume);
+    let (k, v) = (&model.solver.kernel, model.solver.rest_volume);
     let range = model.bond_start[i] as usize..live.end[i] as usize;
     let mut m = Mat3::ZERO;
     for b in &live.bonds[range.clone()] {
@@ -269,7 +269,7 @@ pub fn tear(model: &Model, state: &mut State) -> bool {
     let mut freed = false;
     for body in model.bodies.iter() {
         let Some(t) = tear_thresholds(body) else { continue };
-        let (lambda, mu) = body.lame;
+        let (lambda, mu) = body.lame();
         let r = body.particles.clone();
         if !state.bonds.over[r.clone()].iter().any(|&o| o) {
             continue;
@@ -327,9 +327,9 @@ pub fn tear(model: &Model, state: &mut State) -> bool {
 #[inline(always)]
 pub fn elastic_force(model: &Model, state: &State, i: usize) -> Vec3 {
     let (stress, pos, vel) = (&state.stress, &state.position, &state.velocity);
-    let mu = model.viscosity[i] * model.rest_volume * model.rest_volume;
+    let mu = model.viscosity[i] * model.solver.rest_volume * model.solver.rest_volume;
     let (xi, vi) = (pos[i], vel[i]);
-    let k = &model.kernel;
+    let k = &model.solver.kernel;
     let mut f = stress[i] * state.bonds.gradient_sum[i];
     let mut damping = Vec3::ZERO;
     for b in state.bonds.of(model, i) {

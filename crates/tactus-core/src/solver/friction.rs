@@ -10,9 +10,9 @@ use crate::desc::MatterState;
 use crate::model::Model;
 use crate::state::State;
 
-const STATIC: u8 = MatterState::Static as u8;
-const DEFORMABLE: u8 = MatterState::Deformable as u8;
-const FLUID: u8 = MatterState::Fluid as u8;
+const STATIC: MatterState = MatterState::Static;
+const DEFORMABLE: MatterState = MatterState::Deformable;
+const FLUID: MatterState = MatterState::Fluid;
 
 /// κ of the sticking term of [`friction_force`]: the fraction of a sticking contact's tangential relative
 /// velocity that one step's friction removes, at most (a tangential viscosity c = κ m̃ / dt per unit of
@@ -51,7 +51,7 @@ pub fn prepare_friction(model: &Model, state: &mut State) {
 /// block under an instrument: large surfaces whose normal is the contact's), then deformable, then rigid
 /// ones; between two bodies of one state, the lower body index. Distinct for particles of distinct bodies.
 #[inline(always)]
-fn normal_rank(kind: u8, body: u32) -> u64 {
+fn normal_rank(kind: MatterState, body: u32) -> u64 {
     let state = match kind {
         STATIC => 3u64,
         DEFORMABLE => 2,
@@ -79,7 +79,7 @@ fn normal_rank(kind: u8, body: u32) -> u64 {
 /// exactly antisymmetric (Newton's third law, pair by pair).
 #[inline(never)]
 pub(crate) fn friction_force(model: &Model, state: &State, i: usize) -> Vec3 {
-    let (kind, body, k) = (&model.particle_state, &model.particle_body, &model.kernel);
+    let (kind, body, k) = (&model.particle_state, &model.particle_body, &model.solver.kernel);
     let (mu_k, mu_s) = (&model.friction, &model.static_friction);
     let (terms, normal, scale) = (&state.pair_terms, &state.contact_normal, &state.stick_scale);
     let (delta, own, inv_m) = (&state.number_density, &model.own_number_density, &model.stick_inverse_mass);
@@ -87,7 +87,7 @@ pub(crate) fn friction_force(model: &Model, state: &State, i: usize) -> Vec3 {
     let (xi, vi, ni) = (ti.xp.truncate(), ti.vv.truncate(), normal[i]);
     let inv_mi = inv_m[i] * scale[body[i] as usize];
     let other_i = delta[i] - own[i];
-    let rate = STICK_RATE / model.dt;
+    let rate = STICK_RATE / model.solver.dt;
     let (nb, _) = state.grid.upper_neighbors(i);
     let mut f = Vec3::ZERO;
     for &j in nb {

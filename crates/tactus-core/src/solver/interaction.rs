@@ -19,16 +19,16 @@ use crate::solver::fluid::{pack_pair_terms, pair_force_sum};
 use crate::model::{Model, PAIR_BLOCK};
 use crate::state::State;
 
-const STATIC: u8 = MatterState::Static as u8;
-const DEFORMABLE: u8 = MatterState::Deformable as u8;
-const FLUID: u8 = MatterState::Fluid as u8;
+const STATIC: MatterState = MatterState::Static;
+const DEFORMABLE: MatterState = MatterState::Deformable;
+const FLUID: MatterState = MatterState::Fluid;
 
 /// The force on particle i (stage 3) from its upper neighbours; the shared ones (in i's block) also get
 /// the opposite pair force, added to `out[j − start]`.
 #[inline(always)]
 fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec3]) -> Vec3 {
     let (body, kind, visc) = (&model.particle_body, &model.particle_state, &model.viscosity);
-    let (k, terms) = (&model.kernel, &state.pair_terms);
+    let (k, terms) = (&model.solver.kernel, &state.pair_terms);
     let (bi, si) = (body[i], kind[i]);
     if si == STATIC && !model.static_force[bi as usize] {
         // Static particles share no pair with their block.
@@ -108,22 +108,22 @@ mod block_tests {
         for _ in 0..30 {
             step(&model, &mut state, &Inputs::default()).unwrap();
         }
-        let (k, grid, pos) = (&model.kernel, state.neighbors(), &state.position);
+        let (k, grid, pos) = (&model.solver.kernel, state.neighbors(), &state.position);
         let (body, kind) = (&model.particle_body, &model.particle_state);
         for i in 0..state.particle_count() {
             // Density over the full list.
-            let mut delta = if kind[i] == MatterState::Fluid as u8 { k.w(0.0) } else { model.own_number_density[i] };
+            let mut delta = if kind[i] == MatterState::Fluid { k.w(0.0) } else { model.own_number_density[i] };
             for &j in grid.neighbors(i) {
                 let j = j as usize;
-                let fixed = kind[i] == MatterState::Static as u8;
-                if kind[i] == MatterState::Fluid as u8 || body[j] != body[i] && !(fixed && kind[j] == MatterState::Static as u8) {
+                let fixed = kind[i] == MatterState::Static;
+                if kind[i] == MatterState::Fluid || body[j] != body[i] && !(fixed && kind[j] == MatterState::Static) {
                     delta += k.w((pos[i] - pos[j]).length());
                 }
             }
             let got = state.number_density[i];
             assert!((got - delta).abs() <= 1e-5 * delta, "density of {i}: {got} vs {delta}");
             // Forces over the full list.
-            if kind[i] == MatterState::Static as u8 {
+            if kind[i] == MatterState::Static {
                 assert_eq!(state.force[i], glam::Vec3::ZERO);
                 continue;
             }

@@ -69,6 +69,7 @@ mod tests {
             angular_velocity: Vec3::ZERO,
             material: MaterialDesc::default(),
             color: [0.0; 3],
+            probe: false,
         };
         water.material.viscosity = 0.1;
         let (model, mut state) = build(&SceneDesc { world: WorldDesc::default(), bodies: vec![water] }).unwrap();
@@ -90,11 +91,11 @@ mod tests {
             v
         };
         let before = pairs(&state);
-        reorder_fluids(&model, &mut state, model.kernel.h);
+        reorder_fluids(&model, &mut state, model.solver.kernel.h);
         assert_eq!(pairs(&state), before, "positions, velocities and ids must move together");
         let lo = state.position.iter().fold(Vec3::splat(f32::MAX), |a, &p| a.min(p));
         let key = |p: Vec3| {
-            let c = (p - lo) / model.kernel.h;
+            let c = (p - lo) / model.solver.kernel.h;
             morton_encode(c.x as u32 as u64, c.y as u32 as u64, c.z as u32 as u64)
         };
         assert!(state.position.windows(2).all(|w| key(w[0]) <= key(w[1])), "not in Morton order");

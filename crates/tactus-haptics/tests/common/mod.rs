@@ -49,7 +49,7 @@ pub fn run(
     seconds: f64,
     mut each: impl FnMut(&Model, &State, &mut HapticSession),
 ) {
-    let steps = (seconds / model.dt as f64).round() as u64;
+    let steps = (seconds / model.solver().dt as f64).round() as u64;
     for _ in 0..steps {
         session.step(model, state).unwrap_or_else(|e| panic!("{e}"));
         each(model, state, session);

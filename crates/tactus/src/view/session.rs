@@ -389,7 +389,7 @@ impl Sim {
                         self.refused = self.model.set_viscosity(body, viscosity).err();
                     }
                     Command::SetYoungModulus { body, young_modulus } => {
-                        let nu = self.model.bodies.get(body).map_or(0.3, |b| b.material.poisson_ratio);
+                        let nu = self.model.bodies().get(body).map_or(0.3, |b| b.material.poisson_ratio);
                         self.refused = self.model.set_elasticity(body, young_modulus, nu).err();
                     }
                 }
@@ -428,7 +428,7 @@ impl Sim {
             let (ticks, d) = h.device_ticks();
             self.haptic_ticks = ticks;
             let b = h.proxy_body();
-            let k = self.model.bodies[b].rigid.expect("the proxy is rigid");
+            let k = self.model.bodies()[b].rigid.expect("the proxy is rigid");
             let rs = &self.state.rigids[k];
             self.proxy_view = Some(ProxyView {
                 body: b,
@@ -511,7 +511,7 @@ impl Sim {
 
     fn materials(&self) -> Vec<BodyMaterial> {
         self.model
-            .bodies
+            .bodies()
             .iter()
             .enumerate()
             .map(|(i, b)| BodyMaterial {
@@ -550,7 +550,7 @@ impl Sim {
         s.rigid_poses.extend(self.state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())));
         s.time = self.state.time;
         s.step = self.state.step;
-        s.dt = self.model.dt as f64;
+        s.dt = self.model.solver().dt as f64;
         s.paused = self.paused;
         s.steps_per_second = self.steps_per_second;
         s.real_time_factor = self.real_time_factor;
@@ -559,7 +559,7 @@ impl Sim {
         s.device = self.haptics.as_ref().map(|h| h.device_name().to_string());
         s.haptic_scheduling = self.haptics.as_ref().and_then(|h| Some(format!("{}; {} missed", h.scheduling()?.short(), h.deadline_misses())));
         s.proxy = self.proxy_view.or_else(|| self.initial_proxy_view());
-        if force || s.materials.len() != self.model.bodies.len() || s.materials.iter().zip(&self.model.bodies).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
+        if force || s.materials.len() != self.model.bodies().len() || s.materials.iter().zip(self.model.bodies()).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
             s.materials = self.materials();
         }
         s.counts = self.model.particles_per_state();
@@ -573,7 +573,7 @@ impl Sim {
     fn initial_proxy_view(&self) -> Option<ProxyView> {
         let h = self.haptics.as_ref()?;
         let b = h.proxy_body();
-        let rs = &self.state.rigids[self.model.bodies[b].rigid?];
+        let rs = &self.state.rigids[self.model.bodies()[b].rigid?];
         let pose = Pose { position: rs.position, orientation: rs.orientation };
         Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
     }

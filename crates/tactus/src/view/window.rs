@@ -54,11 +54,11 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
         sim: Some(sim),
         bodies,
         surfaces,
-        rest_position: model.rest_position.clone(),
+        rest_position: model.particles().rest_position.to_vec(),
         show_particles: false,
         walls: opts.walls,
-        particle_body: model.particle_body.clone(),
-        spacing: model.spacing,
+        particle_body: model.particles().body.to_vec(),
+        spacing: model.solver().spacing,
         home: orbit,
         orbit,
         pointer,
@@ -87,7 +87,7 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
         totals,
         adapter: app.gfx.as_ref().map(|g| g.adapter.clone()).unwrap_or_default(),
         screenshot: app.screenshot_saved,
-        proxy: app.proxy_path.map(|(b, start, end)| (model.bodies[b].name.clone(), start, end)),
+        proxy: app.proxy_path.map(|(b, start, end)| (model.bodies()[b].name.clone(), start, end)),
     })
 }
 

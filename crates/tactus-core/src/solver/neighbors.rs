@@ -107,6 +107,15 @@ impl GridFrame {
     }
 }
 
+/// `CellTable::scan` of the moving particles, then of the fixed ones; nothing for a non-finite position.
+#[inline(always)]
+fn scan_all(moving: &CellTable, fixed: &CellTable, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
+    if p.is_finite() {
+        moving.scan(p, i, gi, groups, f);
+        fixed.scan(p, i, gi, groups, f);
+    }
+}
+
 /// Move the elements with `first` to the front of `v` (branch-free, not stable); returns their count.
 #[inline(always)]
 fn partition(v: &mut [u32], first: impl Fn(u32) -> bool) -> usize {
@@ -117,20 +126,6 @@ fn partition(v: &mut [u32], first: impl Fn(u32) -> bool) -> usize {
         n += first(x) as usize;
     }
     n
-}
-
-/// A raw pointer that may be shared between rayon tasks writing disjoint ranges.
-#[derive(Clone, Copy)]
-struct SharedMut<T>(*mut T);
-unsafe impl<T> Send for SharedMut<T> {}
-unsafe impl<T> Sync for SharedMut<T> {}
-
-impl<T> SharedMut<T> {
-    /// The pointer (a method, so closures capture the Sync wrapper and not the raw field).
-    #[inline(always)]
-    fn ptr(&self) -> *mut T {
-        self.0
-    }
 }
 
 const HASH_TABLE_FACTOR: usize = 2;
@@ -291,23 +286,6 @@ impl NeighborGrid {
         self.pairs
     }
 
-    /// Indices of the moving particles in cell order (for cache-coherent traversals and reordering).
-    pub fn cell_order(&self) -> &[u32] {
-        &self.moving.sorted
-    }
-
-    /// `CellTable::scan` of the moving particles, then of the fixed ones unless i is fixed; nothing for a
-    /// non-finite position.
-    #[inline(always)]
-    fn scan_all(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, fixed_i: bool, f: &mut impl FnMut(u32, bool)) {
-        if p.is_finite() {
-            self.moving.scan(p, i, gi, groups, f);
-            if !fixed_i {
-                self.fixed.scan(p, i, gi, groups, f);
-            }
-        }
-    }
-
     /// The lists of the fixed particles, from those of the moving ones: a fixed j is a neighbour of a moving
     /// i exactly when i is one of j's (the same distance test; fixed-fixed pairs are never listed), so j's
     /// list is the moving particles that list j, in index order. Scanning the cells around every fixed
@@ -399,15 +377,17 @@ impl NeighborGrid {
             if self.list.len() < n * stride {
                 self.list.resize(n * stride, 0);
             }
-            let this = &*self;
-            let list = SharedMut(this.list.as_ptr() as *mut u32);
-            let counts = SharedMut(this.counts.as_ptr() as *mut u32);
-            let upper = SharedMut(this.upper.as_ptr() as *mut u32);
-            let shared = SharedMut(this.shared.as_ptr() as *mut u32);
-            let needed = (0..n)
-                .into_par_iter()
+            // Safe split borrows: each task gets particle i's own slots of the lists and its own entries of
+            // the counts (the chunks of `list` are disjoint, one per particle), and reads the cell tables.
+            let (moving, fixed_table) = (&self.moving, &self.fixed);
+            let needed = self.list[..n * stride]
+                .par_chunks_mut(stride)
+                .zip(self.counts.par_iter_mut())
+                .zip(self.upper.par_iter_mut())
+                .zip(self.shared.par_iter_mut())
+                .enumerate()
                 .with_min_len(256)
-                .map(|i| {
+                .map(|(i, (((slots, count), upper), shared))| {
                     let (p, gi) = (positions[i], groups.map_or(NO_GROUP, |g| g[i]));
                     let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
                     // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
@@ -415,20 +395,13 @@ impl NeighborGrid {
                     let (above, below) = (hi - i as u32 - 1, i as u32 - lo);
                     let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
                     let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= below);
-                    // SAFETY: particle i owns list[i*stride .. (i+1)*stride], disjoint across tasks.
-                    let slots = unsafe { std::slice::from_raw_parts_mut(list.ptr().add(i * stride), stride) };
                     let mut total = 0usize;
                     if is_fixed(i) {
                         // Listed below from the moving particles' lists (the pairs are symmetric).
-                        // SAFETY: each i is written by exactly one task.
-                        unsafe {
-                            *counts.ptr().add(i) = 0;
-                            *upper.ptr().add(i) = 0;
-                            *shared.ptr().add(i) = 0;
-                        }
+                        (*count, *upper, *shared) = (0, 0, 0);
                         return 0;
                     }
-                    this.scan_all(p, i, gi, groups, false, &mut |j: u32, keep: bool| {
+                    scan_all(moving, fixed_table, p, i, gi, groups, &mut |j: u32, keep: bool| {
                         slots[total.min(cap)] = j;
                         total += keep as usize;
                     });
@@ -438,12 +411,7 @@ impl NeighborGrid {
                         shared_n = partition(&mut slots[..total], in_block_above);
                         upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
                     }
-                    // SAFETY: each i is written by exactly one task.
-                    unsafe {
-                        *counts.ptr().add(i) = total.min(cap) as u32;
-                        *upper.ptr().add(i) = upper_n as u32;
-                        *shared.ptr().add(i) = shared_n as u32;
-                    }
+                    (*count, *upper, *shared) = (total.min(cap) as u32, upper_n as u32, shared_n as u32);
                     total
                 })
                 .max()

@@ -12,7 +12,7 @@
 pub mod backend;
 mod build;
 pub mod checks;
-mod desc;
+pub mod desc;
 pub mod geometry;
 pub mod math;
 mod model;

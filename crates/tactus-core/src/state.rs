@@ -21,6 +21,18 @@ pub struct RigidState {
     pub angular_velocity: DVec3,
 }
 
+impl RigidState {
+    /// Its pose: centre of mass in the world (m) and orientation (body to world).
+    pub fn pose(&self) -> (DVec3, DQuat) {
+        (self.position, self.orientation)
+    }
+
+    /// Its twist: linear (m/s) and angular (rad/s) velocity.
+    pub fn twist(&self) -> (DVec3, DVec3) {
+        (self.velocity, self.angular_velocity)
+    }
+}
+
 /// The dynamic part of a world.
 #[derive(Clone, Debug)]
 pub struct State {

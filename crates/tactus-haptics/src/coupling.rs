@@ -59,6 +59,12 @@ pub const DAMPING_RATIO: f64 = 0.9;
 /// explicit step with a margin of 4 against the leapfrog limit ω·dt < 2).
 pub const MAX_OMEGA_DT: f64 = 0.5;
 
+/// The default damping of a coupling spring of stiffness `k` on a proxy of mass (or moment of inertia) `m`:
+/// max(2 ζ sqrt(k m), k · haptic_dt), near-critical and at least twice Colgate's passivity bound b > k T / 2.
+fn default_damping(k: f64, m: f64, haptic_dt: f64) -> f64 {
+    (2.0 * DAMPING_RATIO * (k * m).sqrt()).max(k * haptic_dt)
+}
+
 impl CouplingGains {
     /// The default gains for a proxy of mass `mass` (kg) and smallest principal moment of inertia
     /// `inertia_min` (kg·m²), simulated at `sim_dt`, coupled at `haptic_dt` through a workspace of scale
@@ -74,8 +80,8 @@ impl CouplingGains {
         let k_t = (limits.max_stiffness / scale).min(w2 * mass);
         let lever = limits.max_torque / limits.max_force;
         let k_r = (k_t * lever * lever).min(w2 * inertia_min);
-        let b_t = (2.0 * DAMPING_RATIO * (k_t * mass).sqrt()).max(k_t * haptic_dt);
-        let b_r = (2.0 * DAMPING_RATIO * (k_r * inertia_min).sqrt()).max(k_r * haptic_dt);
+        let b_t = default_damping(k_t, mass, haptic_dt);
+        let b_r = default_damping(k_r, inertia_min, haptic_dt);
         Self { k_t, b_t, k_r, b_r }
     }
 
@@ -85,8 +91,8 @@ impl CouplingGains {
         let d = Self::defaults(limits, mass, inertia_min, sim_dt, haptic_dt, scale);
         let k_t = o.k_t.unwrap_or(d.k_t);
         let k_r = o.k_r.unwrap_or(d.k_r);
-        let b_t = o.b_t.unwrap_or_else(|| (2.0 * DAMPING_RATIO * (k_t * mass).sqrt()).max(k_t * haptic_dt));
-        let b_r = o.b_r.unwrap_or_else(|| (2.0 * DAMPING_RATIO * (k_r * inertia_min).sqrt()).max(k_r * haptic_dt));
+        let b_t = o.b_t.unwrap_or_else(|| default_damping(k_t, mass, haptic_dt));
+        let b_r = o.b_r.unwrap_or_else(|| default_damping(k_r, inertia_min, haptic_dt));
         Self { k_t, b_t, k_r, b_r }
     }
 

@@ -29,11 +29,27 @@ impl Default for Pose {
     }
 }
 
+/// A rigid body's pose in the world (`RigidState::pose`): a proxy's.
+impl From<&tactus_core::RigidState> for Pose {
+    fn from(rs: &tactus_core::RigidState) -> Self {
+        let (position, orientation) = rs.pose();
+        Pose { position, orientation }
+    }
+}
+
 /// A twist: linear velocity (m/s) and angular velocity (rad/s), both in the parent frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Twist {
     pub linear: DVec3,
     pub angular: DVec3,
+}
+
+/// A rigid body's twist in the world (`RigidState::twist`).
+impl From<&tactus_core::RigidState> for Twist {
+    fn from(rs: &tactus_core::RigidState) -> Self {
+        let (linear, angular) = rs.twist();
+        Twist { linear, angular }
+    }
 }
 
 impl Twist {

@@ -1,5 +1,5 @@
 //! Tearing: reference bonds of a deformable body break for good once their strain exceeds the material's
-//! `tear_strain` (tactus_core::elastic::tear).
+//! `tear_strain` (`tear` in crates/tactus-core/src/solver/elastic.rs).
 
 mod common;
 

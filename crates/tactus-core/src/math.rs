@@ -80,6 +80,27 @@ pub(crate) fn morton_decode(key: u64) -> (u64, u64, u64) {
     (compact3(key), compact3(key >> 1), compact3(key >> 2))
 }
 
+/// Elements a [`tree_sum`] leaf adds in order, on one thread.
+pub const TREE_SUM_LEAF: usize = 2048;
+
+/// Σ term(i) over `range`, with the same floating-point result whatever the thread count and scheduling:
+/// the range is halved down to leaves of at most [`TREE_SUM_LEAF`] elements (a fixed tree), each leaf is
+/// added in index order from `zero`, and pairs of halves are added left + right. A range of at most one
+/// leaf is a plain ordered sum. (A rayon `fold`/`reduce` regroups its terms by which thread stole which
+/// part, so its last bits change from run to run for bodies of several thousand particles.)
+pub fn tree_sum<T, F>(range: std::ops::Range<usize>, zero: T, term: &F) -> T
+where
+    T: Copy + Send + Sync + std::ops::Add<Output = T>,
+    F: Fn(usize) -> T + Sync,
+{
+    if range.len() <= TREE_SUM_LEAF {
+        return range.fold(zero, |acc, i| acc + term(i));
+    }
+    let mid = range.start + range.len() / 2;
+    let (a, b) = rayon::join(|| tree_sum(range.start..mid, zero, term), || tree_sum(mid..range.end, zero, term));
+    a + b
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,25 +133,4 @@ mod tests {
             assert_eq!(morton_decode(morton_encode(i, j, k)), (i, j, k));
         }
     }
-}
-
-/// Elements a [`tree_sum`] leaf adds in order, on one thread.
-pub const TREE_SUM_LEAF: usize = 2048;
-
-/// Σ term(i) over `range`, with the same floating-point result whatever the thread count and scheduling:
-/// the range is halved down to leaves of at most [`TREE_SUM_LEAF`] elements (a fixed tree), each leaf is
-/// added in index order from `zero`, and pairs of halves are added left + right. A range of at most one
-/// leaf is a plain ordered sum. (A rayon `fold`/`reduce` regroups its terms by which thread stole which
-/// part, so its last bits change from run to run for bodies of several thousand particles.)
-pub fn tree_sum<T, F>(range: std::ops::Range<usize>, zero: T, term: &F) -> T
-where
-    T: Copy + Send + Sync + std::ops::Add<Output = T>,
-    F: Fn(usize) -> T + Sync,
-{
-    if range.len() <= TREE_SUM_LEAF {
-        return range.fold(zero, |acc, i| acc + term(i));
-    }
-    let mid = range.start + range.len() / 2;
-    let (a, b) = rayon::join(|| tree_sum(range.start..mid, zero, term), || tree_sum(mid..range.end, zero, term));
-    a + b
 }

@@ -117,10 +117,13 @@ impl TimeStepLimits {
     }
 }
 
+/// A time step limit, s, with the name of the body that sets it.
+type BodyLimit = Option<(f32, String)>;
+
 /// The tightest elastic and viscous time step limits over `bodies` ([`elastic_limit`], [`viscous_limit`]),
 /// with the body that sets each.
-pub(crate) fn material_limits(bodies: &[Body], h: f32, spacing: f32, cfl: f32) -> (Option<(f32, String)>, Option<(f32, String)>) {
-    let (mut elastic, mut viscous): (Option<(f32, String)>, Option<(f32, String)>) = (None, None);
+pub(crate) fn material_limits(bodies: &[Body], h: f32, spacing: f32, cfl: f32) -> (BodyLimit, BodyLimit) {
+    let (mut elastic, mut viscous): (BodyLimit, BodyLimit) = (None, None);
     for b in bodies {
         let rho = b.material.density;
         if b.state == MatterState::Deformable {

@@ -40,6 +40,8 @@ mod shape;
 #[cfg(test)]
 mod tests;
 
-pub use lattice::{estimate_count, sample, MAX_CANDIDATES};
+pub use lattice::{sample, MAX_CANDIDATES};
 pub use mesh_query::{mesh_report, MeshReport};
-pub use shape::{analytic_volume, inradius, Material, SampleError, Shape, TriMesh};
+pub use shape::{analytic_volume, SampleError, Shape, TriMesh};
+pub(crate) use lattice::estimate_count;
+pub(crate) use shape::Material;

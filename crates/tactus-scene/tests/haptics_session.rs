@@ -35,7 +35,7 @@ position = [0.05, 0.3, 0.0]
     let spec = DeviceSpec::parse("sim").unwrap();
     let mut session = setup::open(&model, &state, scene.haptics.as_ref(), &spec).unwrap();
     assert_eq!(session.gains().k_t, 1500.0);
-    let steps = (0.8 / model.dt as f64).round() as u64;
+    let steps = (0.8 / model.solver().dt as f64).round() as u64;
     for _ in 0..steps {
         session.step(&model, &mut state).unwrap_or_else(|e| panic!("{e}"));
     }

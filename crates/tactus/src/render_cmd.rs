@@ -46,7 +46,7 @@ pub fn parse_scale(s: &str) -> Result<f32, String> {
 
 /// Whether a body is a container wall (a static shell): cut away where it faces the camera.
 pub fn is_wall(desc: &SceneDesc, model: &Model, b: usize) -> bool {
-    model.bodies[b].state == MatterState::Static && desc.bodies.get(b).is_some_and(|d| d.fill.shell_thickness.is_some())
+    model.bodies()[b].state == MatterState::Static && desc.bodies.get(b).is_some_and(|d| d.fill.shell_thickness.is_some())
 }
 
 /// Preview frames are scaled down to at most this width (GIF and MP4 alike).
@@ -56,7 +56,7 @@ const PREVIEW_MAX_WIDTH: u32 = 480;
 pub fn body_table(model: &Model) -> BodyTable {
     BodyTable {
         bodies: model
-            .bodies
+            .bodies()
             .iter()
             .map(|b| BodyStyle {
                 color: b.color,
@@ -67,7 +67,7 @@ pub fn body_table(model: &Model) -> BodyTable {
                 },
             })
             .collect(),
-        particle_radius: model.spacing * 0.5,
+        particle_radius: model.solver().spacing * 0.5,
     }
 }
 
@@ -111,8 +111,8 @@ pub fn scene_camera(
         Some(spec) => Camera::parse(spec, (hi - lo).length() * 0.5),
         None => {
             let (mut focus, mut occluders) = (Vec::new(), Vec::new());
-            for (p, &b) in state.position.iter().zip(&model.particle_body) {
-                if model.bodies[b as usize].state == MatterState::Static {
+            for (p, &b) in state.position.iter().zip(model.particles().body) {
+                if model.bodies()[b as usize].state == MatterState::Static {
                     if !see_through(b as usize) {
                         occluders.push(*p);
                     }
@@ -120,7 +120,7 @@ pub fn scene_camera(
                     focus.push(*p);
                 }
             }
-            Ok(Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.spacing * 0.5))
+            Ok(Camera::framing_unoccluded(lo, hi, aspect, &focus, &occluders, model.solver().spacing * 0.5))
         }
     }
 }
@@ -205,11 +205,11 @@ impl FrameRecorder {
 
     /// Renders `state` as the next frame.
     pub fn capture(&mut self, model: &Model, state: &State) -> Result<(), String> {
-        let particles = RenderParticles { positions: &state.position, body: &model.particle_body };
+        let particles = RenderParticles { positions: &state.position, body: model.particles().body };
         let pixels = if self.renderer.settings.show_particles {
             self.renderer.render(&particles, &self.bodies, &self.camera)
         } else {
-            self.surfaces.update(&model.rest_position, &state.position, &state.rotation);
+            self.surfaces.update(model.particles().rest_position, &state.position, &state.rotation);
             let poses = rigid_poses(state);
             let surfaces = self.surfaces.instances(&poses);
             let frame = Frame { particles, surfaces: &surfaces, edges: self.surfaces.edges() };
@@ -424,10 +424,10 @@ fn render_scene_here(
         eprintln!("warning: {w}");
     }
     let (model, state) = scene.build().map_err(|e| e.to_string())?;
-    let steps = step_count(duration.unwrap_or(scene.desc.world.duration as f64), model.dt)?;
+    let steps = step_count(duration.unwrap_or(scene.desc.world.duration as f64), model.solver().dt)?;
     let mut recorder = FrameRecorder::new(&scene.desc, &model, &state, out, fps, size, camera, style)?;
     let adapter = recorder.renderer().info().adapter_name.clone();
-    let mut progress = Progress::new(steps, model.dt as f64, true);
+    let mut progress = Progress::new(steps, model.solver().dt as f64, true);
     let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::until(steps));
     let mut outcome = driver.start(&mut [&mut recorder]).map_err(DriverError::Output);
     if outcome.is_ok() {

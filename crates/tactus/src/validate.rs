@@ -135,9 +135,9 @@ impl SphereDrop {
         let desc = self.scene(medium);
         let (model, state) = build(&desc).map_err(|e| format!("sphere-drop ({}): {e}", medium.name()))?;
         let sphere = model.body_index("sphere").expect("scene has a sphere");
-        let k = model.bodies[sphere].rigid.expect("sphere is rigid");
-        let sphere_mass = model.rigids[k].mass;
-        let steps = step_count(desc.world.duration as f64, model.dt)?;
+        let k = model.bodies()[sphere].rigid.expect("sphere is rigid");
+        let sphere_mass = model.rigids()[k].mass;
+        let steps = step_count(desc.world.duration as f64, model.solver().dt)?;
         let mut samples = Vec::with_capacity(steps as usize + 1);
         let settle_from = desc.world.duration as f64 - self.settle_window;
         let (mut fraction_sum, mut surface_sum, mut n_settled) = (0.0, 0.0, 0usize);
@@ -149,7 +149,7 @@ impl SphereDrop {
                 let (model, state) = (tick.model(), tick.state());
                 let surface = self.free_surface(model, state);
                 // Submerged fraction of the sphere's particles (each stands for s³ of its volume).
-                let range = model.bodies[sphere].particles.clone();
+                let range = model.bodies()[sphere].particles.clone();
                 let below = state.position[range.clone()].iter().filter(|p| (p.y as f64) < surface).count();
                 fraction_sum += below as f64 / range.len() as f64;
                 surface_sum += surface;
@@ -180,8 +180,8 @@ impl SphereDrop {
     fn free_surface(&self, model: &Model, state: &State) -> f64 {
         let s3 = (self.spacing as f64).powi(3);
         let area = (self.block_size.x * self.block_size.z) as f64;
-        let fluid = model.bodies[model.body_index("medium").expect("medium")].particles.len() as f64 * s3;
-        let sphere = model.bodies[model.body_index("sphere").expect("sphere")].particles.clone();
+        let fluid = model.bodies()[model.body_index("medium").expect("medium")].particles.len() as f64 * s3;
+        let sphere = model.bodies()[model.body_index("sphere").expect("sphere")].particles.clone();
         let below = |h: f64| state.position[sphere.clone()].iter().filter(|p| (p.y as f64) < h).count() as f64 * s3;
         let (mut lo, mut hi) = (0.0f64, 2.0f64);
         for _ in 0..40 {

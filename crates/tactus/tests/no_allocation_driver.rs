@@ -23,7 +23,7 @@ fn a_driver_step_with_haptics_and_an_observer_does_not_allocate() {
         // What an observer of the proxy reads every step (the host state, no particle arrays): its
         // largest drop below the start.
         let probe = driver.model().body_index("probe").unwrap();
-        let k = driver.model().bodies[probe].rigid.unwrap();
+        let k = driver.model().bodies()[probe].rigid.unwrap();
         let y0 = driver.state().rigids[k].position.y;
         let mut drop = 0.0f64;
         let mut observer = from_fn(|tick| {

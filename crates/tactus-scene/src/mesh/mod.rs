@@ -137,7 +137,7 @@ fn coordinate(tok: &str, scale: f32) -> Result<f32, String> {
 mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use tactus_core::sampling::{analytic_volume, sample};
+    use tactus_core::geometry::{analytic_volume, sample};
     use tactus_core::{FillDesc, Shape};
 
     /// A temporary directory removed on drop.

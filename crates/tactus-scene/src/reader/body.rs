@@ -185,6 +185,8 @@ impl Cx<'_> {
             angular_velocity,
             material,
             color: color.map(|c: Vec3| c.to_array()).unwrap_or_else(|| default_color(state)),
+            // Set from `[output] probes` once the bodies are read.
+            probe: false,
         })
     }
 
@@ -275,7 +277,7 @@ impl Cx<'_> {
     /// Refuses a mesh whose winding number says it encloses nothing; warns about an open, inside-out
     /// or inconsistently oriented one, with the winding number statistics.
     fn check_mesh(&mut self, mesh: &tactus_core::TriMesh, path: &Path, fv: &Val<'_>, field: &str) -> Option<()> {
-        let r = tactus_core::sampling::mesh_report(mesh);
+        let r = tactus_core::geometry::mesh_report(mesh);
         let mut defects = Vec::new();
         if r.boundary_edges > 0 {
             defects.push(format!("it is open ({} edges belong to a single triangle)", r.boundary_edges));
@@ -368,7 +370,7 @@ impl Cx<'_> {
                 None => good = false,
             }
         }
-        // Tearing (deformable only; the stress only with a strain): see tactus_core::elastic::tear.
+        // Tearing (deformable only; the stress only with a strain): see the tearing of tactus-core (solver/elastic.rs).
         for key in ["tear_strain", "tear_stress"] {
             let Some(v) = self.get(&t, key) else { continue };
             if let Some(s) = state.filter(|s| *s != MatterState::Deformable) {

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use tactus_core::{Model, State};
+use tactus_core::{MatterState, Model, State};
 
 use super::observer::{Observer, Tick};
 use super::schedule::{Schedule, Spacing};
@@ -17,8 +17,8 @@ pub fn write_frame(model: &Model, state: &State, path: &Path) -> std::io::Result
         velocity: &state.velocity,
         density: &state.density,
         pressure: &state.pressure,
-        body: &model.particle_body,
-        state: &model.particle_state,
+        body: model.particles().body,
+        state: MatterState::codes(model.particles().state),
         id: &state.particle_id,
     };
     write_vtu(path, &frame)

@@ -284,7 +284,7 @@ mod tests {
         assert_eq!(driver.state().position, state.position);
         assert_eq!(driver.state().velocity, state.velocity);
         // The drop falls: 20 steps moved it.
-        assert!(driver.state().position[0].y < model.rest_position[0].y);
+        assert!(driver.state().position[0].y < model.particles().rest_position[0].y);
     }
 
     /// Observers see t = 0 once (not stepped), then every step; the end step stops the loop, and a
@@ -292,7 +292,7 @@ mod tests {
     #[test]
     fn observers_see_the_start_and_every_step_until_the_end() {
         let (model, state) = drop_of_water();
-        let dt = model.dt as f64;
+        let dt = model.solver().dt as f64;
         let mut driver = Driver::new(make_backend(model.clone(), state.clone(), BackendChoice::Cpu).unwrap(), DriverOptions::until(5));
         let mut seen = Vec::new();
         let mut record = from_fn(|tick| {

@@ -47,7 +47,7 @@ impl<'a> Tick<'a> {
 
     /// The simulated time step, s.
     pub fn dt(&self) -> f64 {
-        self.backend.model().dt as f64
+        self.backend.model().solver().dt as f64
     }
 }
 

@@ -24,7 +24,7 @@ impl ProbeCsv {
     /// Creates `path` with the header; `probes`: body indices of `model`.
     pub fn create(path: &Path, model: &tactus_core::Model, probes: Vec<usize>) -> Result<Self, String> {
         let csv = CsvWriter::create(path, &FORCES_HEADER).map_err(|e| io_err(path, e))?;
-        let needs_particles = probes.iter().any(|&b| model.bodies[b].rigid.is_none());
+        let needs_particles = probes.iter().any(|&b| model.bodies()[b].rigid.is_none());
         Ok(ProbeCsv { probes, needs_particles, csv, path: path.to_path_buf() })
     }
 
@@ -43,7 +43,7 @@ impl Observer for ProbeCsv {
         for &b in &self.probes {
             let (f, t, p) = (state.body_force[b], state.body_torque[b], body_position(model, state, b));
             self.csv
-                .row_with_label(&model.bodies[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
+                .row_with_label(&model.bodies()[b].name, &[state.time, f.x, f.y, f.z, t.x, t.y, t.z, p.x, p.y, p.z])
                 .map_err(|e| io_err(&self.path, e))?;
         }
         Ok(())

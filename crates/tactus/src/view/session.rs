@@ -270,7 +270,7 @@ impl Observer for StepRecord {
         let (ticks, d) = h.device_ticks();
         let b = h.proxy_body();
         self.haptic_ticks = ticks;
-        let k = tick.model().bodies[b].rigid.expect("the proxy is rigid");
+        let k = tick.model().bodies()[b].rigid.expect("the proxy is rigid");
         let rs = &tick.state().rigids[k];
         self.proxy_view = Some(ProxyView {
             body: b,
@@ -421,7 +421,7 @@ impl Sim {
                         self.refused = self.driver.backend_mut().model_mut().set_viscosity(body, viscosity).err();
                     }
                     Command::SetYoungModulus { body, young_modulus } => {
-                        let nu = self.driver.model().bodies.get(body).map_or(0.3, |b| b.material.poisson_ratio);
+                        let nu = self.driver.model().bodies().get(body).map_or(0.3, |b| b.material.poisson_ratio);
                         self.refused = self.driver.backend_mut().model_mut().set_elasticity(body, young_modulus, nu).err();
                     }
                 }
@@ -526,7 +526,7 @@ impl Sim {
     fn materials(&self) -> Vec<BodyMaterial> {
         let model = self.driver.model();
         model
-            .bodies
+            .bodies()
             .iter()
             .enumerate()
             .map(|(i, b)| BodyMaterial {
@@ -568,7 +568,7 @@ impl Sim {
         s.rigid_poses.extend(state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())));
         s.time = state.time;
         s.step = state.step;
-        s.dt = model.dt as f64;
+        s.dt = model.solver().dt as f64;
         s.paused = self.paused;
         s.steps_per_second = self.steps_per_second;
         s.real_time_factor = self.real_time_factor;
@@ -577,7 +577,7 @@ impl Sim {
         s.device = self.driver.haptics().map(|h| h.device_name().to_string());
         s.haptic_scheduling = self.driver.haptics().and_then(|h| Some(format!("{}; {} missed", h.scheduling()?.short(), h.deadline_misses())));
         s.proxy = self.record.proxy_view.or_else(|| self.initial_proxy_view());
-        if force || s.materials.len() != model.bodies.len() || s.materials.iter().zip(&model.bodies).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
+        if force || s.materials.len() != model.bodies().len() || s.materials.iter().zip(model.bodies()).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
             s.materials = self.materials();
         }
         s.counts = model.particles_per_state();
@@ -591,7 +591,7 @@ impl Sim {
     fn initial_proxy_view(&self) -> Option<ProxyView> {
         let h = self.driver.haptics()?;
         let b = h.proxy_body();
-        let rs = &self.driver.state().rigids[self.driver.model().bodies[b].rigid?];
+        let rs = &self.driver.state().rigids[self.driver.model().bodies()[b].rigid?];
         let pose = Pose { position: rs.position, orientation: rs.orientation };
         Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
     }

@@ -1,0 +1,142 @@
+//! Which forces act between two particles, and the per-particle force gather of stage 3.
+//!
+//! Same body: fluid → pressure + viscosity (eq. 2-3); deformable → elasticity and viscous damping over the
+//! reference bonds (`elastic.rs`); rigid or static → nothing. Only fluid same-body pairs are in the
+//! neighbour lists.
+//! Different bodies → the interaction force of eq. 7: pressure (already clamped at zero, so bodies never
+//! stick) + viscosity with the mean of the two bodies' viscosities. Pairs of two static particles are
+//! skipped. Every pair term is exactly antisymmetric, so Newton's third law holds pair by pair.
+//!
+//! Between two solid bodies (deformable, rigid, static) with friction, a Coulomb friction term is added
+//! (beyond the paper; `friction.rs`). Fluid pairs never have it.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::desc::MatterState;
+use crate::solver::elastic::elastic_force;
+use crate::solver::fluid::{pack_pair_terms, pair_force_sum};
+use crate::model::{Model, PAIR_BLOCK};
+use crate::state::State;
+
+const STATIC: MatterState = MatterState::Static;
+const DEFORMABLE: MatterState = MatterState::Deformable;
+const FLUID: MatterState = MatterState::Fluid;
+
+/// The force on particle i (stage 3) from its upper neighbours; the shared ones (in i's block) also get
+/// the opposite pair force, added to `out[j − start]`.
+#[inline(always)]
+fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec3]) -> Vec3 {
+    let (body, kind, visc) = (&model.particle_body, &model.particle_state, &model.viscosity);
+    let (k, terms) = (&model.solver.kernel, &state.pair_terms);
+    let (bi, si) = (body[i], kind[i]);
+    if si == STATIC && !model.static_force[bi as usize] {
+        // Static particles share no pair with their block.
+        return Vec3::ZERO;
+    }
+    // Only fluid particles have neighbours of their own body in the lists (pair groups): the pair is then
+    // internal pressure + viscosity; every other listed pair is an interaction (eq. 7).
+    let mui = visc[i];
+    let (nb, shared) = state.grid.upper_neighbors(i);
+    // Pairs shared with the block (same body), then the others.
+    let mut f = pair_force_sum(k, terms, i, &nb[..shared], |_| mui, true, start, out);
+    let mu = |j: usize| if body[j] == bi { mui } else { 0.5 * (mui + visc[j]) };
+    f += pair_force_sum(k, terms, i, &nb[shared..], mu, false, start, out);
+    if si == DEFORMABLE {
+        f += elastic_force(model, state, i);
+    }
+    if model.friction_active && si != FLUID {
+        f += crate::solver::friction::friction_force(model, state, i);
+    }
+    f
+}
+
+/// Stage 3: internal and interaction forces on every particle (N). Static particles get the force too
+/// (a probe on the ground reads it); they just never move.
+///
+/// One task per pair block range, as the density pass: a pair inside a block is evaluated once and
+/// applied to both particles with opposite signs.
+pub fn compute_forces(model: &Model, state: &mut State) {
+    pack_pair_terms(state);
+    if model.friction_active {
+        crate::solver::friction::prepare_friction(model, state);
+    }
+    let mut force = std::mem::take(&mut state.force);
+    let st = &*state;
+    force.par_chunks_mut(PAIR_BLOCK).enumerate().for_each(|(c, out)| {
+        let start = c * PAIR_BLOCK;
+        if model.pair_block[start..start + out.len()].iter().enumerate().all(|(m, b)| b.0 as usize == start + m) {
+            // Particles that are blocks of their own (no fluid) share nothing: these go in parallel too
+            // (a deformable particle's elastic force is costly).
+            out.par_iter_mut().enumerate().with_min_len(128).for_each(|(m, o)| *o = force_on(model, st, start + m, start, &mut []));
+        } else {
+            out.fill(Vec3::ZERO);
+            for m in 0..out.len() {
+                let f = force_on(model, st, start + m, start, out);
+                out[m] += f;
+            }
+        }
+    });
+    state.force = force;
+}
+
+#[cfg(test)]
+mod block_tests {
+    use crate::solver::fluid::tests::scalar_pair_force;
+    use crate::*;
+
+    /// The blocked passes (each pair inside a block once, applied to both) against the plain per-particle
+    /// sums over the full lists, on a sloshing fluid of several blocks in a tank.
+    #[test]
+    fn blocked_passes_match_full_list_sums() {
+        let s = 0.02;
+        let water = BodyDesc::new(
+            "water",
+            MatterState::Fluid,
+            Shape::Box { half_extents: glam::Vec3::new(0.2, 0.1, 0.15) },
+            glam::Vec3::new(0.0, 0.1, 0.0),
+            MaterialDesc { viscosity: 0.5, ..MaterialDesc::default() },
+        );
+        let tank = BodyDesc::open_tank(s, glam::Vec3::new(0.4, 0.3, 0.3), 2);
+        let world = WorldDesc { spacing: s, domain_min: glam::Vec3::splat(-2.0), domain_max: glam::Vec3::splat(2.0), ..Default::default() };
+        let (model, mut state) = build(&SceneDesc { world, bodies: vec![tank, water] }).unwrap();
+        assert!(model.bodies[1].particles.len() > 2 * crate::model::PAIR_BLOCK);
+        // Give the fluid some motion, then step.
+        for v in &mut state.velocity[model.bodies[1].particles.clone()] {
+            *v = glam::Vec3::new(0.3, 0.0, -0.1);
+        }
+        for _ in 0..30 {
+            step(&model, &mut state, &Inputs::default()).unwrap();
+        }
+        let (k, grid, pos) = (&model.solver.kernel, state.neighbors(), &state.position);
+        let (body, kind) = (&model.particle_body, &model.particle_state);
+        for i in 0..state.particle_count() {
+            // Density over the full list.
+            let mut delta = if kind[i] == MatterState::Fluid { k.w(0.0) } else { model.own_number_density[i] };
+            for &j in grid.neighbors(i) {
+                let j = j as usize;
+                let fixed = kind[i] == MatterState::Static;
+                if kind[i] == MatterState::Fluid || body[j] != body[i] && !(fixed && kind[j] == MatterState::Static) {
+                    delta += k.w((pos[i] - pos[j]).length());
+                }
+            }
+            let got = state.number_density[i];
+            assert!((got - delta).abs() <= 1e-5 * delta, "density of {i}: {got} vs {delta}");
+            // Forces over the full list.
+            if kind[i] == MatterState::Static {
+                assert_eq!(state.force[i], glam::Vec3::ZERO);
+                continue;
+            }
+            let (ti, mut f, mut scale) = (state.pair_terms[i], glam::Vec3::ZERO, 0.0f32);
+            for &j in grid.neighbors(i) {
+                let (j, tj) = (j as usize, state.pair_terms[j as usize]);
+                let mu = if body[j] == body[i] { model.viscosity[i] } else { 0.5 * (model.viscosity[i] + model.viscosity[j]) };
+                let fij = scalar_pair_force(k, &ti, &tj, mu);
+                f += fij;
+                scale += fij.length();
+            }
+            let got = state.force[i];
+            assert!((got - f).length() <= 1e-5 * scale.max(1e-12), "force on {i}: {got} vs {f}");
+        }
+    }
+}

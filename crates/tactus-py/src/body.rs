@@ -46,7 +46,7 @@ impl Body {
     /// Mass, kg.
     #[getter]
     fn mass(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |e, b| Ok(e.model.body_mass(b)))
+        self.with(py, |e, b| Ok(e.model.bodies()[b].particles.clone().map(|i| e.model.particles().mass[i] as f64).sum()))
     }
 
     /// Centre of mass (rigid) or centroid of the particles, m, world frame: as `forces.csv`'s `pos_*`.

@@ -1,0 +1,539 @@
+//! [`GpuBackend`]: the whole step on the device, behind `tactus_core::Backend`.
+//!
+//! Per step, one submission of seven compute passes (kick-drift, neighbours, elastic, density, forces,
+//! sums, kick-check) and one small read-back (the body-sum partials and the divergence flag). Rigid bodies
+//! integrate on the host in f64 (a few bodies: simpler, and the haptic coupling reads them there).
+
+use glam::DVec3;
+use tactus_core::step::{check_divergence, Inputs, Stage, StepError};
+use tactus_core::{Backend, Model, State};
+
+use crate::gpu::{groups, Gpu, GpuOptions};
+use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
+use crate::upload::{self, Constants};
+use crate::GpuError;
+
+const SPH_WGSL: &str = include_str!("shaders/sph.wgsl");
+const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
+const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
+
+/// The passes of a step, for the timestamps (ms per stage).
+pub const PASSES: [&str; 7] = ["kick_drift", "neighbors", "elastic", "density", "forces", "sums", "integrate"];
+
+struct Pipelines {
+    grid: GridPipelines,
+    density: wgpu::ComputePipeline,
+    forces: wgpu::ComputePipeline,
+    count_neighbors: wgpu::ComputePipeline,
+    stress: wgpu::ComputePipeline,
+    elastic_force: wgpu::ComputePipeline,
+    kick_drift: wgpu::ComputePipeline,
+    kick_check: wgpu::ComputePipeline,
+    body_sums: wgpu::ComputePipeline,
+}
+
+struct Buffers {
+    pos: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    force: wgpu::Buffer,
+    fluid: wgpu::Buffer,
+    rot: wgpu::Buffer,
+    poses: wgpu::Buffer,
+    centres: wgpu::Buffer,
+    flag: wgpu::Buffer,
+    partials: wgpu::Buffer,
+    neighbor_count: wgpu::Buffer,
+    sort: SortBuffers,
+    /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
+    step_staging: wgpu::Buffer,
+    sync_staging: wgpu::Buffer,
+}
+
+struct Binds {
+    hash: wgpu::BindGroup,
+    sort: SortBinds,
+    gather: wgpu::BindGroup,
+    density: wgpu::BindGroup,
+    forces: wgpu::BindGroup,
+    count_neighbors: wgpu::BindGroup,
+    stress: wgpu::BindGroup,
+    elastic_force: wgpu::BindGroup,
+    kick_drift: wgpu::BindGroup,
+    kick_check: wgpu::BindGroup,
+    body_sums: wgpu::BindGroup,
+}
+
+struct Timestamps {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    period_ns: f32,
+    last_ms: Vec<(&'static str, f64)>,
+}
+
+/// The step of tactus on a GPU through wgpu. Built from the CPU build's model and state.
+pub struct GpuBackend {
+    model: Model,
+    state: State,
+    gpu: Gpu,
+    c: Constants,
+    pipes: Pipelines,
+    bufs: Buffers,
+    binds: Binds,
+    timestamps: Option<Timestamps>,
+    /// Rigid poses for the device, and the reference centres of the body sums (f64 on the host).
+    poses: Vec<[[f32; 4]; 4]>,
+    refs: Vec<DVec3>,
+    centroids: Vec<DVec3>,
+    partials: Vec<[f32; 4]>,
+    forces_ready: bool,
+    /// The host particle arrays are older than the device's.
+    host_stale: bool,
+    /// The host state was edited: upload it before the next step.
+    upload_pending: bool,
+}
+
+/// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
+/// of this kind of scene (same bytes per particle) that fits.
+pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits) -> Result<(), GpuError> {
+    let n = c.n.max(1) as u64;
+    let fixed = |limit: &'static str, value: u64, needed: u64| {
+        if value < needed {
+            Err(GpuError::Limit { limit, value, needed, largest_particles: 0 })
+        } else {
+            Ok(())
+        }
+    };
+    fixed("max_storage_buffers_per_shader_stage", limits.max_storage_buffers_per_shader_stage as u64, 8)?;
+    fixed("max_compute_invocations_per_workgroup", limits.max_compute_invocations_per_workgroup as u64, 256)?;
+    fixed("max_compute_workgroup_size_x", limits.max_compute_workgroup_size_x as u64, 256)?;
+    fixed("max_compute_workgroup_storage_size", limits.max_compute_workgroup_storage_size as u64, 3 * 256 * 16)?;
+    // The largest buffers, with their bytes per particle in this scene.
+    let buffers = [
+        ("stress", 48 * n),
+        ("bonds", 16 * c.bonds.len() as u64),
+        ("per-particle vec4", 16 * n),
+        ("hash table", 4 * (upload::table_size(c.n) as u64 + 1)),
+    ];
+    let (name, max) = if limits.max_storage_buffer_binding_size as u64 <= limits.max_buffer_size {
+        ("max_storage_buffer_binding_size", limits.max_storage_buffer_binding_size as u64)
+    } else {
+        ("max_buffer_size", limits.max_buffer_size)
+    };
+    let needed = buffers.iter().map(|b| b.1).max().unwrap();
+    if needed > max {
+        // Bytes per particle of each buffer (the hash table is at most 8 per particle).
+        let largest = buffers.iter().map(|&(_, bytes)| (max as f64 * n as f64 / bytes as f64) as u64).min().unwrap();
+        let largest = largest.min(max / 8);
+        return Err(GpuError::Limit { limit: name, value: max, needed, largest_particles: largest });
+    }
+    let max_x = limits.max_compute_workgroups_per_dimension as u64;
+    if c.chunks.len() as u64 > max_x {
+        return Err(GpuError::Limit {
+            limit: "max_compute_workgroups_per_dimension",
+            value: max_x,
+            needed: c.chunks.len() as u64,
+            largest_particles: max_x * upload::CHUNK as u64 / 2,
+        });
+    }
+    Ok(())
+}
+
+impl GpuBackend {
+    /// On the first adapter, with its own limits.
+    pub fn new(model: Model, state: State) -> Result<Self, GpuError> {
+        Self::with_options(model, state, &GpuOptions::default())
+    }
+
+    pub fn with_options(model: Model, state: State, options: &GpuOptions) -> Result<Self, GpuError> {
+        upload::check_supported(&model, &state)?;
+        let c = upload::constants(&model);
+        let gpu = Gpu::new(options)?;
+        check_limits(&c, &gpu.limits)?;
+        let pipes = Pipelines::new(&gpu);
+        let n = c.n as u64;
+        let (pos, vel, rot, force) = upload::particles(&state);
+        let params = gpu.uniform("params", &c.params);
+        let info = gpu.storage("info", &c.info);
+        let mat = gpu.storage("mat", &c.mat);
+        let roff = gpu.storage("rigid_offset", &c.rigid_offset);
+        let einfo = gpu.storage("einfo", &c.einfo);
+        let bonds = gpu.storage("bonds", &c.bonds);
+        let lame = gpu.storage("lame", &c.lame);
+        let chunks = gpu.storage("chunks", &c.chunks);
+        let stress = gpu.storage_zeroed("stress", 48 * n);
+        let sorted_xp = gpu.storage_zeroed("sorted_xp", 16 * n);
+        let sorted_gb = gpu.storage_zeroed("sorted_gb", 16 * n);
+        let sorted_pv = gpu.storage_zeroed("sorted_pv", 8 * n);
+        let sorted_vv = gpu.storage_zeroed("sorted_vv", 16 * n);
+        let chunk_bytes = 48 * c.chunks.len() as u64;
+        let bufs = Buffers {
+            pos: gpu.storage("pos", &pos),
+            vel: gpu.storage("vel", &vel),
+            force: gpu.storage("force", &force),
+            fluid: gpu.storage_zeroed("fluid", 16 * n),
+            rot: gpu.storage("rot", &rot),
+            poses: gpu.storage_zeroed("poses", 64 * c.rigid_count as u64),
+            centres: gpu.storage_zeroed("centres", 16 * c.bodies.len() as u64),
+            flag: gpu.storage_zeroed("flag", 4),
+            partials: gpu.storage_zeroed("partials", chunk_bytes),
+            neighbor_count: gpu.storage_zeroed("neighbor_count", 4 * n),
+            sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
+            step_staging: gpu.staging(chunk_bytes + 16),
+            sync_staging: gpu.staging(5 * 16 * n),
+        };
+        let b = &bufs;
+        let p = &pipes;
+        let s = &b.sort;
+        let binds = Binds {
+            hash: gpu.bind(&p.grid.hash, &[(0, &params), (1, &b.pos), (2, &s.keys), (3, &s.counts)]),
+            sort: SortBinds::new(&gpu, &p.grid, &params, s),
+            gather: gpu.bind(&p.grid.gather, &[(0, &params), (7, &s.sorted_index), (1, &b.pos), (8, &info), (9, &sorted_xp), (10, &sorted_gb)]),
+            density: gpu.bind(
+                &p.density,
+                &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &mat), (5, &b.vel), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv)],
+            ),
+            forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force)]),
+            count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count)]),
+            stress: gpu.bind(&p.stress, &[(0, &params), (1, &info), (2, &b.pos), (3, &b.rot), (4, &stress), (5, &bonds), (6, &einfo), (7, &lame)]),
+            elastic_force: gpu.bind(
+                &p.elastic_force,
+                &[(0, &params), (1, &info), (2, &b.pos), (4, &stress), (5, &bonds), (6, &einfo), (8, &b.vel), (9, &mat), (10, &b.force)],
+            ),
+            kick_drift: gpu.bind(&p.kick_drift, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (6, &roff), (7, &b.poses)]),
+            kick_check: gpu.bind(&p.kick_check, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (8, &b.flag)]),
+            body_sums: gpu.bind(&p.body_sums, &[(0, &params), (3, &b.pos), (5, &b.force), (9, &chunks), (10, &b.centres), (11, &b.partials)]),
+        };
+        let timestamps = gpu.timestamps.then(|| {
+            let count = 2 * PASSES.len() as u32;
+            Timestamps {
+                set: gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("stages"), ty: wgpu::QueryType::Timestamp, count }),
+                resolve: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("timestamps"),
+                    size: 8 * count as u64,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                staging: gpu.staging(8 * count as u64),
+                period_ns: gpu.queue.get_timestamp_period(),
+                last_ms: Vec::new(),
+            }
+        });
+        let refs = upload::centroids(&c, &state);
+        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 1];
+        Ok(GpuBackend {
+            poses: vec![[[0.0; 4]; 4]; c.rigid_count],
+            centroids: refs.clone(),
+            refs,
+            partials,
+            model,
+            state,
+            gpu,
+            c,
+            pipes,
+            bufs,
+            binds,
+            timestamps,
+            forces_ready: false,
+            host_stale: false,
+            upload_pending: false,
+        })
+    }
+
+    /// The adapter's name and backend.
+    pub fn adapter(&self) -> &str {
+        &self.gpu.adapter_name
+    }
+
+    /// The adapter's limits as used.
+    pub fn limits(&self) -> &wgpu::Limits {
+        &self.gpu.limits
+    }
+
+    /// Milliseconds of each pass of the last step, from GPU timestamps (None without them).
+    pub fn stage_ms(&self) -> Option<&[(&'static str, f64)]> {
+        self.timestamps.as_ref().map(|t| &t.last_ms[..])
+    }
+
+    /// Neighbours within h that some pass uses, per particle (index order), at the device's current
+    /// positions (for the tests against the CPU's lists).
+    pub fn neighbor_counts(&mut self) -> Result<Vec<u32>, GpuError> {
+        self.upload_if_pending();
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        self.encode_grid(&mut enc);
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            let (x, y) = groups(self.c.n as u32, self.max_x());
+            pass.set_pipeline(&self.pipes.count_neighbors);
+            pass.set_bind_group(0, &self.binds.count_neighbors, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let mut out = vec![0u32; self.c.n];
+        self.gpu.read_buffer(&self.bufs.neighbor_count, &mut out)?;
+        Ok(out)
+    }
+
+    fn max_x(&self) -> u32 {
+        self.gpu.limits.max_compute_workgroups_per_dimension
+    }
+
+    fn upload_if_pending(&mut self) {
+        if !self.upload_pending {
+            return;
+        }
+        let (pos, vel, rot, force) = upload::particles(&self.state);
+        let q = &self.gpu.queue;
+        q.write_buffer(&self.bufs.pos, 0, bytemuck::cast_slice(&pos));
+        q.write_buffer(&self.bufs.vel, 0, bytemuck::cast_slice(&vel));
+        q.write_buffer(&self.bufs.rot, 0, bytemuck::cast_slice(&rot));
+        q.write_buffer(&self.bufs.force, 0, bytemuck::cast_slice(&force));
+        self.centroids = upload::centroids(&self.c, &self.state);
+        self.upload_pending = false;
+        self.forces_ready = false;
+    }
+
+    fn pass<'e>(&self, enc: &'e mut wgpu::CommandEncoder, k: usize) -> wgpu::ComputePass<'e> {
+        let timestamp_writes = self.timestamps.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+            query_set: &t.set,
+            beginning_of_pass_write_index: Some(2 * k as u32),
+            end_of_pass_write_index: Some(2 * k as u32 + 1),
+        });
+        enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(PASSES[k]), timestamp_writes })
+    }
+
+    fn dispatch(&self, pass: &mut wgpu::ComputePass, pipeline: &wgpu::ComputePipeline, bind: &wgpu::BindGroup, threads: u32) {
+        let (x, y) = groups(threads, self.max_x());
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, bind, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// The grid at the current positions: keys and counts, prefix sum, scatter, in-bucket order, gather.
+    fn encode_grid(&self, enc: &mut wgpu::CommandEncoder) {
+        let n = self.c.n as u32;
+        enc.clear_buffer(&self.bufs.sort.counts, 0, None);
+        enc.clear_buffer(&self.bufs.sort.cursor, 0, None);
+        let mut pass = self.pass(enc, 1);
+        self.dispatch(&mut pass, &self.pipes.grid.hash, &self.binds.hash, n);
+        encode_sort(&mut pass, &self.pipes.grid, &self.binds.sort, n, self.c.params.table, self.max_x());
+        self.dispatch(&mut pass, &self.pipes.grid.gather, &self.binds.gather, n);
+    }
+
+    /// Stages 1-3 and the body sums at the current positions (passes 1-5).
+    fn encode_forces(&self, enc: &mut wgpu::CommandEncoder) {
+        let n = self.c.n as u32;
+        self.encode_grid(enc);
+        {
+            let mut pass = self.pass(enc, 2);
+            self.dispatch(&mut pass, &self.pipes.stress, &self.binds.stress, n);
+        }
+        {
+            let mut pass = self.pass(enc, 3);
+            self.dispatch(&mut pass, &self.pipes.density, &self.binds.density, n);
+        }
+        {
+            let mut pass = self.pass(enc, 4);
+            self.dispatch(&mut pass, &self.pipes.forces, &self.binds.forces, n);
+            self.dispatch(&mut pass, &self.pipes.elastic_force, &self.binds.elastic_force, n);
+        }
+        {
+            let mut pass = self.pass(enc, 5);
+            if !self.c.chunks.is_empty() {
+                pass.set_pipeline(&self.pipes.body_sums);
+                pass.set_bind_group(0, &self.binds.body_sums, &[]);
+                pass.dispatch_workgroups(self.c.chunks.len() as u32, 1, 1);
+            }
+        }
+    }
+
+    /// The reference centres of the body sums: a rigid body's centre of mass, another body's last
+    /// centroid.
+    fn write_refs(&mut self) {
+        let mut refs = vec![[0f32; 4]; self.c.bodies.len()];
+        for (b, body) in self.c.bodies.iter().enumerate() {
+            let r = match body.rigid {
+                Some(k) => upload::rigid_centre(&self.state, k),
+                None => self.centroids[b],
+            };
+            // The device subtracts the f32 centre; the host finishes about the exact one.
+            let r32 = r.as_vec3();
+            self.refs[b] = r32.as_dvec3();
+            refs[b] = [r32.x, r32.y, r32.z, 0.0];
+        }
+        self.gpu.queue.write_buffer(&self.bufs.centres, 0, bytemuck::cast_slice(&refs));
+    }
+
+    /// Submit `enc` with the read-back of the partials and the flag, wait, and finish the body sums.
+    /// Returns the flag (u32::MAX: no particle flagged).
+    fn submit_and_sum(&mut self, mut enc: wgpu::CommandEncoder) -> Result<u32, GpuError> {
+        let chunk_bytes = 48 * self.c.chunks.len() as u64;
+        if chunk_bytes > 0 {
+            enc.copy_buffer_to_buffer(&self.bufs.partials, 0, &self.bufs.step_staging, 0, chunk_bytes);
+        }
+        enc.copy_buffer_to_buffer(&self.bufs.flag, 0, &self.bufs.step_staging, chunk_bytes, 16);
+        if let Some(t) = &self.timestamps {
+            let count = 2 * PASSES.len() as u32;
+            enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
+            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.staging, 0, 8 * count as u64);
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let mut partials = std::mem::take(&mut self.partials);
+        let r = self.gpu.read_staging(&self.bufs.step_staging, &mut partials);
+        self.partials = partials;
+        r?;
+        if let Some(t) = &mut self.timestamps {
+            let mut ticks = [0u64; 2 * PASSES.len()];
+            self.gpu.read_staging(&t.staging, &mut ticks)?;
+            t.last_ms = PASSES
+                .iter()
+                .enumerate()
+                .map(|(k, name)| (*name, ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * t.period_ns as f64 * 1e-6))
+                .collect();
+        }
+        let flag = self.partials[3 * self.c.chunks.len()][0].to_bits();
+        upload::finish_body_sums(&self.c, &mut self.state, &self.partials[..3 * self.c.chunks.len()], &self.refs, &mut self.centroids);
+        Ok(flag)
+    }
+
+    /// Forces at the current positions (the CPU step does this before its first step).
+    fn evaluate_forces(&mut self) -> Result<(), GpuError> {
+        self.write_refs();
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        {
+            // No kick or drift: pass 0 is empty (keeps the timestamps' indices).
+            let _ = self.pass(&mut enc, 0);
+        }
+        self.encode_forces(&mut enc);
+        {
+            let _ = self.pass(&mut enc, 6);
+        }
+        self.submit_and_sum(enc)?;
+        self.forces_ready = true;
+        self.host_stale = true;
+        Ok(())
+    }
+
+    fn try_step(&mut self, inputs: &Inputs) -> Result<Result<(), StepError>, GpuError> {
+        if let Err(e) = upload::check_inputs(&self.model, inputs) {
+            return Ok(Err(e));
+        }
+        self.upload_if_pending();
+        if !self.forces_ready {
+            self.evaluate_forces()?;
+        }
+        let half_dt = 0.5 * self.model.dt;
+        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
+        upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
+        if !self.poses.is_empty() {
+            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
+        }
+        self.write_refs();
+        self.gpu.queue.write_buffer(&self.bufs.flag, 0, bytemuck::bytes_of(&u32::MAX));
+        let n = self.c.n as u32;
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = self.pass(&mut enc, 0);
+            self.dispatch(&mut pass, &self.pipes.kick_drift, &self.binds.kick_drift, n);
+        }
+        self.encode_forces(&mut enc);
+        {
+            let mut pass = self.pass(&mut enc, 6);
+            self.dispatch(&mut pass, &self.pipes.kick_check, &self.binds.kick_check, n);
+        }
+        let flag = self.submit_and_sum(enc)?;
+        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
+        upload::advance_clock(&self.model, &mut self.state);
+        self.host_stale = true;
+        if flag != u32::MAX || upload::rigid_suspect(&self.model, &self.c, &self.state) {
+            // The CPU's check on the read-back state: the same error, body, step and particle.
+            self.try_sync()?;
+            return Ok(check_divergence(&self.model, &self.state));
+        }
+        Ok(Ok(()))
+    }
+
+    fn try_sync(&mut self) -> Result<(), GpuError> {
+        if !self.host_stale {
+            return Ok(());
+        }
+        let n = self.c.n;
+        let bytes = 16 * n as u64;
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        for (k, b) in [&self.bufs.pos, &self.bufs.vel, &self.bufs.force, &self.bufs.fluid, &self.bufs.rot].into_iter().enumerate() {
+            enc.copy_buffer_to_buffer(b, 0, &self.bufs.sync_staging, k as u64 * bytes, bytes);
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let mut all = vec![[0f32; 4]; 5 * n];
+        self.gpu.read_staging(&self.bufs.sync_staging, &mut all)?;
+        let (pos, rest) = all.split_at(n);
+        let (vel, rest) = rest.split_at(n);
+        let (force, rest) = rest.split_at(n);
+        let (fluid, rot) = rest.split_at(n);
+        upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot);
+        self.host_stale = false;
+        Ok(())
+    }
+}
+
+impl Pipelines {
+    fn new(gpu: &Gpu) -> Self {
+        let mut sph = gpu.pipelines("sph", SPH_WGSL, &["density", "forces", "count_neighbors"]).into_iter();
+        let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
+        let mut int = gpu.pipelines("integrate", INTEGRATE_WGSL, &["kick_drift", "kick_check", "body_sums"]).into_iter();
+        Pipelines {
+            grid: GridPipelines::new(gpu),
+            density: sph.next().unwrap(),
+            forces: sph.next().unwrap(),
+            count_neighbors: sph.next().unwrap(),
+            stress: el.next().unwrap(),
+            elastic_force: el.next().unwrap(),
+            kick_drift: int.next().unwrap(),
+            kick_check: int.next().unwrap(),
+            body_sums: int.next().unwrap(),
+        }
+    }
+}
+
+/// A device failure inside a step, as a step error (the seam has no variant of its own for it).
+fn device_failure(e: GpuError) -> StepError {
+    StepError::BadInput(format!("{e}"))
+}
+
+impl Backend for GpuBackend {
+    fn name(&self) -> String {
+        format!("gpu: {}", self.gpu.adapter_name)
+    }
+
+    fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// One step. The device has no host-visible stage boundaries: `done` is called for every stage, in
+    /// order, once the step's results are back (per-stage GPU times: [`GpuBackend::stage_ms`]).
+    fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
+        let r = self.try_step(inputs).map_err(device_failure)?;
+        for s in Stage::ALL {
+            done(s);
+        }
+        r
+    }
+
+    fn state(&self) -> &State {
+        &self.state
+    }
+
+    fn sync(&mut self) {
+        if let Err(e) = self.try_sync() {
+            panic!("GPU read-back failed: {e}");
+        }
+    }
+
+    /// The host state for editing; it is read back first (so edits start from the current state) and
+    /// uploaded again, with the forces recomputed, before the next step.
+    fn state_mut(&mut self) -> &mut State {
+        self.sync();
+        self.upload_pending = true;
+        &mut self.state
+    }
+}

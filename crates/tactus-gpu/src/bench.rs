@@ -1,0 +1,1 @@
+//! Benchmark entry points (never timed tests).

@@ -1,0 +1,184 @@
+// The uniform grid, rebuilt every step: cell keys, counting sort of the particle indices by bucket
+// (count, reduce-then-scan prefix sum, scatter, a stable order inside each bucket), and the copy of the
+// neighbour-read data in that order. No decoupled look-back: every pass depends only on the previous one.
+
+@group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> keys: array<u32>;
+@group(0) @binding(3) var<storage, read_write> counts: array<atomic<u32>>;
+@group(0) @binding(4) var<storage, read_write> cell_start: array<u32>;
+@group(0) @binding(5) var<storage, read_write> block_sums: array<u32>;
+@group(0) @binding(6) var<storage, read_write> cursor: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read_write> sorted_index: array<u32>;
+@group(0) @binding(8) var<storage, read> info: array<vec4<u32>>;
+@group(0) @binding(9) var<storage, read_write> sorted_xp: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> sorted_gb: array<vec4<u32>>;
+@group(0) @binding(11) var<storage, read> scan_in: array<u32>;
+
+// Elements per workgroup in the prefix sum: 256 threads × 4.
+const BLOCK: u32 = 1024u;
+const PER_THREAD: u32 = 4u;
+
+var<workgroup> sh: array<u32, 256>;
+
+@compute @workgroup_size(256)
+fn hash(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat(gid, nwg);
+    if i >= P.n {
+        return;
+    }
+    let k = bucket_of(cell_of(pos[i].xyz));
+    keys[i] = k;
+    atomicAdd(&counts[k], 1u);
+}
+
+// Counts of given keys (the counting sort alone, for its tests).
+@compute @workgroup_size(256)
+fn count_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat(gid, nwg);
+    if i >= P.n {
+        return;
+    }
+    atomicAdd(&counts[keys[i]], 1u);
+}
+
+fn block_id(wg: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wg.y * nwg.x + wg.x;
+}
+
+// Inclusive Hillis-Steele scan of sh[0..256] (every thread of the workgroup calls it).
+fn workgroup_scan(t: u32) {
+    for (var offset = 1u; offset < WG; offset = offset << 1u) {
+        var add = 0u;
+        if t >= offset {
+            add = sh[t - offset];
+        }
+        workgroupBarrier();
+        sh[t] = sh[t] + add;
+        workgroupBarrier();
+    }
+}
+
+// Prefix sum, pass 1 (reduce): the sum of each block of BLOCK elements.
+@compute @workgroup_size(256)
+fn scan_reduce(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_index) t: u32) {
+    let b = block_id(wg, nwg);
+    let base = b * BLOCK + t * PER_THREAD;
+    var s = 0u;
+    for (var k = 0u; k < PER_THREAD; k++) {
+        if base + k < P.scan_len {
+            s += scan_in[base + k];
+        }
+    }
+    sh[t] = s;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride >> 1u) {
+        if t < stride {
+            sh[t] = sh[t] + sh[t + stride];
+        }
+        workgroupBarrier();
+    }
+    if t == 0u {
+        block_sums[b] = sh[0];
+    }
+}
+
+// Pass 2 (scan of the block sums), one workgroup walking them 256 at a time: exclusive offsets in
+// place, and the grand total after the last element of the output.
+@compute @workgroup_size(256)
+fn scan_blocks(@builtin(local_invocation_index) t: u32) {
+    var carry = 0u;
+    for (var base = 0u; base < P.scan_blocks; base += WG) {
+        let idx = base + t;
+        var v = 0u;
+        if idx < P.scan_blocks {
+            v = block_sums[idx];
+        }
+        sh[t] = v;
+        workgroupBarrier();
+        workgroup_scan(t);
+        if idx < P.scan_blocks {
+            block_sums[idx] = carry + sh[t] - v;
+        }
+        carry += sh[WG - 1u];
+        workgroupBarrier();
+    }
+    if t == 0u {
+        cell_start[P.scan_len] = carry;
+    }
+}
+
+// Pass 3 (scan): each block's exclusive prefix sum plus its offset.
+@compute @workgroup_size(256)
+fn scan_down(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_index) t: u32) {
+    let b = block_id(wg, nwg);
+    let base = b * BLOCK + t * PER_THREAD;
+    var v: array<u32, 4>;
+    var total = 0u;
+    for (var k = 0u; k < PER_THREAD; k++) {
+        var x = 0u;
+        if base + k < P.scan_len {
+            x = scan_in[base + k];
+        }
+        v[k] = x;
+        total += x;
+    }
+    sh[t] = total;
+    workgroupBarrier();
+    workgroup_scan(t);
+    var run = block_sums[b] + sh[t] - total;
+    for (var k = 0u; k < PER_THREAD; k++) {
+        if base + k < P.scan_len {
+            cell_start[base + k] = run;
+        }
+        run += v[k];
+    }
+}
+
+@compute @workgroup_size(256)
+fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat(gid, nwg);
+    if i >= P.n {
+        return;
+    }
+    let k = keys[i];
+    sorted_index[cell_start[k] + atomicAdd(&cursor[k], 1u)] = i;
+}
+
+// The scatter's order inside a bucket depends on the scheduling: sort each bucket by particle index
+// (insertion sort, buckets are small), so that every sum over neighbours has the same order every run.
+@compute @workgroup_size(256)
+fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = flat(gid, nwg);
+    if b >= P.table {
+        return;
+    }
+    let lo = cell_start[b];
+    let hi = cell_start[b + 1u];
+    for (var k = lo + 1u; k < hi; k++) {
+        let x = sorted_index[k];
+        var m = k;
+        while m > lo && sorted_index[m - 1u] > x {
+            sorted_index[m] = sorted_index[m - 1u];
+            m -= 1u;
+        }
+        sorted_index[m] = x;
+    }
+}
+
+// Copy of what neighbour loops read, in cell order: position, and (group, body, state | static force
+// flag << 8, particle index).
+@compute @workgroup_size(256)
+fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat(gid, nwg);
+    if s >= P.n {
+        return;
+    }
+    let i = sorted_index[s];
+    let inf = info[i];
+    sorted_xp[s] = vec4<f32>(pos[i].xyz, 0.0);
+    var flags = inf.y;
+    if inf.y == STATIC {
+        flags = flags | (inf.w << 8u);
+    }
+    sorted_gb[s] = vec4<u32>(inf.z, inf.x, flags, i);
+}

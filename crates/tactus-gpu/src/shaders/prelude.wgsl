@@ -1,0 +1,84 @@
+// Shared by every pass: the step's constants, the kernels of kernel.rs (same operations), index helpers.
+
+struct Params {
+    n: u32,
+    table: u32,
+    scan_len: u32,
+    scan_blocks: u32,
+    h: f32,
+    inv_h: f32,
+    sigma: f32,
+    lap: f32,
+    h2: f32,
+    w0: f32,
+    inv_d0: f32,
+    stiffness: f32,
+    dt: f32,
+    half_dt: f32,
+    max_speed2: f32,
+    rest_volume: f32,
+    inv_cell: f32,
+    chunks: u32,
+    pad0: u32,
+    pad1: u32,
+    origin: vec4<f32>,
+    domain_min: vec4<f32>,
+    domain_max: vec4<f32>,
+    gravity: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+
+const FLUID: u32 = 0u;
+const DEFORMABLE: u32 = 1u;
+const RIGID: u32 = 2u;
+const STATIC: u32 = 3u;
+const NO_GROUP: u32 = 0xffffffffu;
+const WG: u32 = 256u;
+
+// Global index of a 1-D range dispatched as a 2-D grid of workgroups (x up to the per-dimension limit).
+fn flat(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.y * (nwg.x * WG) + gid.x;
+}
+
+// W(r): σ (2a³ − 8b³), a = (1 − q)₊, b = (½ − q)₊ (kernel.rs `w`).
+fn kernel_w(r: f32) -> f32 {
+    let q = r * P.inv_h;
+    let a = max(1.0 - q, 0.0);
+    let b = max(0.5 - q, 0.0);
+    return P.sigma * (2.0 * a * a * a - 8.0 * b * b * b);
+}
+
+// dW/dr / r (kernel.rs `grad_scale4`): ∇W(d) = d · grad_scale(|d|).
+fn grad_scale(r: f32) -> f32 {
+    let q = r * P.inv_h;
+    let a = max(1.0 - q, 0.0);
+    let b = max(0.5 - q, 0.0);
+    return (24.0 * b * b - 6.0 * a * a) * (P.sigma * P.inv_h) / max(r, 1e-12);
+}
+
+// ∇²W of the viscosity kernel (eq. 3).
+fn laplacian(r: f32) -> f32 {
+    return max(P.h - r, 0.0) * P.lap;
+}
+
+fn not_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) == 0x7f800000u;
+}
+
+fn vec_not_finite(v: vec3<f32>) -> bool {
+    return not_finite(v.x) || not_finite(v.y) || not_finite(v.z);
+}
+
+// Uniform grid of cells of size 1/inv_cell (h and a margin of 1e-4 h, so that round-off never puts a
+// pair closer than h two cells apart) from the domain's lower corner, hashed into `P.table` buckets (a power
+// of two). Distinct cells may share a bucket: traversals visit each distinct bucket of the 27 cells once
+// and keep the candidates within h, so a collision costs candidates, never a wrong or double pair.
+fn cell_of(x: vec3<f32>) -> vec3<i32> {
+    return vec3<i32>(floor((x - P.origin.xyz) * P.inv_cell));
+}
+
+fn bucket_of(c: vec3<i32>) -> u32 {
+    let u = bitcast<vec3<u32>>(c);
+    return ((u.x * 73856093u) ^ (u.y * 19349663u) ^ (u.z * 83492791u)) & (P.table - 1u);
+}

@@ -1,0 +1,76 @@
+//! Shared by the GPU tests: the adapter check and small scenes.
+#![allow(dead_code)]
+
+use glam::Vec3;
+use tactus_core::*;
+
+/// A device, or None (with the reason printed) only when wgpu finds no adapter at all: CI installs
+/// Mesa's lavapipe (.ci/test), so there these tests always run.
+pub fn gpu() -> Option<tactus_gpu::Gpu> {
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return None;
+    }
+    Some(tactus_gpu::Gpu::new(&Default::default()).expect("an adapter exists but the device failed"))
+}
+
+pub fn has_adapter() -> bool {
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return false;
+    }
+    true
+}
+
+/// xorshift in [0, 1).
+pub struct Rng(pub u32);
+impl Rng {
+    pub fn next(&mut self) -> f32 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 17;
+        self.0 ^= self.0 << 5;
+        (self.0 >> 8) as f32 / (1u32 << 24) as f32
+    }
+    pub fn below(&mut self, n: u32) -> u32 {
+        ((self.next() as f64) * n as f64) as u32 % n.max(1)
+    }
+}
+
+pub fn world(spacing: f32) -> WorldDesc {
+    WorldDesc { spacing, domain_min: Vec3::splat(-1.0), domain_max: Vec3::splat(1.0), ..Default::default() }
+}
+
+pub fn cuboid(size: Vec3) -> Shape {
+    Shape::Box { half_extents: size * 0.5 }
+}
+
+/// A small sloshing tank: water in an open tank moving sideways, a jelly cube and a rigid box in it.
+pub fn sloshing_tank() -> SceneDesc {
+    let s = 0.02;
+    let tank = BodyDesc::open_tank(s, Vec3::new(0.24, 0.2, 0.12), 2);
+    let mut water = BodyDesc::new(
+        "water",
+        MatterState::Fluid,
+        cuboid(Vec3::new(0.12, 0.08, 0.12)),
+        Vec3::new(-0.06, 0.04, 0.0),
+        MaterialDesc { viscosity: 0.2, ..MaterialDesc::default() },
+    );
+    water.velocity = Vec3::new(0.3, 0.0, 0.0);
+    let jelly = BodyDesc::new(
+        "jelly",
+        MatterState::Deformable,
+        cuboid(Vec3::new(0.06, 0.06, 0.06)),
+        Vec3::new(0.07, 0.04, 0.0),
+        MaterialDesc { density: 1100.0, young_modulus: 2.0e4, poisson_ratio: 0.3, viscosity: 0.5, ..MaterialDesc::default() },
+    );
+    let rigid = BodyDesc::new(
+        "box",
+        MatterState::Rigid,
+        cuboid(Vec3::new(0.04, 0.04, 0.04)),
+        Vec3::new(-0.06, 0.13, 0.0),
+        MaterialDesc { density: 500.0, ..MaterialDesc::default() },
+    );
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(6.0);
+    SceneDesc { world: w, bodies: vec![tank, water, jelly, rigid] }
+}

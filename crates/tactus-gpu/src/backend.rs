@@ -202,7 +202,7 @@ impl GpuBackend {
             ),
             kick_drift: gpu.bind(&p.kick_drift, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (6, &roff), (7, &b.poses)]),
             kick_check: gpu.bind(&p.kick_check, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (8, &b.flag)]),
-            body_sums: gpu.bind(&p.body_sums, &[(0, &params), (3, &b.pos), (5, &b.force), (9, &chunks), (10, &b.centres), (11, &b.partials)]),
+            body_sums: gpu.bind(&p.body_sums, &[(3, &b.pos), (5, &b.force), (9, &chunks), (10, &b.centres), (11, &b.partials)]),
         };
         let timestamps = gpu.timestamps.then(|| {
             let count = 2 * PASSES.len() as u32;

@@ -51,26 +51,75 @@ pub fn sloshing_tank() -> SceneDesc {
     let mut water = BodyDesc::new(
         "water",
         MatterState::Fluid,
-        cuboid(Vec3::new(0.12, 0.08, 0.12)),
-        Vec3::new(-0.06, 0.04, 0.0),
+        cuboid(Vec3::new(0.12, 0.1, 0.12)),
+        Vec3::new(-0.06, 0.05, 0.0),
         MaterialDesc { viscosity: 0.2, ..MaterialDesc::default() },
     );
     water.velocity = Vec3::new(0.3, 0.0, 0.0);
     let jelly = BodyDesc::new(
         "jelly",
         MatterState::Deformable,
-        cuboid(Vec3::new(0.06, 0.06, 0.06)),
-        Vec3::new(0.07, 0.04, 0.0),
+        cuboid(Vec3::new(0.08, 0.08, 0.08)),
+        Vec3::new(0.06, 0.04, 0.0),
         MaterialDesc { density: 1100.0, young_modulus: 2.0e4, poisson_ratio: 0.3, viscosity: 0.5, ..MaterialDesc::default() },
     );
     let rigid = BodyDesc::new(
         "box",
         MatterState::Rigid,
-        cuboid(Vec3::new(0.04, 0.04, 0.04)),
-        Vec3::new(-0.06, 0.13, 0.0),
+        cuboid(Vec3::new(0.06, 0.06, 0.06)),
+        Vec3::new(-0.06, 0.135, 0.0),
         MaterialDesc { density: 500.0, ..MaterialDesc::default() },
     );
     let mut w = world(s);
     w.solver.speed_of_sound = Some(6.0);
     SceneDesc { world: w, bodies: vec![tank, water, jelly, rigid] }
+}
+
+/// Σ m v (fluid and deformable particles, rigid bodies' momenta).
+pub fn momentum(model: &Model, state: &State) -> glam::DVec3 {
+    let mut p = glam::DVec3::ZERO;
+    for body in &model.bodies {
+        match body.state {
+            MatterState::Fluid | MatterState::Deformable => {
+                for i in body.particles.clone() {
+                    p += state.velocity[i].as_dvec3() * model.mass[i] as f64;
+                }
+            }
+            MatterState::Rigid => p += state.rigids[body.rigid.unwrap()].linear_momentum,
+            MatterState::Static => {}
+        }
+    }
+    p
+}
+
+/// Kinetic plus gravitational energy of everything that moves, J (the elastic and compression energies
+/// are not in it).
+pub fn mechanical_energy(model: &Model, state: &State) -> f64 {
+    let g = model.gravity.as_dvec3();
+    let mut e = 0.0;
+    for body in &model.bodies {
+        match body.state {
+            MatterState::Fluid | MatterState::Deformable => {
+                for i in body.particles.clone() {
+                    let m = model.mass[i] as f64;
+                    e += 0.5 * m * state.velocity[i].as_dvec3().length_squared() - m * g.dot(state.position[i].as_dvec3());
+                }
+            }
+            MatterState::Rigid => {
+                let k = body.rigid.unwrap();
+                let (rb, rs) = (&model.rigids[k], &state.rigids[k]);
+                e += 0.5 * rs.linear_momentum.length_squared() / rb.mass + 0.5 * rs.angular_velocity.dot(rs.angular_momentum)
+                    - rb.mass * g.dot(rs.position);
+            }
+            MatterState::Static => {}
+        }
+    }
+    e
+}
+
+/// Centroid of a body's particles.
+pub fn centroid(model: &Model, state: &State, b: usize) -> glam::DVec3 {
+    let r = model.bodies[b].particles.clone();
+    let n = r.len() as f64;
+    r.map(|i| state.position[i].as_dvec3()).sum::<glam::DVec3>() / n
 }

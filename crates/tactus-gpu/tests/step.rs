@@ -1,0 +1,159 @@
+//! The GPU step against the CPU step from the same state: neighbour counts, one step's densities and
+//! forces per medium and the interaction forces, the same divergence error, and the refusals.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use tactus_core::*;
+use tactus_gpu::{GpuBackend, GpuError, GpuOptions};
+
+fn no_stages(_: Stage) {}
+
+#[test]
+fn neighbour_counts_equal_the_cpu_lists() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, mut state) = build(&sloshing_tank()).unwrap();
+    // Off the lattice, so that no pair sits at exactly r = h.
+    let mut rng = Rng(99);
+    let s = model.spacing;
+    for x in &mut state.position {
+        *x += Vec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5) * 0.3 * s;
+    }
+    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    let got = gpu.neighbor_counts().unwrap();
+    step::compute_forces(&model, &mut state);
+    let h2 = model.kernel.h * model.kernel.h;
+    let grid = state.neighbors();
+    let mut total = 0usize;
+    for i in 0..model.particle_count() {
+        let want = grid.neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
+        assert_eq!(got[i] as usize, want, "particle {i} (body {})", model.particle_body[i]);
+        total += want;
+    }
+    // Most particles are the tank's (static pairs are not used); the moving ones have tens each.
+    assert!(total > 2 * model.particle_count(), "a real test: {total} pairs for {} particles", model.particle_count());
+}
+
+/// Max |a − b| over `ids` relative to max |b|.
+fn rel_err(ids: &[usize], a: impl Fn(usize) -> f64, b: impl Fn(usize) -> f64, scale: impl Fn(usize) -> f64) -> (f64, f64) {
+    let max = ids.iter().map(|&i| scale(i)).fold(0.0, f64::max);
+    let err = ids.iter().map(|&i| (a(i) - b(i)).abs()).fold(0.0, f64::max);
+    (err / max.max(1e-30), max)
+}
+
+#[test]
+fn one_step_matches_the_cpu_per_medium_and_for_interactions() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, mut state) = build(&sloshing_tank()).unwrap();
+    // Some motion first (water sloshing, the box falling onto it), on the CPU.
+    for _ in 0..40 {
+        step(&model, &mut state, &Inputs::default()).unwrap();
+    }
+    let mut cpu = CpuBackend::new(model.clone(), state.clone());
+    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    cpu.step(&Inputs::default(), &mut no_stages).unwrap();
+    gpu.step(&Inputs::default(), &mut no_stages).unwrap();
+    gpu.sync();
+    let (c, g) = (cpu.state(), gpu.state());
+    for st in MatterState::ALL {
+        let ids: Vec<usize> = (0..model.particle_count()).filter(|&i| model.particle_state[i] == st as u8).collect();
+        let (d, dmax) = rel_err(&ids, |i| g.density[i] as f64, |i| c.density[i] as f64, |i| c.density[i] as f64);
+        println!("{}: {} particles, density error {:.2e} of {dmax:.1} kg/m³", st.name(), ids.len(), d);
+        assert!(d <= 1e-4, "{}: density error {d:.2e}", st.name());
+        if st == MatterState::Static {
+            assert!(ids.iter().all(|&i| g.force[i] == Vec3::ZERO && c.force[i] == Vec3::ZERO));
+            continue;
+        }
+        let (f, fmax) = rel_err(&ids, |i| (g.force[i] - c.force[i]).length() as f64, |_| 0.0, |i| c.force[i].length() as f64);
+        println!("{}: force error {:.2e} of {fmax:.3e} N", st.name(), f);
+        assert!(fmax > 0.0 && f <= 1e-3, "{}: force error {f:.2e}", st.name());
+    }
+    // The interaction forces: each body's sum (internal pairs cancel).
+    let fmax = c.body_force.iter().map(|f| f.length()).fold(0.0, f64::max);
+    for (b, body) in model.bodies.iter().enumerate() {
+        let e = (g.body_force[b] - c.body_force[b]).length() / fmax;
+        let t = (g.body_torque[b] - c.body_torque[b]).length() / c.body_torque.iter().map(|t| t.length()).fold(1e-30, f64::max);
+        println!("{}: interaction force {:?} N, error {e:.2e}, torque error {t:.2e}", body.name, c.body_force[b]);
+        assert!(e <= 1e-3 && t <= 1e-3, "{}: force error {e:.2e}, torque error {t:.2e}", body.name);
+    }
+    // The contacts are real: the box rests on the water, the water and the jelly push on the tank.
+    assert!(c.body_force[3].y > 0.0 && c.body_force[1].length() > 0.0);
+    // The rigid body's pose after the step.
+    let (rc, rg) = (&c.rigids[0], &g.rigids[0]);
+    assert!((rc.position - rg.position).length() < 1e-6, "{:?} vs {:?}", rc.position, rg.position);
+}
+
+#[test]
+fn divergence_gives_the_cpus_error() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, mut state) = build(&sloshing_tank()).unwrap();
+    let i = model.bodies[1].particles.start + 17;
+    state.velocity[i] = Vec3::new(0.0, 0.0, 50.0);
+    let mut cpu = CpuBackend::new(model.clone(), state.clone());
+    let mut gpu = GpuBackend::new(model, state).unwrap();
+    let e_cpu = cpu.step(&Inputs::default(), &mut no_stages).unwrap_err();
+    let e_gpu = gpu.step(&Inputs::default(), &mut no_stages).unwrap_err();
+    println!("{e_gpu}");
+    assert!(matches!(&e_gpu, StepError::Diverged { body, step: 1, particle: Some(_), .. } if body == "water"));
+    // Same body, step, particle and reason (speeds agree to the printed digits).
+    assert_eq!(e_gpu, e_cpu);
+}
+
+fn fluid_block(count_per_side: u32) -> SceneDesc {
+    let s = 0.02;
+    let side = s * count_per_side as f32;
+    let water = BodyDesc::new("water", MatterState::Fluid, cuboid(Vec3::splat(side)), Vec3::new(0.0, 0.5 * side, 0.0), MaterialDesc::default());
+    SceneDesc { world: world(s), bodies: vec![water] }
+}
+
+#[test]
+fn a_scene_over_the_limits_is_refused_naming_the_limit() {
+    if !has_adapter() {
+        return;
+    }
+    let cap = wgpu::Limits { max_storage_buffer_binding_size: 64 * 1024, ..wgpu::Limits::default() };
+    let options = GpuOptions { cap_limits: Some(cap), ..Default::default() };
+    let (model, state) = build(&fluid_block(13)).unwrap();
+    let n = model.particle_count() as u64;
+    let err = GpuBackend::with_options(model, state, &options).err().expect("over the limit");
+    println!("{err}");
+    let GpuError::Limit { limit, value, largest_particles, .. } = err.clone() else { panic!("{err}") };
+    assert_eq!(limit, "max_storage_buffer_binding_size");
+    assert_eq!(value, 64 * 1024);
+    assert!(largest_particles > 0 && largest_particles < n);
+    assert!(err.to_string().contains("max_storage_buffer_binding_size") && err.to_string().contains(&largest_particles.to_string()));
+    // A block of at most that many particles runs under the same cap.
+    let side = (largest_particles as f64).cbrt().floor() as u32;
+    let (model, state) = build(&fluid_block(side)).unwrap();
+    assert!(model.particle_count() as u64 <= largest_particles);
+    let mut gpu = GpuBackend::with_options(model, state, &options).unwrap();
+    gpu.step(&Inputs::default(), &mut no_stages).unwrap();
+}
+
+#[test]
+fn unsupported_features_are_refused_by_name() {
+    if !has_adapter() {
+        return;
+    }
+    let mut desc = sloshing_tank();
+    desc.bodies[2].material.tear_strain = Some(0.3);
+    let (model, state) = build(&desc).unwrap();
+    let e = GpuBackend::new(model, state).err().unwrap().to_string();
+    assert!(e.contains("tearing") && e.contains("jelly"), "{e}");
+    let mut desc = sloshing_tank();
+    desc.bodies[3].material.friction = 0.5;
+    let (model, state) = build(&desc).unwrap();
+    let e = GpuBackend::new(model, state).err().unwrap().to_string();
+    assert!(e.contains("friction") && e.contains("box"), "{e}");
+    let mut desc = sloshing_tank();
+    desc.world.solver.density_diffusion = 0.1;
+    let (model, state) = build(&desc).unwrap();
+    let e = GpuBackend::new(model, state).err().unwrap().to_string();
+    assert!(e.contains("density diffusion"), "{e}");
+}

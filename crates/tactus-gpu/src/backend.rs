@@ -81,9 +81,14 @@ pub struct GpuBackend {
     bufs: Buffers,
     binds: Binds,
     timestamps: Option<Timestamps>,
-    /// Rigid poses for the device, and the reference centres of the body sums (f64 on the host).
+    /// Rigid poses for the device, and the reference centres of the body sums (f64 on the host, and
+    /// as uploaded).
     poses: Vec<[[f32; 4]; 4]>,
     refs: Vec<DVec3>,
+    refs32: Vec<[f32; 4]>,
+    /// Scratch of the body sums and of the read-back (kept: no allocation per step).
+    sums: Vec<(DVec3, DVec3, DVec3)>,
+    readback: Vec<[f32; 4]>,
     centroids: Vec<DVec3>,
     partials: Vec<[f32; 4]>,
     forces_ready: bool,
@@ -224,6 +229,9 @@ impl GpuBackend {
         Ok(GpuBackend {
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
             centroids: refs.clone(),
+            refs32: vec![[0.0; 4]; refs.len()],
+            sums: vec![(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO); refs.len()],
+            readback: Vec::new(),
             refs,
             partials,
             model,
@@ -350,7 +358,6 @@ impl GpuBackend {
     /// The reference centres of the body sums: a rigid body's centre of mass, another body's last
     /// centroid.
     fn write_refs(&mut self) {
-        let mut refs = vec![[0f32; 4]; self.c.bodies.len()];
         for (b, body) in self.c.bodies.iter().enumerate() {
             let r = match body.rigid {
                 Some(k) => upload::rigid_centre(&self.state, k),
@@ -359,9 +366,9 @@ impl GpuBackend {
             // The device subtracts the f32 centre; the host finishes about the exact one.
             let r32 = r.as_vec3();
             self.refs[b] = r32.as_dvec3();
-            refs[b] = [r32.x, r32.y, r32.z, 0.0];
+            self.refs32[b] = [r32.x, r32.y, r32.z, 0.0];
         }
-        self.gpu.queue.write_buffer(&self.bufs.centres, 0, bytemuck::cast_slice(&refs));
+        self.gpu.queue.write_buffer(&self.bufs.centres, 0, bytemuck::cast_slice(&self.refs32));
     }
 
     /// Submit `enc` with the read-back of the partials and the flag, wait, and finish the body sums.
@@ -392,7 +399,8 @@ impl GpuBackend {
                 .collect();
         }
         let flag = self.partials[3 * self.c.chunks.len()][0].to_bits();
-        upload::finish_body_sums(&self.c, &mut self.state, &self.partials[..3 * self.c.chunks.len()], &self.refs, &mut self.centroids);
+        let partials = &self.partials[..3 * self.c.chunks.len()];
+        upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs, &mut self.centroids, &mut self.sums);
         Ok(flag)
     }
 
@@ -464,13 +472,20 @@ impl GpuBackend {
             enc.copy_buffer_to_buffer(b, 0, &self.bufs.sync_staging, k as u64 * bytes, bytes);
         }
         self.gpu.queue.submit([enc.finish()]);
-        let mut all = vec![[0f32; 4]; 5 * n];
-        self.gpu.read_staging(&self.bufs.sync_staging, &mut all)?;
+        // Kept between syncs (a frame read-back allocates once).
+        let mut all = std::mem::take(&mut self.readback);
+        all.resize(5 * n, [0.0; 4]);
+        let r = self.gpu.read_staging(&self.bufs.sync_staging, &mut all);
+        if r.is_err() {
+            self.readback = all;
+            return r;
+        }
         let (pos, rest) = all.split_at(n);
         let (vel, rest) = rest.split_at(n);
         let (force, rest) = rest.split_at(n);
         let (fluid, rot) = rest.split_at(n);
         upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot);
+        self.readback = all;
         self.host_stale = false;
         Ok(())
     }

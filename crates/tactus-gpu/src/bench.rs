@@ -1,1 +1,210 @@
-//! Benchmark entry points (never timed tests).
+//! Benchmark entry points (for `tools/gpu-bench.sh` and `examples/gpu_bench.rs`; never timed tests): a
+//! fluid block, a deformable block and the haptic mixed case of about `n` moving particles, stepped on
+//! the GPU (and, for comparison, on the CPU), with steps/s, million particle-steps per second and the
+//! GPU milliseconds of each pass where the adapter has timestamp queries.
+
+use std::time::Instant;
+
+use glam::{DVec3, Vec3};
+use tactus_core::*;
+
+use crate::{GpuBackend, GpuOptions};
+
+/// Particle spacing of the benchmark scenes, m.
+pub const SPACING: f32 = 0.02;
+
+/// What one benchmark measured.
+#[derive(Clone, Debug)]
+pub struct BenchReport {
+    pub scene: String,
+    /// `cpu`, or the adapter.
+    pub backend: String,
+    pub particles: usize,
+    /// Fluid, deformable and rigid particles.
+    pub moving: usize,
+    pub steps: usize,
+    pub dt: f32,
+    pub steps_per_s: f64,
+    /// Moving particles × steps per second / 10⁶.
+    pub mpps: f64,
+    /// Simulated seconds per wall-clock second (≥ 1: real time).
+    pub real_time_factor: f64,
+    /// GPU ms per pass and step (mean over the steps), empty without timestamp queries.
+    pub stage_ms: Vec<(String, f64)>,
+}
+
+impl BenchReport {
+    /// One JSON object.
+    pub fn to_json(&self) -> String {
+        let stages: Vec<String> = self.stage_ms.iter().map(|(k, v)| format!("\"{k}\": {v:.4}")).collect();
+        format!(
+            "{{\"scene\": \"{}\", \"backend\": \"{}\", \"particles\": {}, \"moving\": {}, \"steps\": {}, \"dt\": {:e}, \
+             \"steps_per_s\": {:.2}, \"mpps\": {:.3}, \"real_time_factor\": {:.3}, \"stage_ms\": {{{}}}}}",
+            self.scene,
+            self.backend.replace('"', "'"),
+            self.particles,
+            self.moving,
+            self.steps,
+            self.dt,
+            self.steps_per_s,
+            self.mpps,
+            self.real_time_factor,
+            stages.join(", ")
+        )
+    }
+}
+
+fn cube(side: f32) -> Shape {
+    Shape::Box { half_extents: Vec3::splat(0.5 * side) }
+}
+
+/// Particles per side of a cube of about `n` particles.
+fn side_count(n: usize) -> f32 {
+    (n as f32).cbrt().round().max(2.0)
+}
+
+fn bench_world(extent: f32) -> WorldDesc {
+    let mut w = WorldDesc {
+        spacing: SPACING,
+        domain_min: Vec3::splat(-extent),
+        domain_max: Vec3::splat(extent),
+        ..Default::default()
+    };
+    // dt = 1 ms (the haptic rate) is stable at c ≤ cfl · s / dt = 8 m/s.
+    w.solver.speed_of_sound = Some(8.0);
+    w.dt = Some(1e-3);
+    w
+}
+
+/// A cube of about `n` fluid particles falling 2 spacings into an open tank twice as wide.
+pub fn fluid_block(n: usize) -> SceneDesc {
+    let side = side_count(n) * SPACING;
+    let mut water = BodyDesc::new("water", MatterState::Fluid, cube(side), Vec3::new(0.0, 0.5 * side + 2.0 * SPACING, 0.0), MaterialDesc {
+        viscosity: 0.1,
+        ..MaterialDesc::default()
+    });
+    water.position.x = -0.25 * side;
+    let tank = BodyDesc::open_tank(SPACING, Vec3::new(2.0 * side, 1.5 * side, side + 2.0 * SPACING), 2);
+    SceneDesc { world: bench_world(4.0 * side + 1.0), bodies: vec![tank, water] }
+}
+
+/// A jelly cube of about `n` particles dropped onto the ground.
+pub fn deformable_block(n: usize) -> SceneDesc {
+    let side = side_count(n) * SPACING;
+    let jelly = BodyDesc::new("jelly", MatterState::Deformable, cube(side), Vec3::new(0.0, 0.5 * side + 2.0 * SPACING, 0.0), MaterialDesc {
+        density: 1000.0,
+        young_modulus: 2.0e4,
+        poisson_ratio: 0.3,
+        viscosity: 0.5,
+        ..MaterialDesc::default()
+    });
+    let ground = BodyDesc::ground(SPACING, 2.0 * side, 2);
+    SceneDesc { world: bench_world(4.0 * side + 1.0), bodies: vec![ground, jelly] }
+}
+
+/// The haptic mixed case: about `n` moving particles, 80% water in a tank and 20% a jelly in it, and a
+/// rigid tool (a sphere) pressed into the water by a device wrench each step.
+pub fn haptic_mixed(n: usize) -> SceneDesc {
+    let mut desc = fluid_block((0.8 * n as f64) as usize);
+    let side = side_count((0.8 * n as f64) as usize) * SPACING;
+    let jside = side_count((0.2 * n as f64) as usize) * SPACING;
+    // A wider tank: the water from −0.75 to 0.25 side, the jelly beside it.
+    desc.bodies[0] = BodyDesc::open_tank(SPACING, Vec3::new(2.5 * side, 1.5 * side, side + 2.0 * SPACING), 2);
+    let jelly = BodyDesc::new("jelly", MatterState::Deformable, cube(jside), Vec3::new(0.25 * side + 0.5 * jside + 2.0 * SPACING, 0.5 * jside + SPACING, 0.0), MaterialDesc {
+        density: 1100.0,
+        young_modulus: 2.0e4,
+        poisson_ratio: 0.3,
+        viscosity: 0.5,
+        ..MaterialDesc::default()
+    });
+    let tool = BodyDesc::new("tool", MatterState::Rigid, Shape::Sphere { radius: 3.0 * SPACING }, Vec3::new(-0.25 * side, side + 6.0 * SPACING, 0.0), MaterialDesc {
+        density: 2000.0,
+        ..MaterialDesc::default()
+    });
+    desc.bodies.push(jelly);
+    desc.bodies.push(tool);
+    desc
+}
+
+/// A scene by name: `fluid`, `deformable` or `haptic`.
+pub fn scene(name: &str, n: usize) -> Option<SceneDesc> {
+    match name {
+        "fluid" => Some(fluid_block(n)),
+        "deformable" => Some(deformable_block(n)),
+        "haptic" => Some(haptic_mixed(n)),
+        _ => None,
+    }
+}
+
+/// The device wrench of the haptic case: 1 N down on the last body when it is rigid.
+fn inputs(model: &Model) -> Inputs {
+    let last = model.bodies.len() - 1;
+    if model.bodies[last].state == MatterState::Rigid {
+        Inputs { wrenches: vec![ExternalWrench { body: last, force: DVec3::new(0.0, -1.0, 0.0), torque: DVec3::ZERO }] }
+    } else {
+        Inputs::default()
+    }
+}
+
+fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64, stage_ms: Vec<(String, f64)>) -> BenchReport {
+    let [f, d, r, _] = model.particles_per_state();
+    let moving = f + d + r;
+    let steps_per_s = steps as f64 / seconds;
+    BenchReport {
+        scene: name.to_string(),
+        backend,
+        particles: model.particle_count(),
+        moving,
+        steps,
+        dt: model.dt,
+        steps_per_s,
+        mpps: moving as f64 * steps_per_s / 1e6,
+        real_time_factor: steps_per_s * model.dt as f64,
+        stage_ms,
+    }
+}
+
+/// Run `steps` steps of scene `name` with about `n` moving particles on the GPU (after 3 warm-up
+/// steps). Errors: an unknown scene, the GPU's refusal, a divergence.
+pub fn run_gpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String> {
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let (model, state) = build(&desc).map_err(|e| e.to_string())?;
+    let inputs = inputs(&model);
+    let mut gpu = GpuBackend::with_options(model.clone(), state, &GpuOptions { timestamps: true, ..Default::default() }).map_err(|e| e.to_string())?;
+    for _ in 0..3 {
+        gpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
+    }
+    let mut sums = vec![0.0f64; crate::backend::PASSES.len()];
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        gpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
+        if let Some(ms) = gpu.stage_ms() {
+            for (s, (_, v)) in sums.iter_mut().zip(ms) {
+                *s += v;
+            }
+        }
+    }
+    let seconds = t0.elapsed().as_secs_f64();
+    let stage_ms = if gpu.stage_ms().is_some() {
+        crate::backend::PASSES.iter().zip(sums).map(|(k, s)| (k.to_string(), s / steps.max(1) as f64)).collect()
+    } else {
+        Vec::new()
+    };
+    Ok(report(name, gpu.name(), &model, steps, seconds, stage_ms))
+}
+
+/// The same on the CPU backend (for the ratio).
+pub fn run_cpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String> {
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let (model, state) = build(&desc).map_err(|e| e.to_string())?;
+    let inputs = inputs(&model);
+    let mut cpu = CpuBackend::new(model.clone(), state);
+    for _ in 0..3 {
+        cpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
+    }
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        cpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
+    }
+    Ok(report(name, "cpu".into(), &model, steps, t0.elapsed().as_secs_f64(), Vec::new()))
+}

@@ -7,13 +7,13 @@
 //! - [`sort`]: the counting sort and its reduce-then-scan prefix sum (public for their tests).
 //! - [`bench`]: benchmark entry points (steps/s, ms per stage).
 
-mod backend;
+pub(crate) mod backend;
 pub mod bench;
 mod gpu;
 pub mod sort;
 mod upload;
 
-pub use backend::GpuBackend;
+pub use backend::{GpuBackend, PASSES};
 pub use gpu::{adapters, AdapterSummary, Gpu, GpuOptions};
 
 /// Why the GPU backend cannot run a world.

@@ -246,9 +246,16 @@ pub(crate) fn rigid_centre(state: &State, k: usize) -> DVec3 {
 
 /// Finish the body sums in f64 from the chunk partials (Σ f, Σ (x − c_ref) × f, Σ (x − c_ref)):
 /// body_force, body_torque about the body's centre (rigid.rs `body_wrenches`), and each body's centroid.
-pub(crate) fn finish_body_sums(c: &Constants, state: &mut State, partials: &[[f32; 4]], refs: &[DVec3], centroids: &mut [DVec3]) {
+pub(crate) fn finish_body_sums(
+    c: &Constants,
+    state: &mut State,
+    partials: &[[f32; 4]],
+    refs: &[DVec3],
+    centroids: &mut [DVec3],
+    sums: &mut [(DVec3, DVec3, DVec3)],
+) {
     let d = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-    let mut sums = vec![(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO); c.bodies.len()];
+    sums.fill((DVec3::ZERO, DVec3::ZERO, DVec3::ZERO));
     for (k, ch) in c.chunks.iter().enumerate() {
         let s = &mut sums[ch[0] as usize];
         s.0 += d(&partials[3 * k]);

@@ -1,0 +1,51 @@
+//! GPU benchmarks for tools/gpu-bench.sh: one JSON object per line on stdout.
+//!
+//! gpu_bench SCENE N STEPS [cpu]     SCENE: fluid, deformable or haptic; N: moving particles
+//! gpu_bench grow N0 STEPS           the haptic case from N0 particles, ×1.5 until below real time
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu] | gpu_bench grow N0 STEPS";
+    if args.len() < 3 {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    }
+    let n: usize = args[1].parse().unwrap_or_else(|_| panic!("{usage}"));
+    let steps: usize = args[2].parse().unwrap_or_else(|_| panic!("{usage}"));
+    if !tactus_gpu::adapters().is_empty() {
+        for a in tactus_gpu::adapters() {
+            eprintln!("adapter: {} ({}, {})", a.name, a.backend, a.device_type);
+        }
+    }
+    if args[0] == "grow" {
+        let mut n = n as f64;
+        loop {
+            match tactus_gpu::bench::run_gpu("haptic", n as usize, steps) {
+                Ok(r) => {
+                    println!("{}", r.to_json());
+                    if r.real_time_factor < 1.0 {
+                        break;
+                    }
+                }
+                Err(e) => {
+                    println!("{{\"scene\": \"haptic\", \"requested\": {}, \"error\": \"{}\"}}", n as usize, e.replace('"', "'"));
+                    break;
+                }
+            }
+            n *= 1.5;
+        }
+        return;
+    }
+    let r = if args.get(3).map(String::as_str) == Some("cpu") {
+        tactus_gpu::bench::run_cpu(&args[0], n, steps)
+    } else {
+        tactus_gpu::bench::run_gpu(&args[0], n, steps)
+    };
+    match r {
+        Ok(r) => println!("{}", r.to_json()),
+        Err(e) => {
+            println!("{{\"scene\": \"{}\", \"requested\": {n}, \"error\": \"{}\"}}", args[0], e.replace('"', "'"));
+            std::process::exit(1);
+        }
+    }
+}

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# GPU benchmarks of tactus (issue 14), for a machine with a GPU (NVIDIA or any Vulkan one): builds, then
+# runs the fluid block at 100k and 1M particles, the deformable block at 100k, the haptic mixed case
+# growing ×1.5 from 20k particles until it falls below real time (dt = 1 ms), and the CPU fluid 100k for
+# the ratio. Writes one JSON file (default gpu-bench.json). At most 10 minutes: every part has a timeout,
+# and a part that runs out is recorded as an error, not lost.
+#
+#   tools/gpu-bench.sh [OUT.json]
+#
+# GPU_BENCH_SCALE=k divides every particle count and GPU_BENCH_STEP_DIV=k every step count (a smoke test
+# on a machine without a GPU, e.g. on lavapipe: GPU_BENCH_SCALE=100 GPU_BENCH_STEP_DIV=20).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-gpu-bench.json}
+START=$(date +%s)
+S=${GPU_BENCH_SCALE:-1}
+D=${GPU_BENCH_STEP_DIV:-1}
+
+if ! timeout 240 cargo build --release --locked -p tactus-gpu --example gpu_bench; then
+  echo "build failed or took over 4 minutes" >&2
+  exit 1
+fi
+BIN=target/release/examples/gpu_bench
+
+# run SECONDS ARGS...: one JSON object per line, or an error object.
+run() {
+  local limit=$1
+  shift
+  local out
+  out=$(timeout "$limit" "$BIN" "$@" 2>/dev/null)
+  local rc=$?
+  [ -n "$out" ] && echo "$out"
+  if [ $rc -ne 0 ] && [ -z "$out" ]; then
+    echo "{\"scene\": \"$1\", \"requested\": $2, \"error\": \"exit $rc (124: over the ${limit} s limit)\"}"
+  fi
+}
+
+RUNS=$(
+  {
+    run 45 fluid $((100000 / S)) $((200 / D))
+    run 120 fluid $((1000000 / S)) $((100 / D))
+    run 45 deformable $((100000 / S)) $((200 / D))
+    run 120 grow $((20000 / S)) $((300 / D))
+    run 30 fluid $((100000 / S)) $((20 / D + 1)) cpu
+  } | paste -sd, -
+)
+cat > "$OUT" <<JSON
+{
+  "tool": "tools/gpu-bench.sh",
+  "date": "$(date -u +%Y-%m-%dT%H:%M:%SZ)",
+  "commit": "$(git rev-parse --short HEAD 2>/dev/null || echo unknown)",
+  "host_cpus": $(nproc),
+  "seconds": $(( $(date +%s) - START )),
+  "runs": [$RUNS]
+}
+JSON
+echo "wrote $OUT ($(( $(date +%s) - START )) s)"

@@ -1,6 +1,7 @@
 //! GPU benchmarks for tools/gpu-bench.sh: one JSON object per line on stdout.
 //!
-//! gpu_bench SCENE N STEPS [cpu]     SCENE: fluid, deformable or haptic; N: moving particles
+//! gpu_bench SCENE N STEPS [cpu|hashed]  SCENE: fluid, deformable or haptic; N: moving particles;
+//!                                   cpu: the CPU backend; hashed: the GPU with the hashed grid only
 //! gpu_bench grow N0 STEPS           the haptic case from N0 particles, ×1.5 until below real time
 
 fn main() {
@@ -38,6 +39,9 @@ fn main() {
     }
     let r = if args.get(3).map(String::as_str) == Some("cpu") {
         tactus_gpu::bench::run_cpu(&args[0], n, steps)
+    } else if args.get(3).map(String::as_str) == Some("hashed") {
+        let options = tactus_gpu::GpuOptions { timestamps: true, hashed_grid: true, ..Default::default() };
+        tactus_gpu::bench::run_gpu_with(&args[0], n, steps, &options)
     } else {
         tactus_gpu::bench::run_gpu(&args[0], n, steps)
     };

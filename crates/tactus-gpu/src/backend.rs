@@ -43,6 +43,8 @@ struct Buffers {
     flag: wgpu::Buffer,
     partials: wgpu::Buffer,
     neighbor_count: wgpu::Buffer,
+    /// The grid header (grid.wgsl `grid_setup`).
+    hdr: wgpu::Buffer,
     sort: SortBuffers,
     /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
     step_staging: wgpu::Buffer,
@@ -50,6 +52,8 @@ struct Buffers {
 }
 
 struct Binds {
+    bounds: wgpu::BindGroup,
+    grid_setup: wgpu::BindGroup,
     hash: wgpu::BindGroup,
     sort: SortBinds,
     gather: wgpu::BindGroup,
@@ -152,7 +156,10 @@ impl GpuBackend {
 
     pub fn with_options(model: Model, state: State, options: &GpuOptions) -> Result<Self, GpuError> {
         upload::check_supported(&model, &state)?;
-        let c = upload::constants(&model);
+        let mut c = upload::constants(&model);
+        if options.hashed_grid {
+            c.params.allow_dense = 0;
+        }
         let gpu = Gpu::new(options)?;
         check_limits(&c, &gpu.limits)?;
         let pipes = Pipelines::new(&gpu);
@@ -183,6 +190,7 @@ impl GpuBackend {
             flag: gpu.storage_zeroed("flag", 4),
             partials: gpu.storage_zeroed("partials", chunk_bytes),
             neighbor_count: gpu.storage_zeroed("neighbor_count", 4 * n),
+            hdr: gpu.storage_zeroed("grid_header", 64),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
             step_staging: gpu.staging(chunk_bytes + 16),
             sync_staging: gpu.staging(5 * 16 * n),
@@ -191,15 +199,17 @@ impl GpuBackend {
         let p = &pipes;
         let s = &b.sort;
         let binds = Binds {
-            hash: gpu.bind(&p.grid.hash, &[(0, &params), (1, &b.pos), (2, &s.keys), (3, &s.counts)]),
+            bounds: gpu.bind(&p.grid.bounds, &[(0, &params), (1, &b.pos), (12, &b.hdr)]),
+            grid_setup: gpu.bind(&p.grid.grid_setup, &[(0, &params), (12, &b.hdr)]),
+            hash: gpu.bind(&p.grid.hash, &[(0, &params), (1, &b.pos), (2, &s.keys), (3, &s.counts), (13, &b.hdr)]),
             sort: SortBinds::new(&gpu, &p.grid, &params, s),
-            gather: gpu.bind(&p.grid.gather, &[(0, &params), (7, &s.sorted_index), (1, &b.pos), (8, &info), (9, &sorted_xp), (10, &sorted_gb)]),
+            gather: gpu.bind(&p.grid.gather, &[(0, &params), (7, &s.sorted_index), (1, &b.pos), (8, &info), (9, &sorted_xp), (10, &sorted_gb), (14, &b.vel), (15, &sorted_vv)]),
             density: gpu.bind(
                 &p.density,
-                &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &mat), (5, &b.vel), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv)],
+                &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &mat), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv), (11, &b.hdr)],
             ),
-            forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force)]),
-            count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count)]),
+            forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (11, &b.hdr)]),
+            count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count), (11, &b.hdr)]),
             stress: gpu.bind(&p.stress, &[(0, &params), (1, &info), (2, &b.pos), (3, &b.rot), (4, &stress), (5, &bonds), (6, &einfo), (7, &lame)]),
             elastic_force: gpu.bind(
                 &p.elastic_force,
@@ -322,7 +332,12 @@ impl GpuBackend {
         let n = self.c.n as u32;
         enc.clear_buffer(&self.bufs.sort.counts, 0, None);
         enc.clear_buffer(&self.bufs.sort.cursor, 0, None);
+        enc.clear_buffer(&self.bufs.hdr, 0, None);
         let mut pass = self.pass(enc, 1);
+        self.dispatch(&mut pass, &self.pipes.grid.bounds, &self.binds.bounds, n);
+        pass.set_pipeline(&self.pipes.grid.grid_setup);
+        pass.set_bind_group(0, &self.binds.grid_setup, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
         self.dispatch(&mut pass, &self.pipes.grid.hash, &self.binds.hash, n);
         encode_sort(&mut pass, &self.pipes.grid, &self.binds.sort, n, self.c.params.table, self.max_x());
         self.dispatch(&mut pass, &self.pipes.grid.gather, &self.binds.gather, n);

@@ -167,10 +167,15 @@ fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64
 /// Run `steps` steps of scene `name` with about `n` moving particles on the GPU (after 3 warm-up
 /// steps). Errors: an unknown scene, the GPU's refusal, a divergence.
 pub fn run_gpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String> {
+    run_gpu_with(name, n, steps, &GpuOptions { timestamps: true, ..Default::default() })
+}
+
+/// [`run_gpu`] with the device options (e.g. `hashed_grid`, to compare the two grids).
+pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) -> Result<BenchReport, String> {
     let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;
     let inputs = inputs(&model);
-    let mut gpu = GpuBackend::with_options(model.clone(), state, &GpuOptions { timestamps: true, ..Default::default() }).map_err(|e| e.to_string())?;
+    let mut gpu = GpuBackend::with_options(model.clone(), state, options).map_err(|e| e.to_string())?;
     for _ in 0..3 {
         gpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
     }
@@ -190,7 +195,8 @@ pub fn run_gpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String
     } else {
         Vec::new()
     };
-    Ok(report(name, gpu.name(), &model, steps, seconds, stage_ms))
+    let grid = if options.hashed_grid { " (hashed grid)" } else { "" };
+    Ok(report(name, format!("{}{grid}", gpu.name()), &model, steps, seconds, stage_ms))
 }
 
 /// The same on the CPU backend (for the ratio).

@@ -41,6 +41,9 @@ pub struct GpuOptions {
     pub cap_limits: Option<wgpu::Limits>,
     /// Record GPU timestamps per stage (where the adapter has `TIMESTAMP_QUERY`).
     pub timestamps: bool,
+    /// Always hash the grid's cells, even where the dense grid over the particles' bounds fits (for
+    /// measurements and tests of the hashed path).
+    pub hashed_grid: bool,
 }
 
 /// An open device.
@@ -222,7 +225,7 @@ pub(crate) struct Params {
     pub rest_volume: f32,
     pub inv_cell: f32,
     pub chunks: u32,
-    pub pad0: u32,
+    pub allow_dense: u32,
     pub pad1: u32,
     pub origin: [f32; 4],
     pub domain_min: [f32; 4],

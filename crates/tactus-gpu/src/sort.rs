@@ -16,6 +16,8 @@ pub(crate) const GRID_WGSL: &str = include_str!("shaders/grid.wgsl");
 
 /// The grid pipelines.
 pub(crate) struct GridPipelines {
+    pub bounds: wgpu::ComputePipeline,
+    pub grid_setup: wgpu::ComputePipeline,
     pub hash: wgpu::ComputePipeline,
     pub count_keys: wgpu::ComputePipeline,
     pub scan_reduce: wgpu::ComputePipeline,
@@ -29,10 +31,12 @@ pub(crate) struct GridPipelines {
 impl GridPipelines {
     pub fn new(gpu: &Gpu) -> Self {
         let mut p = gpu
-            .pipelines("grid", GRID_WGSL, &["hash", "count_keys", "scan_reduce", "scan_blocks", "scan_down", "scatter", "cell_sort", "gather"])
+            .pipelines("grid", GRID_WGSL, &["bounds", "grid_setup", "hash", "count_keys", "scan_reduce", "scan_blocks", "scan_down", "scatter", "cell_sort", "gather"])
             .into_iter();
         let mut next = || p.next().unwrap();
         GridPipelines {
+            bounds: next(),
+            grid_setup: next(),
             hash: next(),
             count_keys: next(),
             scan_reduce: next(),

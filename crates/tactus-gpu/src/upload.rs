@@ -80,10 +80,12 @@ pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuErr
     Ok(())
 }
 
-/// Hash table size: a power of two ≥ the particle count (about eight particles per occupied cell at
-/// h = 2 spacing, so most buckets hold one cell).
+/// Buckets of the grid: a power of two ≥ twice the particle count. The dense grid over the particles'
+/// bounds is used while it has at most this many cells (a compact body has about one cell per eight
+/// particles at h = 2 spacing, a block in a tank two to four times more); beyond (a splash spreading the
+/// bounds), cells are hashed into the buckets, most of which then hold one cell.
 pub(crate) fn table_size(n: usize) -> u32 {
-    (n.max(1024) as u32).next_power_of_two()
+    ((2 * n).max(4096) as u32).next_power_of_two()
 }
 
 pub(crate) fn constants(model: &Model) -> Constants {
@@ -153,7 +155,7 @@ pub(crate) fn constants(model: &Model) -> Constants {
         rest_volume: model.rest_volume,
         inv_cell: 1.0 / (h * 1.0001),
         chunks: chunks.len() as u32,
-        pad0: 0,
+        allow_dense: 1,
         pad1: 0,
         origin: v4(model.domain_min),
         domain_min: v4(model.domain_min),

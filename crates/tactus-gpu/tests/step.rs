@@ -48,13 +48,26 @@ fn one_step_matches_the_cpu_per_medium_and_for_interactions() {
     if !has_adapter() {
         return;
     }
+    one_step_matches_the_cpu(&GpuOptions::default());
+}
+
+/// The same on the hashed grid (the dense grid over the particles' bounds is the default).
+#[test]
+fn one_step_matches_the_cpu_on_the_hashed_grid() {
+    if !has_adapter() {
+        return;
+    }
+    one_step_matches_the_cpu(&GpuOptions { hashed_grid: true, ..Default::default() });
+}
+
+fn one_step_matches_the_cpu(options: &GpuOptions) {
     let (model, mut state) = build(&sloshing_tank()).unwrap();
     // Some motion first (water sloshing, the box falling onto it), on the CPU.
     for _ in 0..40 {
         step(&model, &mut state, &Inputs::default()).unwrap();
     }
     let mut cpu = CpuBackend::new(model.clone(), state.clone());
-    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    let mut gpu = GpuBackend::with_options(model.clone(), state.clone(), options).unwrap();
     cpu.step(&Inputs::default(), &mut no_stages).unwrap();
     gpu.step(&Inputs::default(), &mut no_stages).unwrap();
     gpu.sync();
@@ -156,4 +169,30 @@ fn unsupported_features_are_refused_by_name() {
     let (model, state) = build(&desc).unwrap();
     let e = GpuBackend::new(model, state).err().unwrap().to_string();
     assert!(e.contains("density diffusion"), "{e}");
+}
+
+/// The same with one particle far from the others: the particles' bounds then hold more cells than the
+/// grid has buckets, and the cells are hashed (the other tests run on the dense grid).
+#[test]
+fn neighbour_counts_equal_the_cpu_lists_on_the_hashed_grid() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, mut state) = build(&sloshing_tank()).unwrap();
+    let mut rng = Rng(5);
+    let s = model.spacing;
+    for x in &mut state.position {
+        *x += Vec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5) * 0.3 * s;
+    }
+    let far = model.bodies[1].particles.start;
+    state.position[far] = Vec3::new(0.9, 0.9, -0.9);
+    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    let got = gpu.neighbor_counts().unwrap();
+    step::compute_forces(&model, &mut state);
+    let h2 = model.kernel.h * model.kernel.h;
+    for i in 0..model.particle_count() {
+        let want = state.neighbors().neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
+        assert_eq!(got[i] as usize, want, "particle {i}");
+    }
+    assert_eq!(got[far], 0);
 }

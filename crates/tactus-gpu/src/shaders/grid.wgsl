@@ -13,6 +13,10 @@
 @group(0) @binding(9) var<storage, read_write> sorted_xp: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> sorted_gb: array<vec4<u32>>;
 @group(0) @binding(11) var<storage, read> scan_in: array<u32>;
+@group(0) @binding(12) var<storage, read_write> hdr_atomic: array<atomic<u32>, 16>;
+@group(0) @binding(13) var<storage, read> hdr: array<u32, 16>;
+@group(0) @binding(14) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(15) var<storage, read_write> sorted_vv: array<vec4<f32>>;
 
 // Elements per workgroup in the prefix sum: 256 threads × 4.
 const BLOCK: u32 = 1024u;
@@ -20,13 +24,73 @@ const PER_THREAD: u32 = 4u;
 
 var<workgroup> sh: array<u32, 256>;
 
+var<workgroup> wb: array<atomic<u32>, 6>;
+
+// The particles' bounds (clamped to the domain; a non-finite position counts as the domain's corner):
+// per workgroup by workgroup atomics, then one global atomic per bound. The header starts zeroed: the
+// lower bounds are kept inverted, so that all six are maxima.
+@compute @workgroup_size(256)
+fn bounds(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_index) t: u32) {
+    let i = flat(gid, nwg);
+    if i < P.n {
+        var x = pos[i].xyz;
+        if vec_not_finite(x) {
+            x = P.domain_min.xyz;
+        }
+        x = clamp(x, P.domain_min.xyz, P.domain_max.xyz);
+        for (var a = 0u; a < 3u; a++) {
+            atomicMax(&wb[a], ~sortable(x[a]));
+            atomicMax(&wb[3u + a], sortable(x[a]));
+        }
+    }
+    workgroupBarrier();
+    if t < 6u {
+        atomicMax(&hdr_atomic[t], atomicLoad(&wb[t]));
+    }
+}
+
+// One thread: the dense grid over the bounds with one cell of margin on each side, if it has at most
+// as many cells as the table has buckets; otherwise the hashed grid.
+@compute @workgroup_size(1)
+fn grid_setup() {
+    var lo: vec3<f32>;
+    var hi: vec3<f32>;
+    for (var a = 0u; a < 3u; a++) {
+        lo[a] = unsortable(~atomicLoad(&hdr_atomic[a]));
+        hi[a] = unsortable(atomicLoad(&hdr_atomic[3u + a]));
+    }
+    let cell = 1.0 / P.inv_cell;
+    let origin = lo - vec3<f32>(cell);
+    let span = max((hi - origin) * P.inv_cell, vec3<f32>(0.0));
+    let cells = (floor(span.x) + 2.0) * (floor(span.y) + 2.0) * (floor(span.z) + 2.0);
+    var dense = 0u;
+    var dims = vec3<u32>(1u);
+    if P.allow_dense == 1u && P.n > 0u && cells <= f32(P.table) {
+        dense = 1u;
+        dims = vec3<u32>(floor(span)) + vec3<u32>(2u);
+    }
+    for (var a = 0u; a < 3u; a++) {
+        atomicStore(&hdr_atomic[HDR_ORIGIN + a], bitcast<u32>(origin[a]));
+        atomicStore(&hdr_atomic[HDR_DIMS + a], dims[a]);
+    }
+    atomicStore(&hdr_atomic[HDR_DENSE], dense);
+}
+
 @compute @workgroup_size(256)
 fn hash(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat(gid, nwg);
     if i >= P.n {
         return;
     }
-    let k = bucket_of(cell_of(pos[i].xyz));
+    let x = pos[i].xyz;
+    var k: u32;
+    if hdr[HDR_DENSE] == 1u {
+        let dims = vec3<u32>(hdr[HDR_DIMS], hdr[HDR_DIMS + 1u], hdr[HDR_DIMS + 2u]);
+        let origin = bitcast<vec3<f32>>(vec3<u32>(hdr[HDR_ORIGIN], hdr[HDR_ORIGIN + 1u], hdr[HDR_ORIGIN + 2u]));
+        k = dense_key(dense_cell(x, origin, dims), dims);
+    } else {
+        k = bucket_of(cell_of(x));
+    }
     keys[i] = k;
     atomicAdd(&counts[k], 1u);
 }
@@ -165,8 +229,8 @@ fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     }
 }
 
-// Copy of what neighbour loops read, in cell order: position, and (group, body, state | static force
-// flag << 8, particle index).
+// Copy of what neighbour loops read, in cell order: position, (group, body, state | static force
+// flag << 8, particle index), and the velocity (the density pass adds the volume).
 @compute @workgroup_size(256)
 fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let s = flat(gid, nwg);
@@ -181,4 +245,5 @@ fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         flags = flags | (inf.w << 8u);
     }
     sorted_gb[s] = vec4<u32>(inf.z, inf.x, flags, i);
+    sorted_vv[s] = vec4<f32>(vel[i].xyz, 0.0);
 }

@@ -19,7 +19,7 @@ struct Params {
     rest_volume: f32,
     inv_cell: f32,
     chunks: u32,
-    pad0: u32,
+    allow_dense: u32,
     pad1: u32,
     origin: vec4<f32>,
     domain_min: vec4<f32>,
@@ -70,6 +70,23 @@ fn vec_not_finite(v: vec3<f32>) -> bool {
     return not_finite(v.x) || not_finite(v.y) || not_finite(v.z);
 }
 
+// Sortable bits of a float (monotonic for finite values), for min/max by integer atomics.
+fn sortable(x: f32) -> u32 {
+    let b = bitcast<u32>(x);
+    return select(b ^ 0x80000000u, ~b, (b & 0x80000000u) != 0u);
+}
+
+fn unsortable(k: u32) -> f32 {
+    return bitcast<f32>(select(~k, k ^ 0x80000000u, (k & 0x80000000u) != 0u));
+}
+
+// The grid header (16 words, written by grid.wgsl `grid_setup` each step): words 0-5 the bounds as
+// sortable bits (lower bound inverted), 8-10 the dense grid's origin, 11-13 its cells per axis, 14 whether
+// the dense grid is used (1) or the hashed one (0).
+const HDR_ORIGIN: u32 = 8u;
+const HDR_DIMS: u32 = 11u;
+const HDR_DENSE: u32 = 14u;
+
 // Uniform grid of cells of size 1/inv_cell (h and a margin of 1e-4 h, so that round-off never puts a
 // pair closer than h two cells apart) from the domain's lower corner, hashed into `P.table` buckets (a power
 // of two). Distinct cells may share a bucket: traversals visit each distinct bucket of the 27 cells once
@@ -81,4 +98,14 @@ fn cell_of(x: vec3<f32>) -> vec3<i32> {
 fn bucket_of(c: vec3<i32>) -> u32 {
     let u = bitcast<vec3<u32>>(c);
     return ((u.x * 73856093u) ^ (u.y * 19349663u) ^ (u.z * 83492791u)) & (P.table - 1u);
+}
+
+// The dense grid over the particles' bounds (see `grid_setup`): cells x-fastest, so that a row of three
+// cells is one run of the sorted particles.
+fn dense_cell(x: vec3<f32>, origin: vec3<f32>, dims: vec3<u32>) -> vec3<i32> {
+    return clamp(vec3<i32>(floor((x - origin) * P.inv_cell)), vec3<i32>(0), vec3<i32>(dims) - vec3<i32>(1));
+}
+
+fn dense_key(c: vec3<i32>, dims: vec3<u32>) -> u32 {
+    return u32(c.x) + dims.x * (u32(c.y) + dims.y * u32(c.z));
 }

@@ -7,35 +7,59 @@
 @group(0) @binding(2) var<storage, read> sorted_gb: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read> mat: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> fluid: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> sorted_pv: array<vec2<f32>>;
 @group(0) @binding(8) var<storage, read_write> sorted_vv: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read_write> force: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> neighbor_count: array<u32>;
 
-struct Buckets {
-    b: array<u32, 27>,
+@group(0) @binding(11) var<storage, read> hdr: array<u32, 16>;
+
+// The runs of sorted particles to visit around a particle: on the dense grid the 9 rows of three cells
+// (each one run), on the hashed grid the distinct buckets of the 27 cells (several cells may share one).
+struct Runs {
+    lo: array<u32, 27>,
+    hi: array<u32, 27>,
     n: u32,
 }
 
-// The distinct buckets of the 27 cells around x (several cells may hash to one bucket).
-fn buckets_around(x: vec3<f32>) -> Buckets {
-    var out: Buckets;
+fn runs_around(x: vec3<f32>) -> Runs {
+    var out: Runs;
     out.n = 0u;
+    if hdr[HDR_DENSE] == 1u {
+        let dims = vec3<u32>(hdr[HDR_DIMS], hdr[HDR_DIMS + 1u], hdr[HDR_DIMS + 2u]);
+        let origin = bitcast<vec3<f32>>(vec3<u32>(hdr[HDR_ORIGIN], hdr[HDR_ORIGIN + 1u], hdr[HDR_ORIGIN + 2u]));
+        let c = dense_cell(x, origin, dims);
+        let top = vec3<i32>(dims) - vec3<i32>(1);
+        let x0 = max(c.x - 1, 0);
+        let x1 = min(c.x + 1, top.x);
+        for (var z = max(c.z - 1, 0); z <= min(c.z + 1, top.z); z++) {
+            for (var y = max(c.y - 1, 0); y <= min(c.y + 1, top.y); y++) {
+                out.lo[out.n] = cell_start[dense_key(vec3<i32>(x0, y, z), dims)];
+                out.hi[out.n] = cell_start[dense_key(vec3<i32>(x1, y, z), dims) + 1u];
+                out.n += 1u;
+            }
+        }
+        return out;
+    }
     let c = cell_of(x);
+    var seen: array<u32, 27>;
+    var ns = 0u;
     for (var dz = -1; dz <= 1; dz++) {
         for (var dy = -1; dy <= 1; dy++) {
             for (var dx = -1; dx <= 1; dx++) {
                 let b = bucket_of(c + vec3<i32>(dx, dy, dz));
-                var seen = false;
-                for (var k = 0u; k < out.n; k++) {
-                    if out.b[k] == b {
-                        seen = true;
+                var dup = false;
+                for (var k = 0u; k < ns; k++) {
+                    if seen[k] == b {
+                        dup = true;
                     }
                 }
-                if !seen {
-                    out.b[out.n] = b;
+                if !dup {
+                    seen[ns] = b;
+                    ns += 1u;
+                    out.lo[out.n] = cell_start[b];
+                    out.hi[out.n] = cell_start[b + 1u];
                     out.n += 1u;
                 }
             }
@@ -57,11 +81,10 @@ fn count_neighbors(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     }
     let me = sorted_gb[s];
     let xi = sorted_xp[s].xyz;
-    let nb = buckets_around(xi);
+    let nb = runs_around(xi);
     var count = 0u;
     for (var k = 0u; k < nb.n; k++) {
-        let b = nb.b[k];
-        for (var t = cell_start[b]; t < cell_start[b + 1u]; t++) {
+        for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
             if t != s && paired(me.x, sorted_gb[t].x) && dot(d, d) < P.h2 {
                 count += 1u;
@@ -83,11 +106,10 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     let me = sorted_gb[s];
     let i = me.w;
     let xi = sorted_xp[s].xyz;
-    let nb = buckets_around(xi);
+    let nb = runs_around(xi);
     var sum = 0.0;
     for (var k = 0u; k < nb.n; k++) {
-        let b = nb.b[k];
-        for (var t = cell_start[b]; t < cell_start[b + 1u]; t++) {
+        for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
             if t != s && r2 < P.h2 && paired(me.x, sorted_gb[t].x) {
@@ -106,7 +128,7 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     let vol = 1.0 / delta;
     fluid[i] = vec4<f32>(delta, m.y * ratio, p, vol);
     sorted_pv[s] = vec2<f32>(p * (vol * vol), m.z);
-    sorted_vv[s] = vec4<f32>(vel[i].xyz, vol);
+    sorted_vv[s] = vec4<f32>(sorted_vv[s].xyz, vol);
 }
 
 // Stage 3: f_i = Σ_j −(P_i V_i² + P_j V_j²) ∇W_ij + μ_ij V_i V_j (v_j − v_i) ∇²W_ij (eq. 2-3, and eq. 7
@@ -127,11 +149,10 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let xi = sorted_xp[s].xyz;
     let pvi = sorted_pv[s];
     let vvi = sorted_vv[s];
-    let nb = buckets_around(xi);
+    let nb = runs_around(xi);
     var f = vec3<f32>(0.0);
     for (var k = 0u; k < nb.n; k++) {
-        let b = nb.b[k];
-        for (var t = cell_start[b]; t < cell_start[b + 1u]; t++) {
+        for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
             let other = sorted_gb[t];

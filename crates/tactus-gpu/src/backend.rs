@@ -13,7 +13,9 @@ use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
 use crate::upload::{self, Constants};
 use crate::GpuError;
 
+const RUNS_WGSL: &str = include_str!("shaders/runs.wgsl");
 const SPH_WGSL: &str = include_str!("shaders/sph.wgsl");
+const DIFFUSION_WGSL: &str = include_str!("shaders/diffusion.wgsl");
 const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
 const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
 
@@ -25,6 +27,8 @@ struct Pipelines {
     density: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     count_neighbors: wgpu::ComputePipeline,
+    diffusion_pack: wgpu::ComputePipeline,
+    diffusion: wgpu::ComputePipeline,
     stress: wgpu::ComputePipeline,
     elastic_force: wgpu::ComputePipeline,
     kick_drift: wgpu::ComputePipeline,
@@ -38,6 +42,9 @@ struct Buffers {
     force: wgpu::Buffer,
     fluid: wgpu::Buffer,
     rot: wgpu::Buffer,
+    /// The diffused part d of the density ratio (density diffusion).
+    diffused: wgpu::Buffer,
+    params: wgpu::Buffer,
     poses: wgpu::Buffer,
     centres: wgpu::Buffer,
     flag: wgpu::Buffer,
@@ -60,6 +67,8 @@ struct Binds {
     density: wgpu::BindGroup,
     forces: wgpu::BindGroup,
     count_neighbors: wgpu::BindGroup,
+    diffusion_pack: wgpu::BindGroup,
+    diffusion: wgpu::BindGroup,
     stress: wgpu::BindGroup,
     elastic_force: wgpu::BindGroup,
     kick_drift: wgpu::BindGroup,
@@ -164,8 +173,9 @@ impl GpuBackend {
         check_limits(&c, &gpu.limits)?;
         let pipes = Pipelines::new(&gpu);
         let n = c.n as u64;
-        let (pos, vel, rot, force) = upload::particles(&state);
+        let (pos, vel, rot, force, diffused) = upload::particles(&state);
         let params = gpu.uniform("params", &c.params);
+        let sorted_s = gpu.storage_zeroed("sorted_s", 16 * n);
         let info = gpu.storage("info", &c.info);
         let mat = gpu.storage("mat", &c.mat);
         let roff = gpu.storage("rigid_offset", &c.rigid_offset);
@@ -185,6 +195,8 @@ impl GpuBackend {
             force: gpu.storage("force", &force),
             fluid: gpu.storage_zeroed("fluid", 16 * n),
             rot: gpu.storage("rot", &rot),
+            diffused: gpu.storage("diffused", &diffused),
+            params: params.clone(),
             poses: gpu.storage_zeroed("poses", 64 * c.rigid_count as u64),
             centres: gpu.storage_zeroed("centres", 16 * c.bodies.len() as u64),
             flag: gpu.storage_zeroed("flag", 4),
@@ -193,7 +205,7 @@ impl GpuBackend {
             hdr: gpu.storage_zeroed("grid_header", 64),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
             step_staging: gpu.staging(chunk_bytes + 16),
-            sync_staging: gpu.staging(5 * 16 * n),
+            sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
         };
         let b = &bufs;
         let p = &pipes;
@@ -210,6 +222,11 @@ impl GpuBackend {
             ),
             forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (11, &b.hdr)]),
             count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count), (11, &b.hdr)]),
+            diffusion_pack: gpu.bind(&p.diffusion_pack, &[(0, &params), (2, &sorted_gb), (4, &b.fluid), (5, &b.diffused), (6, &sorted_s), (9, &mat)]),
+            diffusion: gpu.bind(
+                &p.diffusion,
+                &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &b.fluid), (5, &b.diffused), (6, &sorted_s), (7, &sorted_pv), (11, &b.hdr)],
+            ),
             stress: gpu.bind(&p.stress, &[(0, &params), (1, &info), (2, &b.pos), (3, &b.rot), (4, &stress), (5, &bonds), (6, &einfo), (7, &lame)]),
             elastic_force: gpu.bind(
                 &p.elastic_force,
@@ -300,8 +317,9 @@ impl GpuBackend {
         if !self.upload_pending {
             return;
         }
-        let (pos, vel, rot, force) = upload::particles(&self.state);
+        let (pos, vel, rot, force, diffused) = upload::particles(&self.state);
         let q = &self.gpu.queue;
+        q.write_buffer(&self.bufs.diffused, 0, bytemuck::cast_slice(&diffused));
         q.write_buffer(&self.bufs.pos, 0, bytemuck::cast_slice(&pos));
         q.write_buffer(&self.bufs.vel, 0, bytemuck::cast_slice(&vel));
         q.write_buffer(&self.bufs.rot, 0, bytemuck::cast_slice(&rot));
@@ -354,6 +372,10 @@ impl GpuBackend {
         {
             let mut pass = self.pass(enc, 3);
             self.dispatch(&mut pass, &self.pipes.density, &self.binds.density, n);
+            if self.c.diffusion {
+                self.dispatch(&mut pass, &self.pipes.diffusion_pack, &self.binds.diffusion_pack, n);
+                self.dispatch(&mut pass, &self.pipes.diffusion, &self.binds.diffusion, n);
+            }
         }
         {
             let mut pass = self.pass(enc, 4);
@@ -367,6 +389,13 @@ impl GpuBackend {
                 pass.set_bind_group(0, &self.binds.body_sums, &[]);
                 pass.dispatch_workgroups(self.c.chunks.len() as u32, 1, 1);
             }
+        }
+    }
+
+    fn write_diffusion_scale(&self, scale: f32) {
+        if self.c.diffusion {
+            let offset = std::mem::offset_of!(crate::gpu::Params, diffusion_scale) as u64;
+            self.gpu.queue.write_buffer(&self.bufs.params, offset, bytemuck::bytes_of(&scale));
         }
     }
 
@@ -422,6 +451,8 @@ impl GpuBackend {
     /// Forces at the current positions (the CPU step does this before its first step).
     fn evaluate_forces(&mut self) -> Result<(), GpuError> {
         self.write_refs();
+        // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0).
+        self.write_diffusion_scale(0.0);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         {
             // No kick or drift: pass 0 is empty (keeps the timestamps' indices).
@@ -452,6 +483,7 @@ impl GpuBackend {
             self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
         }
         self.write_refs();
+        self.write_diffusion_scale(self.c.diffusion_scale);
         self.gpu.queue.write_buffer(&self.bufs.flag, 0, bytemuck::bytes_of(&u32::MAX));
         let n = self.c.n as u32;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
@@ -486,10 +518,13 @@ impl GpuBackend {
         for (k, b) in [&self.bufs.pos, &self.bufs.vel, &self.bufs.force, &self.bufs.fluid, &self.bufs.rot].into_iter().enumerate() {
             enc.copy_buffer_to_buffer(b, 0, &self.bufs.sync_staging, k as u64 * bytes, bytes);
         }
+        if self.c.diffusion {
+            enc.copy_buffer_to_buffer(&self.bufs.diffused, 0, &self.bufs.sync_staging, 5 * bytes, (4 * n as u64).next_multiple_of(4));
+        }
         self.gpu.queue.submit([enc.finish()]);
         // Kept between syncs (a frame read-back allocates once).
         let mut all = std::mem::take(&mut self.readback);
-        all.resize(5 * n, [0.0; 4]);
+        all.resize(5 * n + n.div_ceil(4), [0.0; 4]);
         let r = self.gpu.read_staging(&self.bufs.sync_staging, &mut all);
         if r.is_err() {
             self.readback = all;
@@ -498,8 +533,10 @@ impl GpuBackend {
         let (pos, rest) = all.split_at(n);
         let (vel, rest) = rest.split_at(n);
         let (force, rest) = rest.split_at(n);
-        let (fluid, rot) = rest.split_at(n);
-        upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot);
+        let (fluid, rest) = rest.split_at(n);
+        let (rot, diffused) = rest.split_at(n);
+        let diffused: &[f32] = bytemuck::cast_slice(diffused);
+        upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot, self.c.diffusion.then_some(&diffused[..n]));
         self.readback = all;
         self.host_stale = false;
         Ok(())
@@ -508,7 +545,8 @@ impl GpuBackend {
 
 impl Pipelines {
     fn new(gpu: &Gpu) -> Self {
-        let mut sph = gpu.pipelines("sph", SPH_WGSL, &["density", "forces", "count_neighbors"]).into_iter();
+        let mut sph = gpu.pipelines("sph", &format!("{SPH_WGSL}\n{RUNS_WGSL}"), &["density", "forces", "count_neighbors"]).into_iter();
+        let mut dif = gpu.pipelines("diffusion", &format!("{DIFFUSION_WGSL}\n{RUNS_WGSL}"), &["diffusion_pack", "diffusion"]).into_iter();
         let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
         let mut int = gpu.pipelines("integrate", INTEGRATE_WGSL, &["kick_drift", "kick_check", "body_sums"]).into_iter();
         Pipelines {
@@ -516,6 +554,8 @@ impl Pipelines {
             density: sph.next().unwrap(),
             forces: sph.next().unwrap(),
             count_neighbors: sph.next().unwrap(),
+            diffusion_pack: dif.next().unwrap(),
+            diffusion: dif.next().unwrap(),
             stress: el.next().unwrap(),
             elastic_force: el.next().unwrap(),
             kick_drift: int.next().unwrap(),

@@ -226,7 +226,7 @@ pub(crate) struct Params {
     pub inv_cell: f32,
     pub chunks: u32,
     pub allow_dense: u32,
-    pub pad1: u32,
+    pub diffusion_scale: f32,
     pub origin: [f32; 4],
     pub domain_min: [f32; 4],
     pub domain_max: [f32; 4],

@@ -44,6 +44,9 @@ pub(crate) struct Constants {
     pub chunks: Vec<[u32; 4]>,
     pub bodies: Vec<BodyInfo>,
     pub rigid_count: usize,
+    /// Density diffusion on (δ > 0 and some fluid), and dt δ ℓ c.
+    pub diffusion: bool,
+    pub diffusion_scale: f32,
 }
 
 /// Refuse what this backend does not implement, naming it (never silently ignored).
@@ -53,12 +56,6 @@ pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuErr
         return Err(GpuError::Unsupported {
             feature: "friction between solid bodies (material.friction)".into(),
             detail: format!("body \"{}\" sets it", b.map_or("?", |b| b.name.as_str())),
-        });
-    }
-    if model.density_diffusion != 0.0 {
-        return Err(GpuError::Unsupported {
-            feature: "δ-SPH density diffusion (world.solver.density_diffusion)".into(),
-            detail: format!("the scene sets {}; 0 (the default) runs", model.density_diffusion),
         });
     }
     if let Some(b) = model.bodies.iter().find(|b| b.material.tear_strain.is_some() || b.material.tear_stress.is_some()) {
@@ -156,29 +153,47 @@ pub(crate) fn constants(model: &Model) -> Constants {
         inv_cell: 1.0 / (h * 1.0001),
         chunks: chunks.len() as u32,
         allow_dense: 1,
-        pad1: 0,
+        diffusion_scale: 0.0,
         origin: v4(model.domain_min),
         domain_min: v4(model.domain_min),
         domain_max: v4(model.domain_max),
         gravity: v4(model.gravity),
     };
-    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids.len() }
+    let diffusion = model.density_diffusion > 0.0 && model.bodies.iter().any(|b| b.state == MatterState::Fluid);
+    // As density_diffusion.rs `diffuse`: dt δ (h/2) c.
+    let diffusion_scale = model.dt * model.density_diffusion * 0.5 * h * model.speed_of_sound;
+    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids.len(), diffusion, diffusion_scale }
 }
 
-/// The particle arrays to upload: position, velocity, rotation (x, y, z, w), force.
-pub(crate) fn particles(state: &State) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<[f32; 4]>) {
+/// The particle arrays to upload: position, velocity, rotation (x, y, z, w), force, diffused density.
+#[allow(clippy::type_complexity)]
+pub(crate) fn particles(state: &State) -> (Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<[f32; 4]>, Vec<f32>) {
     let v4 = |v: &Vec3| [v.x, v.y, v.z, 0.0];
     (
         state.position.iter().map(v4).collect(),
         state.velocity.iter().map(v4).collect(),
         state.rotation.iter().map(|q| [q.x, q.y, q.z, q.w]).collect(),
         state.force.iter().map(v4).collect(),
+        state.density_diffusion.clone(),
     )
 }
 
 /// Read-back particle arrays into the host state; rigid particles are then placed from their f64 pose
 /// exactly as the CPU step does (rigid.rs `place_particles`, `set_particle_velocities`).
-pub(crate) fn write_back(model: &Model, state: &mut State, pos: &[[f32; 4]], vel: &[[f32; 4]], force: &[[f32; 4]], fluid: &[[f32; 4]], rot: &[[f32; 4]]) {
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn write_back(
+    model: &Model,
+    state: &mut State,
+    pos: &[[f32; 4]],
+    vel: &[[f32; 4]],
+    force: &[[f32; 4]],
+    fluid: &[[f32; 4]],
+    rot: &[[f32; 4]],
+    diffused: Option<&[f32]>,
+) {
+    if let Some(d) = diffused {
+        state.density_diffusion.copy_from_slice(d);
+    }
     let v3 = |a: &[f32; 4]| Vec3::new(a[0], a[1], a[2]);
     for i in 0..state.particle_count() {
         state.position[i] = v3(&pos[i]);

@@ -48,7 +48,18 @@ fn one_step_matches_the_cpu_per_medium_and_for_interactions() {
     if !has_adapter() {
         return;
     }
-    one_step_matches_the_cpu(&GpuOptions::default());
+    one_step_matches_the_cpu(&GpuOptions::default(), sloshing_tank());
+}
+
+/// The same with δ-SPH density diffusion (off by default): the diffused density d moves with the steps.
+#[test]
+fn one_step_with_density_diffusion_matches_the_cpu() {
+    if !has_adapter() {
+        return;
+    }
+    let mut desc = sloshing_tank();
+    desc.world.solver.density_diffusion = DENSITY_DIFFUSION;
+    one_step_matches_the_cpu(&GpuOptions::default(), desc);
 }
 
 /// The same on the hashed grid (the dense grid over the particles' bounds is the default).
@@ -57,11 +68,11 @@ fn one_step_matches_the_cpu_on_the_hashed_grid() {
     if !has_adapter() {
         return;
     }
-    one_step_matches_the_cpu(&GpuOptions { hashed_grid: true, ..Default::default() });
+    one_step_matches_the_cpu(&GpuOptions { hashed_grid: true, ..Default::default() }, sloshing_tank());
 }
 
-fn one_step_matches_the_cpu(options: &GpuOptions) {
-    let (model, mut state) = build(&sloshing_tank()).unwrap();
+fn one_step_matches_the_cpu(options: &GpuOptions, desc: SceneDesc) {
+    let (model, mut state) = build(&desc).unwrap();
     // Some motion first (water sloshing, the box falling onto it), on the CPU.
     for _ in 0..40 {
         step(&model, &mut state, &Inputs::default()).unwrap();
@@ -72,6 +83,12 @@ fn one_step_matches_the_cpu(options: &GpuOptions) {
     gpu.step(&Inputs::default(), &mut no_stages).unwrap();
     gpu.sync();
     let (c, g) = (cpu.state(), gpu.state());
+    if model.density_diffusion > 0.0 {
+        let dmax = c.density_diffusion.iter().fold(0.0f32, |m, d| m.max(d.abs()));
+        let err = c.density_diffusion.iter().zip(&g.density_diffusion).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        println!("diffused density ratio: max {dmax:.3e}, error {err:.2e}");
+        assert!(dmax > 0.0 && err <= 1e-3 * dmax, "diffused density {err} of {dmax}");
+    }
     for st in MatterState::ALL {
         let ids: Vec<usize> = (0..model.particle_count()).filter(|&i| model.particle_state[i] == st as u8).collect();
         let (d, dmax) = rel_err(&ids, |i| g.density[i] as f64, |i| c.density[i] as f64, |i| c.density[i] as f64);
@@ -164,11 +181,6 @@ fn unsupported_features_are_refused_by_name() {
     let (model, state) = build(&desc).unwrap();
     let e = GpuBackend::new(model, state).err().unwrap().to_string();
     assert!(e.contains("friction") && e.contains("box"), "{e}");
-    let mut desc = sloshing_tank();
-    desc.world.solver.density_diffusion = 0.1;
-    let (model, state) = build(&desc).unwrap();
-    let e = GpuBackend::new(model, state).err().unwrap().to_string();
-    assert!(e.contains("density diffusion"), "{e}");
 }
 
 /// The same with one particle far from the others: the particles' bounds then hold more cells than the

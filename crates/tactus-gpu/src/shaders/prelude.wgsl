@@ -20,7 +20,8 @@ struct Params {
     inv_cell: f32,
     chunks: u32,
     allow_dense: u32,
-    pad1: u32,
+    // dt δ ℓ c of the density diffusion for this submission (0: forces only, d is not advanced).
+    diffusion_scale: f32,
     origin: vec4<f32>,
     domain_min: vec4<f32>,
     domain_max: vec4<f32>,

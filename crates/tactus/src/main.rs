@@ -24,6 +24,16 @@ struct Cli {
     /// Refuse scenes whose run takes more steps than this (duration / dt; default 100000000).
     #[arg(long, global = true)]
     max_steps: Option<u64>,
+    /// What runs the step: `cpu` (default) or `gpu` (crates/tactus-gpu, docs/gpu.md).
+    #[arg(long, global = true, value_enum, default_value = "cpu")]
+    backend: BackendKind,
+}
+
+/// `--backend`: the CPU step or the GPU one (issue 14).
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BackendKind {
+    Cpu,
+    Gpu,
 }
 
 /// Prints a scene's warnings (an open mesh, ...).
@@ -415,6 +425,11 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     tactus_scene::limits::set_overrides(tactus_scene::limits::Overrides { max_particles: cli.max_particles, max_steps: cli.max_steps });
+    if cli.backend == BackendKind::Gpu {
+        // The driver's make_backend chooses the backend; until it is wired to tactus-gpu, say so.
+        eprintln!("error: --backend gpu is not wired into the tactus command yet (the GPU backend is the tactus-gpu crate, docs/gpu.md); use --backend cpu");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Run { scene, duration, out, quiet, device, render, fps, size, camera } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|mut scene| {
             warn_about(&scene);

@@ -16,6 +16,7 @@ use crate::GpuError;
 const RUNS_WGSL: &str = include_str!("shaders/runs.wgsl");
 const SPH_WGSL: &str = include_str!("shaders/sph.wgsl");
 const DIFFUSION_WGSL: &str = include_str!("shaders/diffusion.wgsl");
+const FRICTION_WGSL: &str = include_str!("shaders/friction.wgsl");
 const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
 const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
 
@@ -29,6 +30,8 @@ struct Pipelines {
     count_neighbors: wgpu::ComputePipeline,
     diffusion_pack: wgpu::ComputePipeline,
     diffusion: wgpu::ComputePipeline,
+    count_touching: wgpu::ComputePipeline,
+    friction_pack: wgpu::ComputePipeline,
     stress: wgpu::ComputePipeline,
     elastic_force: wgpu::ComputePipeline,
     kick_drift: wgpu::ComputePipeline,
@@ -52,6 +55,8 @@ struct Buffers {
     neighbor_count: wgpu::Buffer,
     /// The grid header (grid.wgsl `grid_setup`).
     hdr: wgpu::Buffer,
+    /// Friction: each body's particles in contact (rigid bodies' stick scale).
+    touching: wgpu::Buffer,
     sort: SortBuffers,
     /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
     step_staging: wgpu::Buffer,
@@ -69,6 +74,8 @@ struct Binds {
     count_neighbors: wgpu::BindGroup,
     diffusion_pack: wgpu::BindGroup,
     diffusion: wgpu::BindGroup,
+    count_touching: wgpu::BindGroup,
+    friction_pack: wgpu::BindGroup,
     stress: wgpu::BindGroup,
     elastic_force: wgpu::BindGroup,
     kick_drift: wgpu::BindGroup,
@@ -176,6 +183,8 @@ impl GpuBackend {
         let (pos, vel, rot, force, diffused) = upload::particles(&state);
         let params = gpu.uniform("params", &c.params);
         let sorted_s = gpu.storage_zeroed("sorted_s", 16 * n);
+        let friction = gpu.storage("friction", &c.friction);
+        let sorted_fr = gpu.storage_zeroed("sorted_fr", if c.friction_active { 32 * n } else { 64 });
         let info = gpu.storage("info", &c.info);
         let mat = gpu.storage("mat", &c.mat);
         let roff = gpu.storage("rigid_offset", &c.rigid_offset);
@@ -203,6 +212,7 @@ impl GpuBackend {
             partials: gpu.storage_zeroed("partials", chunk_bytes),
             neighbor_count: gpu.storage_zeroed("neighbor_count", 4 * n),
             hdr: gpu.storage_zeroed("grid_header", 64),
+            touching: gpu.storage_zeroed("touching", 4 * c.bodies.len() as u64),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
             step_staging: gpu.staging(chunk_bytes + 16),
             sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
@@ -220,12 +230,17 @@ impl GpuBackend {
                 &p.density,
                 &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &mat), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv), (11, &b.hdr)],
             ),
-            forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (11, &b.hdr)]),
+            forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (11, &b.hdr), (12, &sorted_fr)]),
             count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count), (11, &b.hdr)]),
             diffusion_pack: gpu.bind(&p.diffusion_pack, &[(0, &params), (2, &sorted_gb), (4, &b.fluid), (5, &b.diffused), (6, &sorted_s), (9, &mat)]),
             diffusion: gpu.bind(
                 &p.diffusion,
                 &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &b.fluid), (5, &b.diffused), (6, &sorted_s), (7, &sorted_pv), (11, &b.hdr)],
+            ),
+            count_touching: gpu.bind(&p.count_touching, &[(0, &params), (1, &info), (2, &b.fluid), (3, &mat), (4, &b.touching)]),
+            friction_pack: gpu.bind(
+                &p.friction_pack,
+                &[(0, &params), (2, &b.fluid), (3, &mat), (4, &b.touching), (5, &sorted_gb), (6, &b.rot), (7, &friction), (8, &b.poses), (9, &sorted_fr)],
             ),
             stress: gpu.bind(&p.stress, &[(0, &params), (1, &info), (2, &b.pos), (3, &b.rot), (4, &stress), (5, &bonds), (6, &einfo), (7, &lame)]),
             elastic_force: gpu.bind(
@@ -252,6 +267,7 @@ impl GpuBackend {
             }
         });
         let refs = upload::centroids(&c, &state);
+        let forces_ready = upload::forces_present(&state);
         let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 1];
         Ok(GpuBackend {
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
@@ -269,7 +285,7 @@ impl GpuBackend {
             bufs,
             binds,
             timestamps,
-            forces_ready: false,
+            forces_ready,
             host_stale: false,
             upload_pending: false,
         })
@@ -326,7 +342,7 @@ impl GpuBackend {
         q.write_buffer(&self.bufs.force, 0, bytemuck::cast_slice(&force));
         self.centroids = upload::centroids(&self.c, &self.state);
         self.upload_pending = false;
-        self.forces_ready = false;
+        self.forces_ready = upload::forces_present(&self.state);
     }
 
     fn pass<'e>(&self, enc: &'e mut wgpu::CommandEncoder, k: usize) -> wgpu::ComputePass<'e> {
@@ -377,8 +393,15 @@ impl GpuBackend {
                 self.dispatch(&mut pass, &self.pipes.diffusion, &self.binds.diffusion, n);
             }
         }
+        if self.c.friction_active {
+            enc.clear_buffer(&self.bufs.touching, 0, None);
+        }
         {
             let mut pass = self.pass(enc, 4);
+            if self.c.friction_active {
+                self.dispatch(&mut pass, &self.pipes.count_touching, &self.binds.count_touching, n);
+                self.dispatch(&mut pass, &self.pipes.friction_pack, &self.binds.friction_pack, n);
+            }
             self.dispatch(&mut pass, &self.pipes.forces, &self.binds.forces, n);
             self.dispatch(&mut pass, &self.pipes.elastic_force, &self.binds.elastic_force, n);
         }
@@ -453,6 +476,11 @@ impl GpuBackend {
         self.write_refs();
         // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0).
         self.write_diffusion_scale(0.0);
+        // The current poses (friction turns rigid bodies' normals with them).
+        upload::rigid_poses(&self.state, &mut self.poses);
+        if !self.poses.is_empty() {
+            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
+        }
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         {
             // No kick or drift: pass 0 is empty (keeps the timestamps' indices).
@@ -546,6 +574,7 @@ impl GpuBackend {
 impl Pipelines {
     fn new(gpu: &Gpu) -> Self {
         let mut sph = gpu.pipelines("sph", &format!("{SPH_WGSL}\n{RUNS_WGSL}"), &["density", "forces", "count_neighbors"]).into_iter();
+        let mut fr = gpu.pipelines("friction", FRICTION_WGSL, &["count_touching", "friction_pack"]).into_iter();
         let mut dif = gpu.pipelines("diffusion", &format!("{DIFFUSION_WGSL}\n{RUNS_WGSL}"), &["diffusion_pack", "diffusion"]).into_iter();
         let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
         let mut int = gpu.pipelines("integrate", INTEGRATE_WGSL, &["kick_drift", "kick_check", "body_sums"]).into_iter();
@@ -556,6 +585,8 @@ impl Pipelines {
             count_neighbors: sph.next().unwrap(),
             diffusion_pack: dif.next().unwrap(),
             diffusion: dif.next().unwrap(),
+            count_touching: fr.next().unwrap(),
+            friction_pack: fr.next().unwrap(),
             stress: el.next().unwrap(),
             elastic_force: el.next().unwrap(),
             kick_drift: int.next().unwrap(),
@@ -600,7 +631,8 @@ impl Backend for GpuBackend {
     }
 
     /// The host state for editing; it is read back first (so edits start from the current state) and
-    /// uploaded again, with the forces recomputed, before the next step.
+    /// uploaded again before the next step. Its forces are used as they are unless all zero (a fresh
+    /// build), as the CPU step does.
     fn state_mut(&mut self) -> &mut State {
         self.sync();
         self.upload_pending = true;

@@ -231,4 +231,5 @@ pub(crate) struct Params {
     pub domain_min: [f32; 4],
     pub domain_max: [f32; 4],
     pub gravity: [f32; 4],
+    pub friction: [f32; 4],
 }

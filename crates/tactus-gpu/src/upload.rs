@@ -44,6 +44,8 @@ pub(crate) struct Constants {
     pub chunks: Vec<[u32; 4]>,
     pub bodies: Vec<BodyInfo>,
     pub rigid_count: usize,
+    pub friction: Vec<[f32; 4]>,
+    pub friction_active: bool,
     /// Density diffusion on (δ > 0 and some fluid), and dt δ ℓ c.
     pub diffusion: bool,
     pub diffusion_scale: f32,
@@ -51,13 +53,6 @@ pub(crate) struct Constants {
 
 /// Refuse what this backend does not implement, naming it (never silently ignored).
 pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuError> {
-    if model.friction_active {
-        let b = model.bodies.iter().find(|b| b.material.friction > 0.0 || b.material.static_friction.unwrap_or(0.0) > 0.0);
-        return Err(GpuError::Unsupported {
-            feature: "friction between solid bodies (material.friction)".into(),
-            detail: format!("body \"{}\" sets it", b.map_or("?", |b| b.name.as_str())),
-        });
-    }
     if let Some(b) = model.bodies.iter().find(|b| b.material.tear_strain.is_some() || b.material.tear_stress.is_some()) {
         return Err(GpuError::Unsupported {
             feature: "tearing (material.tear_strain / tear_stress)".into(),
@@ -158,11 +153,21 @@ pub(crate) fn constants(model: &Model) -> Constants {
         domain_min: v4(model.domain_min),
         domain_max: v4(model.domain_max),
         gravity: v4(model.gravity),
+        friction: [tactus_core::friction::STICK_RATE / model.dt, model.friction_active as u32 as f32, 0.0, 0.0],
     };
+    // Friction constants, two per particle: (rest normal, 0), (μ_k, μ_s, stick inverse mass, rigid index).
+    let mut friction = vec![[0f32; 4]; 2 * if model.friction_active { n } else { 1 }];
+    if model.friction_active {
+        for i in 0..n {
+            let n0 = model.rest_normal[i];
+            friction[2 * i] = [n0.x, n0.y, n0.z, 0.0];
+            friction[2 * i + 1] = [model.friction[i], model.static_friction[i], model.stick_inverse_mass[i], f32::from_bits(info[i][3])];
+        }
+    }
     let diffusion = model.density_diffusion > 0.0 && model.bodies.iter().any(|b| b.state == MatterState::Fluid);
     // As density_diffusion.rs `diffuse`: dt δ (h/2) c.
     let diffusion_scale = model.dt * model.density_diffusion * 0.5 * h * model.speed_of_sound;
-    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids.len(), diffusion, diffusion_scale }
+    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids.len(), friction, friction_active: model.friction_active, diffusion, diffusion_scale }
 }
 
 /// The particle arrays to upload: position, velocity, rotation (x, y, z, w), force, diffused density.
@@ -213,6 +218,14 @@ pub(crate) fn write_back(
     }
 }
 
+/// Whether the state carries the forces of its positions (a state the CPU has stepped, or the GPU has
+/// synced): then they are used as they are, as the CPU step does, since in kick-drift-kick they were
+/// evaluated with the half-step velocities, which the state no longer holds. A fresh build has none
+/// (all zero): they are computed at its positions first.
+pub(crate) fn forces_present(state: &State) -> bool {
+    state.force.iter().any(|f| *f != Vec3::ZERO)
+}
+
 /// The step's inputs checked as the CPU step checks them.
 pub(crate) fn check_inputs(model: &Model, inputs: &Inputs) -> Result<(), StepError> {
     for w in &inputs.wrenches {
@@ -249,7 +262,13 @@ pub(crate) fn rigid_kick(model: &Model, state: &mut State, inputs: &Inputs, half
 pub(crate) fn rigid_drift(model: &Model, state: &mut State, poses: &mut [[[f32; 4]; 4]]) {
     for (k, rb) in model.rigids.iter().enumerate() {
         rigid::drift(rb, &mut state.rigids[k], model.dt as f64);
-        let rs = &state.rigids[k];
+    }
+    rigid_poses(state, poses);
+}
+
+/// The rigid bodies' current poses for the device.
+pub(crate) fn rigid_poses(state: &State, poses: &mut [[[f32; 4]; 4]]) {
+    for (k, rs) in state.rigids.iter().enumerate() {
         let (c, q, v, w) = (rs.position.as_vec3(), rs.orientation.as_quat(), rs.velocity.as_vec3(), rs.angular_velocity.as_vec3());
         poses[k] = [[c.x, c.y, c.z, 0.0], [q.x, q.y, q.z, q.w], [v.x, v.y, v.z, 0.0], [w.x, w.y, w.z, 0.0]];
     }

@@ -139,3 +139,33 @@ fn a_tank_at_rest_is_hydrostatic_on_the_gpu() {
     // As the CPU: the same settling, within 1% of the weight and of ρg.
     assert!((carried - c.2).abs() < 0.01 * weight && (slope - c.1).abs() < 0.01 * rho_g, "gpu {g:?} cpu {c:?}");
 }
+
+/// Friction between solids over 300 steps: a box and a jelly sliding on the ground and a box at rest
+/// follow the CPU run, and friction acts (the slider slows down; the resting box stays).
+#[test]
+fn sliding_solids_with_friction_agree_with_the_cpu_over_300_steps() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, state) = build(&sliding_solids()).unwrap();
+    let mut cpu = CpuBackend::new(model.clone(), state.clone());
+    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    for k in 0..300 {
+        cpu.step(&Inputs::default(), &mut no_stages).unwrap_or_else(|e| panic!("cpu step {k}: {e}"));
+        gpu.step(&Inputs::default(), &mut no_stages).unwrap_or_else(|e| panic!("gpu step {k}: {e}"));
+    }
+    gpu.sync();
+    let (c, g) = (cpu.state(), gpu.state());
+    let v0 = state.rigids[0].velocity.x;
+    println!("after {:.3} s: slider v cpu {:.4} gpu {:.4} m/s (from {v0:.2})", c.time, c.rigids[0].velocity.x, g.rigids[0].velocity.x);
+    assert!(c.rigids[0].velocity.x < 0.9 * v0, "friction slows the slider");
+    assert!((c.rigids[0].velocity - g.rigids[0].velocity).length() <= 0.01 * v0);
+    for (b, body) in model.bodies.iter().enumerate() {
+        let (cc, cg) = (centroid(&model, c, b), centroid(&model, g, b));
+        let moved = (cc - centroid(&model, &state, b)).length();
+        println!("{}: moved {moved:.4} m, cpu and gpu {:.2e} m apart", body.name, (cc - cg).length());
+        assert!((cc - cg).length() <= 0.01 * moved.max(0.01), "{}: {cc:?} vs {cg:?}", body.name);
+    }
+    let (pc, pg) = (momentum(&model, c), momentum(&model, g));
+    assert!((pc - pg).length() <= 0.01 * momentum(&model, &state).length(), "momentum {pc:?} vs {pg:?}");
+}

@@ -62,6 +62,15 @@ fn one_step_with_density_diffusion_matches_the_cpu() {
     one_step_matches_the_cpu(&GpuOptions::default(), desc);
 }
 
+/// The same with Coulomb friction between solids (a box and a jelly sliding on the ground, a box at rest).
+#[test]
+fn one_step_with_friction_matches_the_cpu() {
+    if !has_adapter() {
+        return;
+    }
+    one_step_matches_the_cpu(&GpuOptions::default(), sliding_solids());
+}
+
 /// The same on the hashed grid (the dense grid over the particles' bounds is the default).
 #[test]
 fn one_step_matches_the_cpu_on_the_hashed_grid() {
@@ -91,6 +100,9 @@ fn one_step_matches_the_cpu(options: &GpuOptions, desc: SceneDesc) {
     }
     for st in MatterState::ALL {
         let ids: Vec<usize> = (0..model.particle_count()).filter(|&i| model.particle_state[i] == st as u8).collect();
+        if ids.is_empty() {
+            continue;
+        }
         let (d, dmax) = rel_err(&ids, |i| g.density[i] as f64, |i| c.density[i] as f64, |i| c.density[i] as f64);
         println!("{}: {} particles, density error {:.2e} of {dmax:.1} kg/m³", st.name(), ids.len(), d);
         assert!(d <= 1e-4, "{}: density error {d:.2e}", st.name());
@@ -110,11 +122,14 @@ fn one_step_matches_the_cpu(options: &GpuOptions, desc: SceneDesc) {
         println!("{}: interaction force {:?} N, error {e:.2e}, torque error {t:.2e}", body.name, c.body_force[b]);
         assert!(e <= 1e-3 && t <= 1e-3, "{}: force error {e:.2e}, torque error {t:.2e}", body.name);
     }
-    // The contacts are real: the box rests on the water, the water and the jelly push on the tank.
-    assert!(c.body_force[3].y > 0.0 && c.body_force[1].length() > 0.0);
-    // The rigid body's pose after the step.
-    let (rc, rg) = (&c.rigids[0], &g.rigids[0]);
-    assert!((rc.position - rg.position).length() < 1e-6, "{:?} vs {:?}", rc.position, rg.position);
+    // The contacts are real: each moving body is pushed.
+    for (b, body) in model.bodies.iter().enumerate() {
+        assert!(body.state == MatterState::Static || c.body_force[b].length() > 0.0, "{} feels nothing", body.name);
+    }
+    // The rigid bodies' poses after the step.
+    for (rc, rg) in c.rigids.iter().zip(&g.rigids) {
+        assert!((rc.position - rg.position).length() < 1e-6, "{:?} vs {:?}", rc.position, rg.position);
+    }
 }
 
 #[test]
@@ -167,7 +182,7 @@ fn a_scene_over_the_limits_is_refused_naming_the_limit() {
 }
 
 #[test]
-fn unsupported_features_are_refused_by_name() {
+fn tearing_is_refused_by_name() {
     if !has_adapter() {
         return;
     }
@@ -176,11 +191,6 @@ fn unsupported_features_are_refused_by_name() {
     let (model, state) = build(&desc).unwrap();
     let e = GpuBackend::new(model, state).err().unwrap().to_string();
     assert!(e.contains("tearing") && e.contains("jelly"), "{e}");
-    let mut desc = sloshing_tank();
-    desc.bodies[3].material.friction = 0.5;
-    let (model, state) = build(&desc).unwrap();
-    let e = GpuBackend::new(model, state).err().unwrap().to_string();
-    assert!(e.contains("friction") && e.contains("box"), "{e}");
 }
 
 /// The same with one particle far from the others: the particles' bounds then hold more cells than the

@@ -26,6 +26,8 @@ struct Params {
     domain_min: vec4<f32>,
     domain_max: vec4<f32>,
     gravity: vec4<f32>,
+    // Friction: (κ / dt, 1 when some solid body has friction, 0, 0).
+    friction: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;

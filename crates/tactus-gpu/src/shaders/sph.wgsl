@@ -12,6 +12,7 @@
 @group(0) @binding(8) var<storage, read_write> sorted_vv: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read_write> force: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> neighbor_count: array<u32>;
+@group(0) @binding(12) var<storage, read> sorted_fr: array<vec4<f32>>;
 
 @group(0) @binding(11) var<storage, read> hdr: array<u32, 16>;
 
@@ -78,6 +79,55 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     sorted_vv[s] = vec4<f32>(sorted_vv[s].xyz, vol);
 }
 
+// Whose normal a friction pair uses (friction.rs `normal_rank`): static, then deformable, then rigid;
+// between two of one state the lower body index. True when i's outranks j's.
+fn outranks(si: u32, bi: u32, sj: u32, bj: u32) -> bool {
+    let ri = select(select(1u, 2u, si == DEFORMABLE), 3u, si == STATIC);
+    let rj = select(select(1u, 2u, sj == DEFORMABLE), 3u, sj == STATIC);
+    return ri > rj || (ri == rj && bi < bj);
+}
+
+// Coulomb friction on solid i from solid j (friction.rs `friction_force`, one pair), 0 where it does not
+// apply.
+fn friction_pair(s: u32, t: u32, d: vec3<f32>, r: f32, fp: vec3<f32>, dv: vec3<f32>, me: vec4<u32>, other: vec4<u32>) -> vec3<f32> {
+    let fi = sorted_fr[2u * s];
+    let ci = sorted_fr[2u * s + 1u];
+    let fj = sorted_fr[2u * t];
+    let cj = sorted_fr[2u * t + 1u];
+    let stat = max(ci.y, cj.y);
+    if (other.z & 0xffu) == FLUID || stat == 0.0 {
+        return vec3<f32>(0.0);
+    }
+    var first = fj.xyz;
+    var second = -fi.xyz;
+    if outranks(me.z & 0xffu, me.y, other.z & 0xffu, other.y) {
+        first = -fi.xyz;
+        second = fj.xyz;
+    }
+    var n = d / r;
+    if any(first != vec3<f32>(0.0)) {
+        n = first;
+    } else if any(second != vec3<f32>(0.0)) {
+        n = second;
+    }
+    let load = dot(fp, n);
+    if load <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let vt = dv - n * dot(dv, n);
+    let speed = length(vt);
+    if speed == 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let weight = kernel_w(r) / max(max(fi.w, fj.w), 1.17549435e-38);
+    let c = P.friction.x * weight / (ci.z + cj.z);
+    var k = c;
+    if !(c * speed <= stat * load) {
+        k = max(ci.x, cj.x) * load / speed;
+    }
+    return vt * k;
+}
+
 // Stage 3: f_i = Σ_j −(P_i V_i² + P_j V_j²) ∇W_ij + μ_ij V_i V_j (v_j − v_i) ∇²W_ij (eq. 2-3, and eq. 7
 // between bodies with μ_ij the mean of the two bodies' μ). Static particles only when their body's
 // force is asked for. The elastic force of deformable particles is added by elastic.wgsl afterwards.
@@ -98,6 +148,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let vvi = sorted_vv[s];
     let nb = runs_around(xi);
     var f = vec3<f32>(0.0);
+    let with_friction = P.friction.y > 0.0 && (me.z & 0xffu) != FLUID;
     for (var k = 0u; k < nb.n; k++) {
         for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
@@ -116,7 +167,11 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
                     visc = 0.0;
                 }
                 let p = -(pvi.x + pvj.x);
-                f += d * grad_scale(r) * p + (vvj.xyz - vvi.xyz) * visc;
+                let gs = grad_scale(r);
+                f += d * gs * p + (vvj.xyz - vvi.xyz) * visc;
+                if with_friction {
+                    f += friction_pair(s, t, d, r, d * (gs * p), vvj.xyz - vvi.xyz, me, other);
+                }
             }
         }
     }

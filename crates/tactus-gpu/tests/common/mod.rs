@@ -123,3 +123,35 @@ pub fn centroid(model: &Model, state: &State, b: usize) -> glam::DVec3 {
     let n = r.len() as f64;
     r.map(|i| state.position[i].as_dvec3()).sum::<glam::DVec3>() / n
 }
+
+/// Solids with friction on a ground: a rigid box and a jelly sliding, a rigid box at rest.
+pub fn sliding_solids() -> SceneDesc {
+    let s = 0.02;
+    let ground = BodyDesc::ground(s, 0.8, 2);
+    let mut slider = BodyDesc::new(
+        "slider",
+        MatterState::Rigid,
+        cuboid(Vec3::splat(0.06)),
+        Vec3::new(-0.2, 0.04, 0.0),
+        MaterialDesc { density: 800.0, friction: 0.4, static_friction: Some(0.5), ..MaterialDesc::default() },
+    );
+    slider.velocity = Vec3::new(0.6, 0.0, 0.0);
+    let mut jelly = BodyDesc::new(
+        "jelly",
+        MatterState::Deformable,
+        cuboid(Vec3::splat(0.08)),
+        Vec3::new(0.05, 0.05, 0.0),
+        MaterialDesc { density: 1000.0, young_modulus: 2.0e4, poisson_ratio: 0.3, viscosity: 0.5, friction: 0.6, ..MaterialDesc::default() },
+    );
+    jelly.velocity = Vec3::new(-0.3, 0.0, 0.1);
+    let resting = BodyDesc::new(
+        "resting",
+        MatterState::Rigid,
+        cuboid(Vec3::splat(0.06)),
+        Vec3::new(0.25, 0.04, 0.0),
+        MaterialDesc { density: 800.0, friction: 0.5, ..MaterialDesc::default() },
+    );
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(6.0);
+    SceneDesc { world: w, bodies: vec![ground, slider, jelly, resting] }
+}

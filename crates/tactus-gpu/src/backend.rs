@@ -140,8 +140,8 @@ pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits) -> Result<(), G
         ("per-particle vec4", 16 * n),
         ("hash table", 4 * (upload::table_size(c.n) as u64 + 1)),
     ];
-    let (name, max) = if limits.max_storage_buffer_binding_size as u64 <= limits.max_buffer_size {
-        ("max_storage_buffer_binding_size", limits.max_storage_buffer_binding_size as u64)
+    let (name, max) = if limits.max_storage_buffer_binding_size <= limits.max_buffer_size {
+        ("max_storage_buffer_binding_size", limits.max_storage_buffer_binding_size)
     } else {
         ("max_buffer_size", limits.max_buffer_size)
     };

@@ -106,7 +106,7 @@ fn a_tank_at_rest_is_hydrostatic_on_the_gpu() {
     for k in 0..steps {
         gpu.step(&Inputs::default(), &mut no_stages).unwrap_or_else(|e| panic!("step {k}: {e}"));
         cpu.step(&Inputs::default(), &mut no_stages).unwrap();
-        if k >= from && (k - from) % 10 == 0 {
+        if k >= from && (k - from).is_multiple_of(10) {
             gpu.sync();
             add(&mut g, rest(&model, gpu.state()));
             add(&mut c, rest(&model, cpu.state()));

@@ -27,6 +27,7 @@ fn neighbour_counts_equal_the_cpu_lists() {
     let h2 = model.kernel.h * model.kernel.h;
     let grid = state.neighbors();
     let mut total = 0usize;
+    #[allow(clippy::needless_range_loop)]
     for i in 0..model.particle_count() {
         let want = grid.neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
         assert_eq!(got[i] as usize, want, "particle {i} (body {})", model.particle_body[i]);
@@ -212,6 +213,7 @@ fn neighbour_counts_equal_the_cpu_lists_on_the_hashed_grid() {
     let got = gpu.neighbor_counts().unwrap();
     step::compute_forces(&model, &mut state);
     let h2 = model.kernel.h * model.kernel.h;
+    #[allow(clippy::needless_range_loop)]
     for i in 0..model.particle_count() {
         let want = state.neighbors().neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
         assert_eq!(got[i] as usize, want, "particle {i}");

@@ -497,9 +497,6 @@ impl GpuBackend {
     }
 
     fn try_step(&mut self, inputs: &Inputs) -> Result<Result<(), StepError>, GpuError> {
-        if let Err(e) = upload::check_inputs(&self.model, inputs) {
-            return Ok(Err(e));
-        }
         self.upload_if_pending();
         if !self.forces_ready {
             self.evaluate_forces()?;
@@ -613,6 +610,8 @@ impl Backend for GpuBackend {
     /// One step. The device has no host-visible stage boundaries: `done` is called for every stage, in
     /// order, once the step's results are back (per-stage GPU times: [`GpuBackend::stage_ms`]).
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
+        // Bad inputs are refused before anything runs, as on the CPU.
+        upload::check_inputs(&self.model, inputs)?;
         let r = self.try_step(inputs).map_err(device_failure)?;
         for s in Stage::ALL {
             done(s);

@@ -220,3 +220,29 @@ fn neighbour_counts_equal_the_cpu_lists_on_the_hashed_grid() {
     }
     assert_eq!(got[far], 0);
 }
+
+/// The haptic coupling's input: an external wrench on the rigid box moves it as on the CPU; a wrench on
+/// a body that is not rigid is refused with the CPU's error, before anything runs.
+#[test]
+fn external_wrenches_act_as_on_the_cpu() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, state) = build(&sloshing_tank()).unwrap();
+    let mut cpu = CpuBackend::new(model.clone(), state.clone());
+    let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
+    let bad = Inputs { wrenches: vec![ExternalWrench { body: 1, force: glam::DVec3::X, torque: glam::DVec3::ZERO }] };
+    let (ec, eg) = (cpu.step(&bad, &mut no_stages).unwrap_err(), gpu.step(&bad, &mut no_stages).unwrap_err());
+    assert_eq!(ec, eg);
+    assert_eq!(gpu.state().step, 0);
+    let push = Inputs { wrenches: vec![ExternalWrench { body: 3, force: glam::DVec3::new(0.5, 0.0, 0.0), torque: glam::DVec3::new(0.0, 0.0, 0.002) }] };
+    for _ in 0..50 {
+        cpu.step(&push, &mut no_stages).unwrap();
+        gpu.step(&push, &mut no_stages).unwrap();
+    }
+    let (rc, rg) = (cpu.state().rigids[0], gpu.state().rigids[0]);
+    let moved = (rc.position - state.rigids[0].position).length();
+    println!("box pushed {moved:.4} m, cpu and gpu {:.2e} m apart, ω {:?} vs {:?}", (rc.position - rg.position).length(), rc.angular_velocity, rg.angular_velocity);
+    assert!(moved > 0.005 && (rc.position - rg.position).length() < 1e-3 * moved);
+    assert!((rc.angular_velocity - rg.angular_velocity).length() < 1e-3 * rc.angular_velocity.length().max(1e-3));
+}

@@ -246,3 +246,30 @@ fn external_wrenches_act_as_on_the_cpu() {
     assert!(moved > 0.005 && (rc.position - rg.position).length() < 1e-3 * moved);
     assert!((rc.angular_velocity - rg.angular_velocity).length() < 1e-3 * rc.angular_velocity.length().max(1e-3));
 }
+
+/// A static body whose force is asked for (a probe on the ground: `Model::static_force`) gets its
+/// particle forces and its body wrench as on the CPU; the others stay without.
+#[test]
+fn static_force_is_computed_where_asked() {
+    if !has_adapter() {
+        return;
+    }
+    let (mut model, mut state) = build(&sloshing_tank()).unwrap();
+    model.static_force[0] = true;
+    for _ in 0..20 {
+        step(&model, &mut state, &Inputs::default()).unwrap();
+    }
+    let mut cpu = CpuBackend::new(model.clone(), state.clone());
+    let mut gpu = GpuBackend::new(model.clone(), state).unwrap();
+    cpu.step(&Inputs::default(), &mut no_stages).unwrap();
+    gpu.step(&Inputs::default(), &mut no_stages).unwrap();
+    gpu.sync();
+    let (c, g) = (cpu.state(), gpu.state());
+    let tank = model.bodies[0].particles.clone();
+    let fmax = tank.clone().map(|i| c.force[i].length()).fold(0.0f32, f32::max);
+    let err = tank.clone().map(|i| (c.force[i] - g.force[i]).length()).fold(0.0f32, f32::max);
+    println!("tank: max particle force {fmax:.3e} N, error {:.2e}; body force cpu {:?} gpu {:?}", err / fmax, c.body_force[0], g.body_force[0]);
+    assert!(fmax > 0.0 && err <= 1e-3 * fmax);
+    // The tank carries the water, the jelly and the box: they push it down, equally on both backends.
+    assert!(c.body_force[0].y < 0.0 && (c.body_force[0] - g.body_force[0]).length() <= 1e-3 * c.body_force[0].length());
+}

@@ -1,12 +1,13 @@
 //! GPU benchmarks for tools/gpu-bench.sh: one JSON object per line on stdout.
 //!
 //! gpu_bench SCENE N STEPS [cpu|hashed]  SCENE: fluid, deformable or haptic; N: moving particles;
-//!                                   cpu: the CPU backend; hashed: the GPU with the hashed grid only
+//!                                   cpu: the CPU backend; hashed: the GPU with the hashed grid only;
+//!                                   lists: the GPU with stored neighbour lists
 //! gpu_bench grow N0 STEPS           the haptic case from N0 particles, ×1.5 until below real time
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu] | gpu_bench grow N0 STEPS";
+    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu|hashed|lists] | gpu_bench grow N0 STEPS";
     if args.len() < 3 {
         eprintln!("{usage}");
         std::process::exit(2);
@@ -41,6 +42,9 @@ fn main() {
         tactus_gpu::bench::run_cpu(&args[0], n, steps)
     } else if args.get(3).map(String::as_str) == Some("hashed") {
         let options = tactus_gpu::GpuOptions { timestamps: true, hashed_grid: true, ..Default::default() };
+        tactus_gpu::bench::run_gpu_with(&args[0], n, steps, &options)
+    } else if args.get(3).map(String::as_str) == Some("lists") {
+        let options = tactus_gpu::GpuOptions { timestamps: true, neighbor_lists: true, ..Default::default() };
         tactus_gpu::bench::run_gpu_with(&args[0], n, steps, &options)
     } else {
         tactus_gpu::bench::run_gpu(&args[0], n, steps)

@@ -20,6 +20,11 @@ const FRICTION_WGSL: &str = include_str!("shaders/friction.wgsl");
 const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
 const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
 
+/// Stored neighbour lists (GpuOptions::neighbor_lists): neighbours per particle at most, and the words
+/// before the first list (sph.wgsl `LIST_CAPACITY`, `LIST_HEADER`).
+const LIST_CAPACITY: u64 = 96;
+const LIST_HEADER: u64 = 4;
+
 /// The passes of a step, for the timestamps (ms per stage).
 pub const PASSES: [&str; 7] = ["kick_drift", "neighbors", "elastic", "density", "forces", "sums", "integrate"];
 
@@ -28,6 +33,9 @@ struct Pipelines {
     density: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     count_neighbors: wgpu::ComputePipeline,
+    build_lists: wgpu::ComputePipeline,
+    density_lists: wgpu::ComputePipeline,
+    forces_lists: wgpu::ComputePipeline,
     diffusion_pack: wgpu::ComputePipeline,
     diffusion: wgpu::ComputePipeline,
     count_touching: wgpu::ComputePipeline,
@@ -57,6 +65,8 @@ struct Buffers {
     hdr: wgpu::Buffer,
     /// Friction: each body's particles in contact (rigid bodies' stick scale).
     touching: wgpu::Buffer,
+    /// Stored neighbour lists (GpuOptions::neighbor_lists only).
+    lists: wgpu::Buffer,
     sort: SortBuffers,
     /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
     step_staging: wgpu::Buffer,
@@ -72,6 +82,7 @@ struct Binds {
     density: wgpu::BindGroup,
     forces: wgpu::BindGroup,
     count_neighbors: wgpu::BindGroup,
+    lists: Option<[wgpu::BindGroup; 3]>,
     diffusion_pack: wgpu::BindGroup,
     diffusion: wgpu::BindGroup,
     count_touching: wgpu::BindGroup,
@@ -120,7 +131,7 @@ pub struct GpuBackend {
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
 /// of this kind of scene (same bytes per particle) that fits.
-pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits) -> Result<(), GpuError> {
+pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits, lists: bool) -> Result<(), GpuError> {
     let n = c.n.max(1) as u64;
     let fixed = |limit: &'static str, value: u64, needed: u64| {
         if value < needed {
@@ -139,6 +150,7 @@ pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits) -> Result<(), G
         ("bonds", 16 * c.bonds.len() as u64),
         ("per-particle vec4", 16 * n),
         ("hash table", 4 * (upload::table_size(c.n) as u64 + 1)),
+        ("neighbour lists", if lists { 4 * (LIST_CAPACITY + 1) * n } else { 0 }),
     ];
     let (name, max) = if limits.max_storage_buffer_binding_size <= limits.max_buffer_size {
         ("max_storage_buffer_binding_size", limits.max_storage_buffer_binding_size)
@@ -148,7 +160,7 @@ pub(crate) fn check_limits(c: &Constants, limits: &wgpu::Limits) -> Result<(), G
     let needed = buffers.iter().map(|b| b.1).max().unwrap();
     if needed > max {
         // Bytes per particle of each buffer (the hash table is at most 8 per particle).
-        let largest = buffers.iter().map(|&(_, bytes)| (max as f64 * n as f64 / bytes as f64) as u64).min().unwrap();
+        let largest = buffers.iter().filter(|b| b.1 > 0).map(|&(_, bytes)| (max as f64 * n as f64 / bytes as f64) as u64).min().unwrap();
         let largest = largest.min(max / 8);
         return Err(GpuError::Limit { limit: name, value: max, needed, largest_particles: largest });
     }
@@ -177,7 +189,7 @@ impl GpuBackend {
             c.params.allow_dense = 0;
         }
         let gpu = Gpu::new(options)?;
-        check_limits(&c, &gpu.limits)?;
+        check_limits(&c, &gpu.limits, options.neighbor_lists)?;
         let pipes = Pipelines::new(&gpu);
         let n = c.n as u64;
         let (pos, vel, rot, force, diffused) = upload::particles(&state);
@@ -213,8 +225,9 @@ impl GpuBackend {
             neighbor_count: gpu.storage_zeroed("neighbor_count", 4 * n),
             hdr: gpu.storage_zeroed("grid_header", 64),
             touching: gpu.storage_zeroed("touching", 4 * c.bodies.len() as u64),
+            lists: gpu.storage_zeroed("lists", if options.neighbor_lists { 4 * (LIST_HEADER + (LIST_CAPACITY + 1) * n) } else { 64 }),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
-            step_staging: gpu.staging(chunk_bytes + 16),
+            step_staging: gpu.staging(chunk_bytes + 32),
             sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
         };
         let b = &bufs;
@@ -231,6 +244,19 @@ impl GpuBackend {
                 &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (4, &mat), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv), (11, &b.hdr)],
             ),
             forces: gpu.bind(&p.forces, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (11, &b.hdr), (12, &sorted_fr)]),
+            lists: options.neighbor_lists.then(|| {
+                [
+                    gpu.bind(&p.build_lists, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (11, &b.hdr), (13, &b.lists)]),
+                    gpu.bind(
+                        &p.density_lists,
+                        &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (4, &mat), (6, &b.fluid), (7, &sorted_pv), (8, &sorted_vv), (14, &b.lists)],
+                    ),
+                    gpu.bind(
+                        &p.forces_lists,
+                        &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (7, &sorted_pv), (8, &sorted_vv), (9, &b.force), (12, &sorted_fr), (14, &b.lists)],
+                    ),
+                ]
+            }),
             count_neighbors: gpu.bind(&p.count_neighbors, &[(0, &params), (1, &sorted_xp), (2, &sorted_gb), (3, &s.cell_start), (10, &b.neighbor_count), (11, &b.hdr)]),
             diffusion_pack: gpu.bind(&p.diffusion_pack, &[(0, &params), (2, &sorted_gb), (4, &b.fluid), (5, &b.diffused), (6, &sorted_s), (9, &mat)]),
             diffusion: gpu.bind(
@@ -268,7 +294,8 @@ impl GpuBackend {
         });
         let refs = upload::centroids(&c, &state);
         let forces_ready = upload::forces_present(&state);
-        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 1];
+        // The chunk partials, the flag, and the neighbour lists' largest count.
+        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2];
         Ok(GpuBackend {
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
             centroids: refs.clone(),
@@ -375,6 +402,9 @@ impl GpuBackend {
         self.dispatch(&mut pass, &self.pipes.grid.hash, &self.binds.hash, n);
         encode_sort(&mut pass, &self.pipes.grid, &self.binds.sort, n, self.c.params.table, self.max_x());
         self.dispatch(&mut pass, &self.pipes.grid.gather, &self.binds.gather, n);
+        if let Some(l) = &self.binds.lists {
+            self.dispatch(&mut pass, &self.pipes.build_lists, &l[0], n);
+        }
     }
 
     /// Stages 1-3 and the body sums at the current positions (passes 1-5).
@@ -387,7 +417,10 @@ impl GpuBackend {
         }
         {
             let mut pass = self.pass(enc, 3);
-            self.dispatch(&mut pass, &self.pipes.density, &self.binds.density, n);
+            match &self.binds.lists {
+                Some(l) => self.dispatch(&mut pass, &self.pipes.density_lists, &l[1], n),
+                None => self.dispatch(&mut pass, &self.pipes.density, &self.binds.density, n),
+            }
             if self.c.diffusion {
                 self.dispatch(&mut pass, &self.pipes.diffusion_pack, &self.binds.diffusion_pack, n);
                 self.dispatch(&mut pass, &self.pipes.diffusion, &self.binds.diffusion, n);
@@ -402,7 +435,10 @@ impl GpuBackend {
                 self.dispatch(&mut pass, &self.pipes.count_touching, &self.binds.count_touching, n);
                 self.dispatch(&mut pass, &self.pipes.friction_pack, &self.binds.friction_pack, n);
             }
-            self.dispatch(&mut pass, &self.pipes.forces, &self.binds.forces, n);
+            match &self.binds.lists {
+                Some(l) => self.dispatch(&mut pass, &self.pipes.forces_lists, &l[2], n),
+                None => self.dispatch(&mut pass, &self.pipes.forces, &self.binds.forces, n),
+            }
             self.dispatch(&mut pass, &self.pipes.elastic_force, &self.binds.elastic_force, n);
         }
         {
@@ -446,6 +482,7 @@ impl GpuBackend {
             enc.copy_buffer_to_buffer(&self.bufs.partials, 0, &self.bufs.step_staging, 0, chunk_bytes);
         }
         enc.copy_buffer_to_buffer(&self.bufs.flag, 0, &self.bufs.step_staging, chunk_bytes, 16);
+        enc.copy_buffer_to_buffer(&self.bufs.lists, 0, &self.bufs.step_staging, chunk_bytes + 16, 16);
         if let Some(t) = &self.timestamps {
             let count = 2 * PASSES.len() as u32;
             enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
@@ -466,6 +503,15 @@ impl GpuBackend {
                 .collect();
         }
         let flag = self.partials[3 * self.c.chunks.len()][0].to_bits();
+        let most = self.partials[3 * self.c.chunks.len() + 1][0].to_bits() as u64;
+        if self.binds.lists.is_some() && most > LIST_CAPACITY {
+            return Err(GpuError::Limit {
+                limit: "neighbour list capacity (GpuOptions::neighbor_lists)",
+                value: LIST_CAPACITY,
+                needed: most,
+                largest_particles: 0,
+            });
+        }
         let partials = &self.partials[..3 * self.c.chunks.len()];
         upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs, &mut self.centroids, &mut self.sums);
         Ok(flag)
@@ -570,7 +616,7 @@ impl GpuBackend {
 
 impl Pipelines {
     fn new(gpu: &Gpu) -> Self {
-        let mut sph = gpu.pipelines("sph", &format!("{SPH_WGSL}\n{RUNS_WGSL}"), &["density", "forces", "count_neighbors"]).into_iter();
+        let mut sph = gpu.pipelines("sph", &format!("{SPH_WGSL}\n{RUNS_WGSL}"), &["density", "forces", "count_neighbors", "build_lists", "density_lists", "forces_lists"]).into_iter();
         let mut fr = gpu.pipelines("friction", FRICTION_WGSL, &["count_touching", "friction_pack"]).into_iter();
         let mut dif = gpu.pipelines("diffusion", &format!("{DIFFUSION_WGSL}\n{RUNS_WGSL}"), &["diffusion_pack", "diffusion"]).into_iter();
         let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
@@ -580,6 +626,9 @@ impl Pipelines {
             density: sph.next().unwrap(),
             forces: sph.next().unwrap(),
             count_neighbors: sph.next().unwrap(),
+            build_lists: sph.next().unwrap(),
+            density_lists: sph.next().unwrap(),
+            forces_lists: sph.next().unwrap(),
             diffusion_pack: dif.next().unwrap(),
             diffusion: dif.next().unwrap(),
             count_touching: fr.next().unwrap(),

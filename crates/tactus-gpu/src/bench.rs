@@ -195,7 +195,12 @@ pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) ->
     } else {
         Vec::new()
     };
-    let grid = if options.hashed_grid { " (hashed grid)" } else { "" };
+    let grid = match (options.hashed_grid, options.neighbor_lists) {
+        (true, true) => " (hashed grid, neighbour lists)",
+        (true, false) => " (hashed grid)",
+        (false, true) => " (neighbour lists)",
+        _ => "",
+    };
     Ok(report(name, format!("{}{grid}", gpu.name()), &model, steps, seconds, stage_ms))
 }
 

@@ -44,6 +44,10 @@ pub struct GpuOptions {
     /// Always hash the grid's cells, even where the dense grid over the particles' bounds fits (for
     /// measurements and tests of the hashed path).
     pub hashed_grid: bool,
+    /// Store neighbour lists (rebuilt every step, at most 96 per particle; a step that needs more is
+    /// refused) and run the density and force passes over them instead of over the grid cells: for
+    /// comparing the two (docs/gpu.md). The default traverses the cells.
+    pub neighbor_lists: bool,
 }
 
 /// An open device.

@@ -63,6 +63,16 @@ fn one_step_with_density_diffusion_matches_the_cpu() {
     one_step_matches_the_cpu(&GpuOptions::default(), desc);
 }
 
+/// The same over stored neighbour lists (the measurement option), with friction.
+#[test]
+fn one_step_over_neighbour_lists_matches_the_cpu() {
+    if !has_adapter() {
+        return;
+    }
+    one_step_matches_the_cpu(&GpuOptions { neighbor_lists: true, ..Default::default() }, sloshing_tank());
+    one_step_matches_the_cpu(&GpuOptions { neighbor_lists: true, ..Default::default() }, sliding_solids());
+}
+
 /// The same with Coulomb friction between solids (a box and a jelly sliding on the ground, a box at rest).
 #[test]
 fn one_step_with_friction_matches_the_cpu() {

@@ -13,6 +13,12 @@
 @group(0) @binding(9) var<storage, read_write> force: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read_write> neighbor_count: array<u32>;
 @group(0) @binding(12) var<storage, read> sorted_fr: array<vec4<f32>>;
+// Neighbour lists (GpuOptions::neighbor_lists): word 0 the largest count, then per slot its count and up
+// to LIST_CAPACITY neighbour slots.
+@group(0) @binding(13) var<storage, read_write> lists: array<atomic<u32>>;
+@group(0) @binding(14) var<storage, read> lists_read: array<u32>;
+const LIST_CAPACITY: u32 = 96u;
+const LIST_HEADER: u32 = 4u;
 
 @group(0) @binding(11) var<storage, read> hdr: array<u32, 16>;
 
@@ -51,8 +57,7 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     if s >= P.n {
         return;
     }
-    let me = sorted_gb[s];
-    let i = me.w;
+    let gi = sorted_gb[s].x;
     let xi = sorted_xp[s].xyz;
     let nb = runs_around(xi);
     var sum = 0.0;
@@ -60,11 +65,34 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
         for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
-            if t != s && r2 < P.h2 && paired(me.x, sorted_gb[t].x) {
+            if t != s && r2 < P.h2 && paired(gi, sorted_gb[t].x) {
                 sum += kernel_w(sqrt(r2));
             }
         }
     }
+    density_finish(s, sum);
+}
+
+// The density pass over the stored neighbour lists (GpuOptions::neighbor_lists, for measurements).
+@compute @workgroup_size(256)
+fn density_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat(gid, nwg);
+    if s >= P.n {
+        return;
+    }
+    let xi = sorted_xp[s].xyz;
+    let at = LIST_HEADER + s * (LIST_CAPACITY + 1u);
+    let count = min(lists_read[at], LIST_CAPACITY);
+    var sum = 0.0;
+    for (var k = 0u; k < count; k++) {
+        sum += kernel_w(length(xi - sorted_xp[lists_read[at + 1u + k]].xyz));
+    }
+    density_finish(s, sum);
+}
+
+fn density_finish(s: u32, sum: f32) {
+    let me = sorted_gb[s];
+    let i = me.w;
     let m = mat[i];
     var base = m.w;
     if (me.z & 0xffu) == FLUID {
@@ -77,6 +105,34 @@ fn density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     fluid[i] = vec4<f32>(delta, m.y * ratio, p, vol);
     sorted_pv[s] = vec2<f32>(p * (vol * vol), m.z);
     sorted_vv[s] = vec4<f32>(sorted_vv[s].xyz, vol);
+}
+
+// Neighbour lists in cell order (slots j ≠ i within h that some pass uses), at most LIST_CAPACITY per
+// particle; the largest count goes into the header, so that the host refuses an overflow.
+@compute @workgroup_size(256)
+fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat(gid, nwg);
+    if s >= P.n {
+        return;
+    }
+    let gi = sorted_gb[s].x;
+    let xi = sorted_xp[s].xyz;
+    let nb = runs_around(xi);
+    let at = LIST_HEADER + s * (LIST_CAPACITY + 1u);
+    var count = 0u;
+    for (var k = 0u; k < nb.n; k++) {
+        for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
+            let d = xi - sorted_xp[t].xyz;
+            if t != s && dot(d, d) < P.h2 && paired(gi, sorted_gb[t].x) {
+                if count < LIST_CAPACITY {
+                    atomicStore(&lists[at + 1u + count], t);
+                }
+                count += 1u;
+            }
+        }
+    }
+    atomicStore(&lists[at], count);
+    atomicMax(&lists[0], count);
 }
 
 // Whose normal a friction pair uses (friction.rs `normal_rank`): static, then deformable, then rigid;
@@ -128,9 +184,38 @@ fn friction_pair(s: u32, t: u32, d: vec3<f32>, r: f32, fp: vec3<f32>, dv: vec3<f
     return vt * k;
 }
 
-// Stage 3: f_i = Σ_j −(P_i V_i² + P_j V_j²) ∇W_ij + μ_ij V_i V_j (v_j − v_i) ∇²W_ij (eq. 2-3, and eq. 7
-// between bodies with μ_ij the mean of the two bodies' μ). Static particles only when their body's
-// force is asked for. The elastic force of deformable particles is added by elastic.wgsl afterwards.
+// Stage 3 for one pair: −(P_i V_i² + P_j V_j²) ∇W_ij + μ_ij V_i V_j (v_j − v_i) ∇²W_ij (eq. 2-3, and
+// eq. 7 between bodies with μ_ij the mean of the two bodies' μ), plus friction between solids; zero for
+// pairs beyond h or not paired.
+fn force_pair(s: u32, t: u32, xi: vec3<f32>, pvi: vec2<f32>, vvi: vec4<f32>, me: vec4<u32>, with_friction: bool) -> vec3<f32> {
+    let d = xi - sorted_xp[t].xyz;
+    let r2 = dot(d, d);
+    let other = sorted_gb[t];
+    if !(t != s && r2 < P.h2 && paired(me.x, other.x)) {
+        return vec3<f32>(0.0);
+    }
+    let r = sqrt(r2);
+    let pvj = sorted_pv[t];
+    let vvj = sorted_vv[t];
+    var mu = 0.5 * (pvi.y + pvj.y);
+    if other.y == me.y {
+        mu = pvi.y;
+    }
+    var visc = mu * (vvi.w * vvj.w) * laplacian(r);
+    if !(mu > 0.0) {
+        visc = 0.0;
+    }
+    let p = -(pvi.x + pvj.x);
+    let gs = grad_scale(r);
+    var f = d * gs * p + (vvj.xyz - vvi.xyz) * visc;
+    if with_friction {
+        f += friction_pair(s, t, d, r, d * (gs * p), vvj.xyz - vvi.xyz, me, other);
+    }
+    return f;
+}
+
+// Stage 3: f_i = Σ_j of the pair forces. Static particles only when their body's force is asked for.
+// The elastic force of deformable particles is added by elastic.wgsl afterwards.
 @compute @workgroup_size(256)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let s = flat(gid, nwg);
@@ -138,42 +223,45 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         return;
     }
     let me = sorted_gb[s];
-    let i = me.w;
     if (me.z & 0xffu) == STATIC && (me.z >> 8u) == 0u {
-        force[i] = vec4<f32>(0.0);
+        force[me.w] = vec4<f32>(0.0);
         return;
     }
     let xi = sorted_xp[s].xyz;
     let pvi = sorted_pv[s];
     let vvi = sorted_vv[s];
+    let with_friction = P.friction.y > 0.0 && (me.z & 0xffu) != FLUID;
     let nb = runs_around(xi);
     var f = vec3<f32>(0.0);
-    let with_friction = P.friction.y > 0.0 && (me.z & 0xffu) != FLUID;
     for (var k = 0u; k < nb.n; k++) {
         for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
-            let d = xi - sorted_xp[t].xyz;
-            let r2 = dot(d, d);
-            let other = sorted_gb[t];
-            if t != s && r2 < P.h2 && paired(me.x, other.x) {
-                let r = sqrt(r2);
-                let pvj = sorted_pv[t];
-                let vvj = sorted_vv[t];
-                var mu = 0.5 * (pvi.y + pvj.y);
-                if other.y == me.y {
-                    mu = pvi.y;
-                }
-                var visc = mu * (vvi.w * vvj.w) * laplacian(r);
-                if !(mu > 0.0) {
-                    visc = 0.0;
-                }
-                let p = -(pvi.x + pvj.x);
-                let gs = grad_scale(r);
-                f += d * gs * p + (vvj.xyz - vvi.xyz) * visc;
-                if with_friction {
-                    f += friction_pair(s, t, d, r, d * (gs * p), vvj.xyz - vvi.xyz, me, other);
-                }
-            }
+            f += force_pair(s, t, xi, pvi, vvi, me, with_friction);
         }
     }
-    force[i] = vec4<f32>(f, 0.0);
+    force[me.w] = vec4<f32>(f, 0.0);
+}
+
+// The force pass over the stored neighbour lists (GpuOptions::neighbor_lists, for measurements).
+@compute @workgroup_size(256)
+fn forces_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat(gid, nwg);
+    if s >= P.n {
+        return;
+    }
+    let me = sorted_gb[s];
+    if (me.z & 0xffu) == STATIC && (me.z >> 8u) == 0u {
+        force[me.w] = vec4<f32>(0.0);
+        return;
+    }
+    let xi = sorted_xp[s].xyz;
+    let pvi = sorted_pv[s];
+    let vvi = sorted_vv[s];
+    let with_friction = P.friction.y > 0.0 && (me.z & 0xffu) != FLUID;
+    let at = LIST_HEADER + s * (LIST_CAPACITY + 1u);
+    let count = min(lists_read[at], LIST_CAPACITY);
+    var f = vec3<f32>(0.0);
+    for (var k = 0u; k < count; k++) {
+        f += force_pair(s, lists_read[at + 1u + k], xi, pvi, vvi, me, with_friction);
+    }
+    force[me.w] = vec4<f32>(f, 0.0);
 }

@@ -102,6 +102,15 @@ struct Timestamps {
     last_ms: Vec<(&'static str, f64)>,
 }
 
+/// The device buffers of the particle arrays ([`GpuBackend::particle_buffers`]).
+pub struct ParticleBuffers<'a> {
+    pub position: &'a wgpu::Buffer,
+    pub velocity: &'a wgpu::Buffer,
+    /// (number density δ, density ρ, pressure P, volume V) per particle.
+    pub density: &'a wgpu::Buffer,
+    pub count: usize,
+}
+
 /// The step of tactus on a GPU through wgpu. Built from the CPU build's model and state.
 pub struct GpuBackend {
     model: Model,
@@ -316,6 +325,20 @@ impl GpuBackend {
             host_stale: false,
             upload_pending: false,
         })
+    }
+
+    /// The device and queue the step runs on (a renderer made with `tactus_render::Renderer::from_device`
+    /// on this device can draw from [`GpuBackend::particle_buffers`] without a read-back).
+    pub fn gpu(&self) -> &Gpu {
+        &self.gpu
+    }
+
+    /// The device's particle arrays, current after every step, in particle index order (the host
+    /// `State`'s order): positions and velocities as `vec4<f32>` (xyz, w unused), and (δ, ρ, P, V) per
+    /// particle. Rigid particles are placed in f32 on the device (within round-off of the host's f64
+    /// placement after `sync()`).
+    pub fn particle_buffers(&self) -> ParticleBuffers<'_> {
+        ParticleBuffers { position: &self.bufs.pos, velocity: &self.bufs.vel, density: &self.bufs.fluid, count: self.c.n }
     }
 
     /// The adapter's name and backend.

@@ -13,7 +13,7 @@ mod gpu;
 pub mod sort;
 mod upload;
 
-pub use backend::{GpuBackend, PASSES};
+pub use backend::{GpuBackend, ParticleBuffers, PASSES};
 pub use gpu::{adapters, AdapterSummary, Gpu, GpuOptions};
 
 /// Why the GPU backend cannot run a world.

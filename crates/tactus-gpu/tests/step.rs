@@ -283,3 +283,28 @@ fn static_force_is_computed_where_asked() {
     // The tank carries the water, the jelly and the box: they push it down, equally on both backends.
     assert!(c.body_force[0].y < 0.0 && (c.body_force[0] - g.body_force[0]).length() <= 1e-3 * c.body_force[0].length());
 }
+
+/// The particle buffers a renderer can draw from hold what `sync()` reads back.
+#[test]
+fn particle_buffers_hold_the_state() {
+    if !has_adapter() {
+        return;
+    }
+    let (model, state) = build(&sloshing_tank()).unwrap();
+    let mut gpu = GpuBackend::new(model.clone(), state).unwrap();
+    for _ in 0..5 {
+        gpu.step(&Inputs::default(), &mut no_stages).unwrap();
+    }
+    let b = gpu.particle_buffers();
+    let mut pos = vec![[0f32; 4]; b.count];
+    let mut dens = vec![[0f32; 4]; b.count];
+    gpu.gpu().read_buffer(b.position, &mut pos).unwrap();
+    gpu.gpu().read_buffer(b.density, &mut dens).unwrap();
+    gpu.sync();
+    let st = gpu.state();
+    for i in 0..model.particle_count() {
+        let x = Vec3::new(pos[i][0], pos[i][1], pos[i][2]);
+        assert!((x - st.position[i]).length() <= 1e-6, "particle {i}: {x} vs {}", st.position[i]);
+        assert_eq!(dens[i][1], st.density[i]);
+    }
+}

@@ -30,7 +30,7 @@ run() {
   out=$(timeout "$limit" "$BIN" "$@" 2>/dev/null)
   local rc=$?
   [ -n "$out" ] && echo "$out"
-  if [ $rc -ne 0 ] && [ -z "$out" ]; then
+  if [ $rc -ne 0 ]; then
     echo "{\"scene\": \"$1\", \"requested\": $2, \"error\": \"exit $rc (124: over the ${limit} s limit)\"}"
   fi
 }

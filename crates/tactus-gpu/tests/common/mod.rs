@@ -1,0 +1,157 @@
+//! Shared by the GPU tests: the adapter check and small scenes.
+#![allow(dead_code)]
+
+use glam::Vec3;
+use tactus_core::*;
+
+/// A device, or None (with the reason printed) only when wgpu finds no adapter at all: CI installs
+/// Mesa's lavapipe (.ci/test), so there these tests always run.
+pub fn gpu() -> Option<tactus_gpu::Gpu> {
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return None;
+    }
+    Some(tactus_gpu::Gpu::new(&Default::default()).expect("an adapter exists but the device failed"))
+}
+
+pub fn has_adapter() -> bool {
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return false;
+    }
+    true
+}
+
+/// xorshift in [0, 1).
+pub struct Rng(pub u32);
+impl Rng {
+    pub fn next(&mut self) -> f32 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 17;
+        self.0 ^= self.0 << 5;
+        (self.0 >> 8) as f32 / (1u32 << 24) as f32
+    }
+    pub fn below(&mut self, n: u32) -> u32 {
+        ((self.next() as f64) * n as f64) as u32 % n.max(1)
+    }
+}
+
+pub fn world(spacing: f32) -> WorldDesc {
+    WorldDesc { spacing, domain_min: Vec3::splat(-1.0), domain_max: Vec3::splat(1.0), ..Default::default() }
+}
+
+pub fn cuboid(size: Vec3) -> Shape {
+    Shape::Box { half_extents: size * 0.5 }
+}
+
+/// A small sloshing tank: water in an open tank moving sideways, a jelly cube and a rigid box in it.
+pub fn sloshing_tank() -> SceneDesc {
+    let s = 0.02;
+    let tank = BodyDesc::open_tank(s, Vec3::new(0.24, 0.2, 0.12), 2);
+    let mut water = BodyDesc::new(
+        "water",
+        MatterState::Fluid,
+        cuboid(Vec3::new(0.12, 0.1, 0.12)),
+        Vec3::new(-0.06, 0.05, 0.0),
+        MaterialDesc { viscosity: 0.2, ..MaterialDesc::default() },
+    );
+    water.velocity = Vec3::new(0.3, 0.0, 0.0);
+    let jelly = BodyDesc::new(
+        "jelly",
+        MatterState::Deformable,
+        cuboid(Vec3::new(0.08, 0.08, 0.08)),
+        Vec3::new(0.06, 0.04, 0.0),
+        MaterialDesc { density: 1100.0, young_modulus: 2.0e4, poisson_ratio: 0.3, viscosity: 0.5, ..MaterialDesc::default() },
+    );
+    let rigid = BodyDesc::new(
+        "box",
+        MatterState::Rigid,
+        cuboid(Vec3::new(0.06, 0.06, 0.06)),
+        Vec3::new(-0.06, 0.135, 0.0),
+        MaterialDesc { density: 500.0, ..MaterialDesc::default() },
+    );
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(6.0);
+    SceneDesc { world: w, bodies: vec![tank, water, jelly, rigid] }
+}
+
+/// Σ m v (fluid and deformable particles, rigid bodies' momenta).
+pub fn momentum(model: &Model, state: &State) -> glam::DVec3 {
+    let mut p = glam::DVec3::ZERO;
+    for body in &model.bodies {
+        match body.state {
+            MatterState::Fluid | MatterState::Deformable => {
+                for i in body.particles.clone() {
+                    p += state.velocity[i].as_dvec3() * model.mass[i] as f64;
+                }
+            }
+            MatterState::Rigid => p += state.rigids[body.rigid.unwrap()].linear_momentum,
+            MatterState::Static => {}
+        }
+    }
+    p
+}
+
+/// Kinetic plus gravitational energy of everything that moves, J (the elastic and compression energies
+/// are not in it).
+pub fn mechanical_energy(model: &Model, state: &State) -> f64 {
+    let g = model.gravity.as_dvec3();
+    let mut e = 0.0;
+    for body in &model.bodies {
+        match body.state {
+            MatterState::Fluid | MatterState::Deformable => {
+                for i in body.particles.clone() {
+                    let m = model.mass[i] as f64;
+                    e += 0.5 * m * state.velocity[i].as_dvec3().length_squared() - m * g.dot(state.position[i].as_dvec3());
+                }
+            }
+            MatterState::Rigid => {
+                let k = body.rigid.unwrap();
+                let (rb, rs) = (&model.rigids[k], &state.rigids[k]);
+                e += 0.5 * rs.linear_momentum.length_squared() / rb.mass + 0.5 * rs.angular_velocity.dot(rs.angular_momentum)
+                    - rb.mass * g.dot(rs.position);
+            }
+            MatterState::Static => {}
+        }
+    }
+    e
+}
+
+/// Centroid of a body's particles.
+pub fn centroid(model: &Model, state: &State, b: usize) -> glam::DVec3 {
+    let r = model.bodies[b].particles.clone();
+    let n = r.len() as f64;
+    r.map(|i| state.position[i].as_dvec3()).sum::<glam::DVec3>() / n
+}
+
+/// Solids with friction on a ground: a rigid box and a jelly sliding, a rigid box at rest.
+pub fn sliding_solids() -> SceneDesc {
+    let s = 0.02;
+    let ground = BodyDesc::ground(s, 0.8, 2);
+    let mut slider = BodyDesc::new(
+        "slider",
+        MatterState::Rigid,
+        cuboid(Vec3::splat(0.06)),
+        Vec3::new(-0.2, 0.04, 0.0),
+        MaterialDesc { density: 800.0, friction: 0.4, static_friction: Some(0.5), ..MaterialDesc::default() },
+    );
+    slider.velocity = Vec3::new(0.6, 0.0, 0.0);
+    let mut jelly = BodyDesc::new(
+        "jelly",
+        MatterState::Deformable,
+        cuboid(Vec3::splat(0.08)),
+        Vec3::new(0.05, 0.05, 0.0),
+        MaterialDesc { density: 1000.0, young_modulus: 2.0e4, poisson_ratio: 0.3, viscosity: 0.5, friction: 0.6, ..MaterialDesc::default() },
+    );
+    jelly.velocity = Vec3::new(-0.3, 0.0, 0.1);
+    let resting = BodyDesc::new(
+        "resting",
+        MatterState::Rigid,
+        cuboid(Vec3::splat(0.06)),
+        Vec3::new(0.25, 0.04, 0.0),
+        MaterialDesc { density: 800.0, friction: 0.5, ..MaterialDesc::default() },
+    );
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(6.0);
+    SceneDesc { world: w, bodies: vec![ground, slider, jelly, resting] }
+}

@@ -83,3 +83,12 @@ impl Backend for CpuBackend {
         &mut self.state
     }
 }
+
+/// What another backend runs on the host exactly as the CPU step does, so both backends share one
+/// definition: the rigid bodies' integration (eq. 8-9 on momenta, in f64) and the placing of their
+/// particles, the friction stick rate, and the divergence check that names body, step and particle.
+pub mod host {
+    pub use crate::solver::friction::STICK_RATE;
+    pub use crate::solver::rigid::{drift, kick, place_particles, set_particle_velocities, update_velocities};
+    pub use crate::step::check_divergence;
+}

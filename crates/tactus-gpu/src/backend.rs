@@ -48,6 +48,9 @@ struct Pipelines {
 }
 
 struct Buffers {
+    /// Per-particle materials and the bodies' Lamé parameters (rewritten when the model is edited).
+    mat: wgpu::Buffer,
+    lame: wgpu::Buffer,
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     force: wgpu::Buffer,
@@ -136,6 +139,10 @@ pub struct GpuBackend {
     host_stale: bool,
     /// The host state was edited: upload it before the next step.
     upload_pending: bool,
+    /// The model's materials were edited (`model_mut`): upload them before the next step.
+    model_pending: bool,
+    /// A device failure outside a step (`compute_forces`), reported by the next step.
+    failure: Option<GpuError>,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -220,6 +227,8 @@ impl GpuBackend {
         let sorted_vv = gpu.storage_zeroed("sorted_vv", 16 * n);
         let chunk_bytes = 48 * c.chunks.len() as u64;
         let bufs = Buffers {
+            mat: mat.clone(),
+            lame: lame.clone(),
             pos: gpu.storage("pos", &pos),
             vel: gpu.storage("vel", &vel),
             force: gpu.storage("force", &force),
@@ -324,6 +333,8 @@ impl GpuBackend {
             forces_ready,
             host_stale: false,
             upload_pending: false,
+            model_pending: false,
+            failure: None,
         })
     }
 
@@ -380,6 +391,15 @@ impl GpuBackend {
     }
 
     fn upload_if_pending(&mut self) {
+        if self.model_pending {
+            // Only the materials can change between steps (viscosity, elasticity: `Model::set_*`).
+            let c = upload::constants(&self.model);
+            self.gpu.queue.write_buffer(&self.bufs.mat, 0, bytemuck::cast_slice(&c.mat));
+            self.gpu.queue.write_buffer(&self.bufs.lame, 0, bytemuck::cast_slice(&c.lame));
+            self.c.mat = c.mat;
+            self.c.lame = c.lame;
+            self.model_pending = false;
+        }
         if !self.upload_pending {
             return;
         }
@@ -570,7 +590,7 @@ impl GpuBackend {
         if !self.forces_ready {
             self.evaluate_forces()?;
         }
-        let half_dt = 0.5 * self.model.dt;
+        let half_dt = 0.5 * self.model.solver().dt;
         upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
         upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
         if !self.poses.is_empty() {
@@ -679,11 +699,26 @@ impl Backend for GpuBackend {
         &self.model
     }
 
+    fn model_mut(&mut self) -> &mut Model {
+        self.model_pending = true;
+        &mut self.model
+    }
+
+    fn compute_forces(&mut self) {
+        self.upload_if_pending();
+        if let Err(e) = self.evaluate_forces() {
+            self.failure = Some(e);
+        }
+    }
+
     /// One step. The device has no host-visible stage boundaries: `done` is called for every stage, in
     /// order, once the step's results are back (per-stage GPU times: [`GpuBackend::stage_ms`]).
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
         // Bad inputs are refused before anything runs, as on the CPU.
         upload::check_inputs(&self.model, inputs)?;
+        if let Some(e) = self.failure.take() {
+            return Err(device_failure(e));
+        }
         let r = self.try_step(inputs).map_err(device_failure)?;
         for s in Stage::ALL {
             done(s);

@@ -138,8 +138,8 @@ pub fn scene(name: &str, n: usize) -> Option<SceneDesc> {
 
 /// The device wrench of the haptic case: 1 N down on the last body when it is rigid.
 fn inputs(model: &Model) -> Inputs {
-    let last = model.bodies.len() - 1;
-    if model.bodies[last].state == MatterState::Rigid {
+    let last = model.bodies().len() - 1;
+    if model.bodies()[last].state == MatterState::Rigid {
         Inputs { wrenches: vec![ExternalWrench { body: last, force: DVec3::new(0.0, -1.0, 0.0), torque: DVec3::ZERO }] }
     } else {
         Inputs::default()
@@ -156,10 +156,10 @@ fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64
         particles: model.particle_count(),
         moving,
         steps,
-        dt: model.dt,
+        dt: model.solver().dt,
         steps_per_s,
         mpps: moving as f64 * steps_per_s / 1e6,
-        real_time_factor: steps_per_s * model.dt as f64,
+        real_time_factor: steps_per_s * model.solver().dt as f64,
         stage_ms,
     }
 }

@@ -6,7 +6,8 @@
 use glam::{DVec3, Vec3};
 use tactus_core::desc::MatterState;
 use tactus_core::step::{ExternalWrench, Inputs, StepError};
-use tactus_core::{rigid, Model, State};
+use tactus_core::backend::host;
+use tactus_core::{Model, State};
 
 use crate::gpu::Params;
 use crate::GpuError;
@@ -53,7 +54,7 @@ pub(crate) struct Constants {
 
 /// Refuse what this backend does not implement, naming it (never silently ignored).
 pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuError> {
-    if let Some(b) = model.bodies.iter().find(|b| b.material.tear_strain.is_some() || b.material.tear_stress.is_some()) {
+    if let Some(b) = model.bodies().iter().find(|b| b.material.tear_strain.is_some() || b.material.tear_stress.is_some()) {
         return Err(GpuError::Unsupported {
             feature: "tearing (material.tear_strain / tear_stress)".into(),
             detail: format!("body \"{}\" sets it", b.name),
@@ -82,26 +83,26 @@ pub(crate) fn table_size(n: usize) -> u32 {
 
 pub(crate) fn constants(model: &Model) -> Constants {
     let n = model.particle_count();
-    let h = model.kernel.h;
+    let h = model.solver().kernel.h;
     let table = table_size(n);
     let mut info = vec![[0u32; 4]; n];
     let mut mat = vec![[0f32; 4]; n];
     let mut rigid_offset = vec![[0f32; 4]; n];
-    let mut bodies = Vec::with_capacity(model.bodies.len());
+    let mut bodies = Vec::with_capacity(model.bodies().len());
     let mut chunks = Vec::new();
-    let mut lame = Vec::with_capacity(model.bodies.len());
-    for (b, body) in model.bodies.iter().enumerate() {
-        let summed = body.state != MatterState::Static || model.static_force[b];
+    let mut lame = Vec::with_capacity(model.bodies().len());
+    for (b, body) in model.bodies().iter().enumerate() {
+        let summed = body.state != MatterState::Static || model.static_force(b);
         let mut radius = 0.0f64;
         for i in body.particles.clone() {
             let extra = match body.state {
                 MatterState::Rigid => body.rigid.unwrap() as u32,
-                MatterState::Static => model.static_force[b] as u32,
+                MatterState::Static => model.static_force(b) as u32,
                 _ => 0,
             };
-            info[i] = [b as u32, model.particle_state[i] as u32, model.pair_group[i], extra];
-            mat[i] = [model.mass[i], model.rest_density[i], model.viscosity[i], model.own_number_density[i]];
-            let o = model.rigid_offset[i];
+            info[i] = [b as u32, model.particles().state[i] as u32, model.particles().pair_group[i], extra];
+            mat[i] = [model.particles().mass[i], model.particles().rest_density[i], model.particles().viscosity[i], model.particles().own_number_density[i]];
+            let o = model.particles().rigid_offset[i];
             rigid_offset[i] = [o.x, o.y, o.z, 0.0];
             radius = radius.max(o.as_dvec3().length());
         }
@@ -113,16 +114,17 @@ pub(crate) fn constants(model: &Model) -> Constants {
                 s = e;
             }
         }
-        lame.push([body.lame.0, body.lame.1, 0.0, 0.0]);
+        let (lambda, mu) = body.lame();
+        lame.push([lambda, mu, 0.0, 0.0]);
         bodies.push(BodyInfo { range: body.particles.clone(), rigid: body.rigid, summed, radius });
     }
     let mut einfo = vec![[0f32; 4]; n + 1];
     for (i, e) in einfo.iter_mut().enumerate() {
-        let g = if i < n { model.bond_gradient_sum[i] } else { Vec3::ZERO };
-        *e = [g.x, g.y, g.z, f32::from_bits(model.bond_start[i])];
+        let g = if i < n { model.bonds().gradient_sum[i] } else { Vec3::ZERO };
+        *e = [g.x, g.y, g.z, f32::from_bits(model.bonds().start[i])];
     }
-    let mut bonds = Vec::with_capacity(2 * model.bonds.len());
-    for b in &model.bonds {
+    let mut bonds = Vec::with_capacity(2 * model.bonds().bonds.len());
+    for b in model.bonds().bonds {
         bonds.push([b.g_ij.x, b.g_ij.y, b.g_ij.z, f32::from_bits(b.j)]);
         bonds.push([b.g_ji.x, b.g_ji.y, b.g_ji.z, 0.0]);
     }
@@ -138,36 +140,36 @@ pub(crate) fn constants(model: &Model) -> Constants {
         sigma: 8.0 / (std::f32::consts::PI * h * h * h),
         lap: 45.0 / (std::f32::consts::PI * h.powi(6)),
         h2: h * h,
-        w0: model.kernel.w(0.0),
-        inv_d0: 1.0 / model.rest_number_density,
-        stiffness: model.stiffness,
-        dt: model.dt,
-        half_dt: 0.5 * model.dt,
-        max_speed2: model.max_speed * model.max_speed,
-        rest_volume: model.rest_volume,
+        w0: model.solver().kernel.w(0.0),
+        inv_d0: 1.0 / model.solver().rest_number_density,
+        stiffness: model.solver().stiffness,
+        dt: model.solver().dt,
+        half_dt: 0.5 * model.solver().dt,
+        max_speed2: model.solver().max_speed * model.solver().max_speed,
+        rest_volume: model.solver().rest_volume,
         inv_cell: 1.0 / (h * 1.0001),
         chunks: chunks.len() as u32,
         allow_dense: 1,
         diffusion_scale: 0.0,
-        origin: v4(model.domain_min),
-        domain_min: v4(model.domain_min),
-        domain_max: v4(model.domain_max),
-        gravity: v4(model.gravity),
-        friction: [tactus_core::friction::STICK_RATE / model.dt, model.friction_active as u32 as f32, 0.0, 0.0],
+        origin: v4(model.solver().domain_min),
+        domain_min: v4(model.solver().domain_min),
+        domain_max: v4(model.solver().domain_max),
+        gravity: v4(model.solver().gravity),
+        friction: [host::STICK_RATE / model.solver().dt, model.friction_active() as u32 as f32, 0.0, 0.0],
     };
     // Friction constants, two per particle: (rest normal, 0), (μ_k, μ_s, stick inverse mass, rigid index).
-    let mut friction = vec![[0f32; 4]; 2 * if model.friction_active { n } else { 1 }];
-    if model.friction_active {
+    let mut friction = vec![[0f32; 4]; 2 * if model.friction_active() { n } else { 1 }];
+    if model.friction_active() {
         for i in 0..n {
-            let n0 = model.rest_normal[i];
+            let n0 = model.particles().rest_normal[i];
             friction[2 * i] = [n0.x, n0.y, n0.z, 0.0];
-            friction[2 * i + 1] = [model.friction[i], model.static_friction[i], model.stick_inverse_mass[i], f32::from_bits(info[i][3])];
+            friction[2 * i + 1] = [model.particles().friction[i], model.particles().static_friction[i], model.particles().stick_inverse_mass[i], f32::from_bits(info[i][3])];
         }
     }
-    let diffusion = model.density_diffusion > 0.0 && model.bodies.iter().any(|b| b.state == MatterState::Fluid);
+    let diffusion = model.solver().density_diffusion > 0.0 && model.bodies().iter().any(|b| b.state == MatterState::Fluid);
     // As density_diffusion.rs `diffuse`: dt δ (h/2) c.
-    let diffusion_scale = model.dt * model.density_diffusion * 0.5 * h * model.speed_of_sound;
-    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids.len(), friction, friction_active: model.friction_active, diffusion, diffusion_scale }
+    let diffusion_scale = model.solver().dt * model.solver().density_diffusion * 0.5 * h * model.solver().speed_of_sound;
+    Constants { n, params, info, mat, rigid_offset, einfo, bonds, lame, chunks, bodies, rigid_count: model.rigids().len(), friction, friction_active: model.friction_active(), diffusion, diffusion_scale }
 }
 
 /// The particle arrays to upload: position, velocity, rotation (x, y, z, w), force, diffused density.
@@ -207,14 +209,14 @@ pub(crate) fn write_back(
         state.number_density[i] = fluid[i][0];
         state.density[i] = fluid[i][1];
         state.pressure[i] = fluid[i][2];
-        if model.particle_state[i] == MatterState::Deformable as u8 {
+        if model.particles().state[i] == MatterState::Deformable {
             state.rotation[i] = glam::Quat::from_xyzw(rot[i][0], rot[i][1], rot[i][2], rot[i][3]);
         }
     }
-    for (k, rb) in model.rigids.iter().enumerate() {
+    for (k, rb) in model.rigids().iter().enumerate() {
         let rs = state.rigids[k];
-        rigid::place_particles(model, rb, &rs, &mut state.position, &mut state.velocity);
-        rigid::set_particle_velocities(model, rb, &rs, &state.position, &mut state.velocity);
+        host::place_particles(model, rb, &rs, &mut state.position, &mut state.velocity);
+        host::set_particle_velocities(model, rb, &rs, &state.position, &mut state.velocity);
     }
 }
 
@@ -229,7 +231,7 @@ pub(crate) fn forces_present(state: &State) -> bool {
 /// The step's inputs checked as the CPU step checks them.
 pub(crate) fn check_inputs(model: &Model, inputs: &Inputs) -> Result<(), StepError> {
     for w in &inputs.wrenches {
-        let ok = model.bodies.get(w.body).is_some_and(|b| b.state == MatterState::Rigid);
+        let ok = model.bodies().get(w.body).is_some_and(|b| b.state == MatterState::Rigid);
         if !ok {
             return Err(StepError::BadInput(format!("external wrench on body #{} which is not a rigid body", w.body)));
         }
@@ -247,21 +249,21 @@ fn external_for(wrenches: &[ExternalWrench], body: usize) -> (DVec3, DVec3) {
 /// Half kick of the rigid bodies with the current body wrenches, gravity and the external wrenches
 /// (step.rs `kick`, rigid part).
 pub(crate) fn rigid_kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
-    let gravity = model.gravity.as_dvec3();
-    for (k, rb) in model.rigids.iter().enumerate() {
+    let gravity = model.solver().gravity.as_dvec3();
+    for (k, rb) in model.rigids().iter().enumerate() {
         let (fe, te) = external_for(&inputs.wrenches, rb.body);
         let f = state.body_force[rb.body] + gravity * rb.mass + fe;
         let t = state.body_torque[rb.body] + te;
-        rigid::kick(&mut state.rigids[k], f, t, half_dt as f64);
-        rigid::update_velocities(rb, &mut state.rigids[k]);
+        host::kick(&mut state.rigids[k], f, t, half_dt as f64);
+        host::update_velocities(rb, &mut state.rigids[k]);
     }
 }
 
 /// Drift of the rigid bodies by dt, and their poses for the device: (centre, orientation, velocity,
 /// angular velocity) in f32.
 pub(crate) fn rigid_drift(model: &Model, state: &mut State, poses: &mut [[[f32; 4]; 4]]) {
-    for (k, rb) in model.rigids.iter().enumerate() {
-        rigid::drift(rb, &mut state.rigids[k], model.dt as f64);
+    for (k, rb) in model.rigids().iter().enumerate() {
+        host::drift(rb, &mut state.rigids[k], model.solver().dt as f64);
     }
     rigid_poses(state, poses);
 }
@@ -330,18 +332,18 @@ pub(crate) fn centroids(c: &Constants, state: &State) -> Vec<DVec3> {
 /// Whether some rigid body may have diverged (a non-finite state, a particle possibly faster than the
 /// bound or out of the domain): then the CPU's full check runs on the read-back state.
 pub(crate) fn rigid_suspect(model: &Model, c: &Constants, state: &State) -> bool {
-    let (lo, hi) = (model.domain_min.as_dvec3(), model.domain_max.as_dvec3());
-    model.rigids.iter().enumerate().any(|(k, rb)| {
+    let (lo, hi) = (model.solver().domain_min.as_dvec3(), model.solver().domain_max.as_dvec3());
+    model.rigids().iter().enumerate().any(|(k, rb)| {
         let rs = &state.rigids[k];
         let r = c.bodies[rb.body].radius;
         let finite = rs.position.is_finite() && rs.orientation.is_finite() && rs.linear_momentum.is_finite() && rs.angular_momentum.is_finite();
         let speed = rs.velocity.length() + rs.angular_velocity.length() * r;
-        !finite || speed * speed > (model.max_speed as f64).powi(2) || (rs.position - r).cmplt(lo).any() || (rs.position + r).cmpgt(hi).any()
+        !finite || speed * speed > (model.solver().max_speed as f64).powi(2) || (rs.position - r).cmplt(lo).any() || (rs.position + r).cmpgt(hi).any()
     })
 }
 
 /// Advance the host clock by one step.
 pub(crate) fn advance_clock(model: &Model, state: &mut State) {
     state.step += 1;
-    state.time += model.dt as f64;
+    state.time += model.solver().dt as f64;
 }

@@ -38,7 +38,7 @@ fn sloshing_tank_with_jelly_and_box_agrees_with_the_cpu_over_300_steps() {
     assert!((ec - eg).abs() <= 0.01 * ec.abs(), "energy {ec} vs {eg}");
     // Energy that moved: the difference is also small against what the run dissipated or converted.
     let width = 0.24;
-    for (b, body) in model.bodies.iter().enumerate() {
+    for (b, body) in model.bodies().iter().enumerate() {
         let (cc, cg) = (centroid(&model, c, b), centroid(&model, g, b));
         let moved = (cc - centroid(&model, &state, b)).length();
         println!("{}: centroid cpu {cc:.5?} gpu {cg:.5?}, moved {moved:.4} m, difference {:.2e} m", body.name, (cc - cg).length());
@@ -55,8 +55,8 @@ fn sloshing_tank_with_jelly_and_box_agrees_with_the_cpu_over_300_steps() {
 /// What a resting tank looks like: rms speed (m/s), dP/dy by regression below two spacings under the
 /// surface (Pa/m), the water's interaction force with the tank (N, up), the largest density error.
 fn rest(model: &Model, st: &State) -> (f64, f64, f64, f64) {
-    let s = model.spacing as f64;
-    let fluid = model.bodies[0].particles.clone();
+    let s = model.solver().spacing as f64;
+    let fluid = model.bodies()[0].particles.clone();
     let n = fluid.len() as f64;
     let rms = (fluid.clone().map(|i| st.velocity[i].length_squared() as f64).sum::<f64>() / n).sqrt();
     let top = fluid.clone().map(|i| st.position[i].y).fold(f32::MIN, f32::max) as f64;
@@ -94,8 +94,8 @@ fn a_tank_at_rest_is_hydrostatic_on_the_gpu() {
     let mut cpu = CpuBackend::new(model.clone(), state);
     // The water starts on the lattice, uncompressed, and rings acoustically as gravity compresses it:
     // the figures are averages over the last 0.4 s of 1 s (about five acoustic periods 4H/c).
-    let steps = (1.0 / model.dt as f64).round() as usize;
-    let from = steps - (0.4 / model.dt as f64).round() as usize;
+    let steps = (1.0 / model.solver().dt as f64).round() as usize;
+    let from = steps - (0.4 / model.solver().dt as f64).round() as usize;
     let (mut g, mut c, mut samples) = ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0);
     let add = |a: &mut (f64, f64, f64, f64), r: (f64, f64, f64, f64)| {
         a.0 += r.0;
@@ -118,7 +118,7 @@ fn a_tank_at_rest_is_hydrostatic_on_the_gpu() {
         a.1 /= samples;
         a.2 /= samples;
     }
-    let weight = model.body_mass(0) * 9.81;
+    let weight = model.bodies()[0].particles.clone().map(|i| model.particles().mass[i] as f64).sum::<f64>() * 9.81;
     let rho_g = 1000.0 * 9.81;
     for (name, r) in [("gpu", g), ("cpu", c)] {
         println!(
@@ -160,7 +160,7 @@ fn sliding_solids_with_friction_agree_with_the_cpu_over_300_steps() {
     println!("after {:.3} s: slider v cpu {:.4} gpu {:.4} m/s (from {v0:.2})", c.time, c.rigids[0].velocity.x, g.rigids[0].velocity.x);
     assert!(c.rigids[0].velocity.x < 0.9 * v0, "friction slows the slider");
     assert!((c.rigids[0].velocity - g.rigids[0].velocity).length() <= 0.01 * v0);
-    for (b, body) in model.bodies.iter().enumerate() {
+    for (b, body) in model.bodies().iter().enumerate() {
         let (cc, cg) = (centroid(&model, c, b), centroid(&model, g, b));
         let moved = (cc - centroid(&model, &state, b)).length();
         println!("{}: moved {moved:.4} m, cpu and gpu {:.2e} m apart", body.name, (cc - cg).length());

@@ -17,20 +17,20 @@ fn neighbour_counts_equal_the_cpu_lists() {
     let (model, mut state) = build(&sloshing_tank()).unwrap();
     // Off the lattice, so that no pair sits at exactly r = h.
     let mut rng = Rng(99);
-    let s = model.spacing;
+    let s = model.solver().spacing;
     for x in &mut state.position {
         *x += Vec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5) * 0.3 * s;
     }
     let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
     let got = gpu.neighbor_counts().unwrap();
     step::compute_forces(&model, &mut state);
-    let h2 = model.kernel.h * model.kernel.h;
+    let h2 = model.solver().kernel.h * model.solver().kernel.h;
     let grid = state.neighbors();
     let mut total = 0usize;
     #[allow(clippy::needless_range_loop)]
     for i in 0..model.particle_count() {
         let want = grid.neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
-        assert_eq!(got[i] as usize, want, "particle {i} (body {})", model.particle_body[i]);
+        assert_eq!(got[i] as usize, want, "particle {i} (body {})", model.particles().body[i]);
         total += want;
     }
     // Most particles are the tank's (static pairs are not used); the moving ones have tens each.
@@ -103,14 +103,14 @@ fn one_step_matches_the_cpu(options: &GpuOptions, desc: SceneDesc) {
     gpu.step(&Inputs::default(), &mut no_stages).unwrap();
     gpu.sync();
     let (c, g) = (cpu.state(), gpu.state());
-    if model.density_diffusion > 0.0 {
+    if model.solver().density_diffusion > 0.0 {
         let dmax = c.density_diffusion.iter().fold(0.0f32, |m, d| m.max(d.abs()));
         let err = c.density_diffusion.iter().zip(&g.density_diffusion).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
         println!("diffused density ratio: max {dmax:.3e}, error {err:.2e}");
         assert!(dmax > 0.0 && err <= 1e-3 * dmax, "diffused density {err} of {dmax}");
     }
     for st in MatterState::ALL {
-        let ids: Vec<usize> = (0..model.particle_count()).filter(|&i| model.particle_state[i] == st as u8).collect();
+        let ids: Vec<usize> = (0..model.particle_count()).filter(|&i| model.particles().state[i] == st).collect();
         if ids.is_empty() {
             continue;
         }
@@ -127,14 +127,14 @@ fn one_step_matches_the_cpu(options: &GpuOptions, desc: SceneDesc) {
     }
     // The interaction forces: each body's sum (internal pairs cancel).
     let fmax = c.body_force.iter().map(|f| f.length()).fold(0.0, f64::max);
-    for (b, body) in model.bodies.iter().enumerate() {
+    for (b, body) in model.bodies().iter().enumerate() {
         let e = (g.body_force[b] - c.body_force[b]).length() / fmax;
         let t = (g.body_torque[b] - c.body_torque[b]).length() / c.body_torque.iter().map(|t| t.length()).fold(1e-30, f64::max);
         println!("{}: interaction force {:?} N, error {e:.2e}, torque error {t:.2e}", body.name, c.body_force[b]);
         assert!(e <= 1e-3 && t <= 1e-3, "{}: force error {e:.2e}, torque error {t:.2e}", body.name);
     }
     // The contacts are real: each moving body is pushed.
-    for (b, body) in model.bodies.iter().enumerate() {
+    for (b, body) in model.bodies().iter().enumerate() {
         assert!(body.state == MatterState::Static || c.body_force[b].length() > 0.0, "{} feels nothing", body.name);
     }
     // The rigid bodies' poses after the step.
@@ -149,7 +149,7 @@ fn divergence_gives_the_cpus_error() {
         return;
     }
     let (model, mut state) = build(&sloshing_tank()).unwrap();
-    let i = model.bodies[1].particles.start + 17;
+    let i = model.bodies()[1].particles.start + 17;
     state.velocity[i] = Vec3::new(0.0, 0.0, 50.0);
     let mut cpu = CpuBackend::new(model.clone(), state.clone());
     let mut gpu = GpuBackend::new(model, state).unwrap();
@@ -213,16 +213,16 @@ fn neighbour_counts_equal_the_cpu_lists_on_the_hashed_grid() {
     }
     let (model, mut state) = build(&sloshing_tank()).unwrap();
     let mut rng = Rng(5);
-    let s = model.spacing;
+    let s = model.solver().spacing;
     for x in &mut state.position {
         *x += Vec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5) * 0.3 * s;
     }
-    let far = model.bodies[1].particles.start;
+    let far = model.bodies()[1].particles.start;
     state.position[far] = Vec3::new(0.9, 0.9, -0.9);
     let mut gpu = GpuBackend::new(model.clone(), state.clone()).unwrap();
     let got = gpu.neighbor_counts().unwrap();
     step::compute_forces(&model, &mut state);
-    let h2 = model.kernel.h * model.kernel.h;
+    let h2 = model.solver().kernel.h * model.solver().kernel.h;
     #[allow(clippy::needless_range_loop)]
     for i in 0..model.particle_count() {
         let want = state.neighbors().neighbors(i).iter().filter(|&&j| (state.position[i] - state.position[j as usize]).length_squared() < h2).count();
@@ -265,7 +265,7 @@ fn static_force_is_computed_where_asked() {
         return;
     }
     let (mut model, mut state) = build(&sloshing_tank()).unwrap();
-    model.static_force[0] = true;
+    model.set_probe(0);
     for _ in 0..20 {
         step(&model, &mut state, &Inputs::default()).unwrap();
     }
@@ -275,7 +275,7 @@ fn static_force_is_computed_where_asked() {
     gpu.step(&Inputs::default(), &mut no_stages).unwrap();
     gpu.sync();
     let (c, g) = (cpu.state(), gpu.state());
-    let tank = model.bodies[0].particles.clone();
+    let tank = model.bodies()[0].particles.clone();
     let fmax = tank.clone().map(|i| c.force[i].length()).fold(0.0f32, f32::max);
     let err = tank.clone().map(|i| (c.force[i] - g.force[i]).length()).fold(0.0f32, f32::max);
     println!("tank: max particle force {fmax:.3e} N, error {:.2e}; body force cpu {:?} gpu {:?}", err / fmax, c.body_force[0], g.body_force[0]);

@@ -425,10 +425,9 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     tactus_scene::limits::set_overrides(tactus_scene::limits::Overrides { max_particles: cli.max_particles, max_steps: cli.max_steps });
-    if cli.backend == BackendKind::Gpu {
-        // The driver's make_backend chooses the backend; until it is wired to tactus-gpu, say so.
-        eprintln!("error: --backend gpu is not wired into the tactus command yet (the GPU backend is the tactus-gpu crate, docs/gpu.md); use --backend cpu");
-        return ExitCode::from(2);
+    match cli.backend {
+        BackendKind::Cpu => tactus::driver::BackendChoice::Cpu.choose(),
+        BackendKind::Gpu => tactus::driver::BackendChoice::Gpu.choose(),
     }
     let result = match cli.command {
         Command::Run { scene, duration, out, quiet, device, render, fps, size, camera } => tactus_scene::load(&scene).map_err(|e| e.to_string()).and_then(|mut scene| {

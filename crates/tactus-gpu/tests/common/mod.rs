@@ -78,11 +78,11 @@ pub fn sloshing_tank() -> SceneDesc {
 /// Σ m v (fluid and deformable particles, rigid bodies' momenta).
 pub fn momentum(model: &Model, state: &State) -> glam::DVec3 {
     let mut p = glam::DVec3::ZERO;
-    for body in &model.bodies {
+    for body in model.bodies() {
         match body.state {
             MatterState::Fluid | MatterState::Deformable => {
                 for i in body.particles.clone() {
-                    p += state.velocity[i].as_dvec3() * model.mass[i] as f64;
+                    p += state.velocity[i].as_dvec3() * model.particles().mass[i] as f64;
                 }
             }
             MatterState::Rigid => p += state.rigids[body.rigid.unwrap()].linear_momentum,
@@ -95,19 +95,19 @@ pub fn momentum(model: &Model, state: &State) -> glam::DVec3 {
 /// Kinetic plus gravitational energy of everything that moves, J (the elastic and compression energies
 /// are not in it).
 pub fn mechanical_energy(model: &Model, state: &State) -> f64 {
-    let g = model.gravity.as_dvec3();
+    let g = model.solver().gravity.as_dvec3();
     let mut e = 0.0;
-    for body in &model.bodies {
+    for body in model.bodies() {
         match body.state {
             MatterState::Fluid | MatterState::Deformable => {
                 for i in body.particles.clone() {
-                    let m = model.mass[i] as f64;
+                    let m = model.particles().mass[i] as f64;
                     e += 0.5 * m * state.velocity[i].as_dvec3().length_squared() - m * g.dot(state.position[i].as_dvec3());
                 }
             }
             MatterState::Rigid => {
                 let k = body.rigid.unwrap();
-                let (rb, rs) = (&model.rigids[k], &state.rigids[k]);
+                let (rb, rs) = (&model.rigids()[k], &state.rigids[k]);
                 e += 0.5 * rs.linear_momentum.length_squared() / rb.mass + 0.5 * rs.angular_velocity.dot(rs.angular_momentum)
                     - rb.mass * g.dot(rs.position);
             }
@@ -119,7 +119,7 @@ pub fn mechanical_energy(model: &Model, state: &State) -> f64 {
 
 /// Centroid of a body's particles.
 pub fn centroid(model: &Model, state: &State, b: usize) -> glam::DVec3 {
-    let r = model.bodies[b].particles.clone();
+    let r = model.bodies()[b].particles.clone();
     let n = r.len() as f64;
     r.map(|i| state.position[i].as_dvec3()).sum::<glam::DVec3>() / n
 }

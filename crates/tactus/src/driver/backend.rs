@@ -11,11 +11,13 @@ pub enum BackendChoice {
     /// The CPU step of tactus-core, parallel with rayon.
     #[default]
     Cpu = 0,
+    /// The step on a GPU through wgpu compute (crates/tactus-gpu, docs/gpu.md).
+    Gpu = 1,
 }
 
 impl BackendChoice {
     /// Every backend of this build.
-    pub const ALL: [BackendChoice; 1] = [BackendChoice::Cpu];
+    pub const ALL: [BackendChoice; 2] = [BackendChoice::Cpu, BackendChoice::Gpu];
 
     /// The backend the commands of this process step with ([`BackendChoice::choose`]; CPU unless told).
     pub fn chosen() -> BackendChoice {
@@ -36,5 +38,9 @@ static CHOSEN: AtomicU8 = AtomicU8::new(BackendChoice::Cpu as u8);
 pub fn make_backend(model: Model, state: State, choice: BackendChoice) -> Result<Box<dyn Backend>, String> {
     match choice {
         BackendChoice::Cpu => Ok(Box::new(CpuBackend::new(model, state))),
+        BackendChoice::Gpu => match tactus_gpu::GpuBackend::new(model, state) {
+            Ok(b) => Ok(Box::new(b)),
+            Err(e) => Err(format!("--backend gpu: {e}")),
+        },
     }
 }

@@ -85,7 +85,15 @@ pub struct Cavity {
     blood: std::ops::Range<usize>,
     lumen: Vec<Vec3>,
     limit2: f32,
+    /// The last value of [`Cavity::sampled`] and the simulated time it is due again.
+    last: f64,
+    next: f64,
 }
+
+/// [`Cavity::sampled`] evaluates the cavity every this many seconds of simulated time (5 ms: blood moves
+/// under a millimetre in that time; the test is O(blood × wall) and dominated the run when evaluated at
+/// every step of a cavity of several hundred particles).
+pub const CAVITY_INTERVAL_S: f64 = 0.005;
 
 impl Cavity {
     pub fn new(model: &Model, wall: usize, blood: usize) -> Self {
@@ -98,7 +106,17 @@ impl Cavity {
             .collect();
         depth.sort_by(f32::total_cmp);
         let limit2 = depth.get(depth.len() / 2).copied().unwrap_or(0.0);
-        Self { wall, blood, lumen, limit2 }
+        Self { wall, blood, lumen, limit2, last: 0.0, next: f64::NEG_INFINITY }
+    }
+
+    /// [`Cavity::outside_fraction`], evaluated at most every [`CAVITY_INTERVAL_S`] of simulated time
+    /// (the value is held in between).
+    pub fn sampled(&mut self, model: &Model, state: &State) -> f64 {
+        if state.time >= self.next {
+            self.last = self.outside_fraction(model, state);
+            self.next = state.time + CAVITY_INTERVAL_S;
+        }
+        self.last
     }
 
     /// Fraction of the blood particles outside the cavity.
@@ -158,7 +176,7 @@ pub fn simulate(
         let probe_rigid = model.bodies[probe].rigid.ok_or("the probe must be rigid")?;
         let muscle_top = model.rest_position[model.bodies[muscle].particles.clone()].iter().map(|p| p.y).fold(f32::MIN, f32::max) as f64
             + 0.5 * model.spacing as f64;
-        let cavity = match case {
+        let mut cavity = match case {
             Case::Organ => Some(Cavity::new(&model, body(&model, "intestine")?, body(&model, "blood")?)),
             Case::Needle => None,
         };
@@ -192,7 +210,7 @@ pub fn simulate(
                 probe: state.rigids[probe_rigid].position,
                 felt_force: 0.0,
                 broken_bonds: state.bonds.broken,
-                blood_outside: cavity.as_ref().map_or(0.0, |c| c.outside_fraction(&model, &state)),
+                blood_outside: cavity.as_mut().map_or(0.0, |c| c.sampled(&model, &state)),
             });
             if let Some(rec) = &mut recorder {
                 if let Err(e) = rec.capture_due(&model, &state) {

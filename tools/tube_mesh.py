@@ -8,9 +8,14 @@ ends are closed by hemispherical caps. Triangles are counter-clockwise seen from
 Because the tube's bounding box is the spine's box grown by the radius, two tubes made with the same spine
 and radii that differ by a whole number of spacings sample onto the same lattice (tactus anchors a mesh's
 lattice at the centre of its bounding box): the scenes use one for the intestine wall and a thinner one for
-the blood inside it, three spacings thinner, so the blood fills the cavity with a one-spacing gap to the wall.
+the blood inside it. scenes/surgery.toml: a 60° loop 9 cm across, its wall 2 spacings thick (shell 0.02),
+and the blood two spacings thinner, so the blood takes every lattice point inside the wall (a full cavity).
+The older meshes (intestine.obj, intestine-lumen.obj: an 80° loop 8 cm across with a blood core three
+spacings thinner, a one-spacing gap to the wall) are kept for scenes/surgery-large.toml.
 
 Usage (Python 3, standard library only):
+    python3 tools/tube_mesh.py --radius 0.045 --angle 60 --out scenes/meshes/intestine-loop.obj
+    python3 tools/tube_mesh.py --radius 0.025 --angle 60 --out scenes/meshes/intestine-loop-lumen.obj
     python3 tools/tube_mesh.py --radius 0.04 --out scenes/meshes/intestine.obj
     python3 tools/tube_mesh.py --radius 0.01 --out scenes/meshes/intestine-lumen.obj
 """

@@ -180,7 +180,7 @@ enum Command {
         walls: tactus_render::WallMode,
     },
     /// The main job on defaults: the sphere-drop experiment of Figure 3 into ./out/, then the surgery case
-    /// of Figure 4 with a short clip (out/surgery_render/); the exit status is the sphere drop's.
+    /// of Figure 4 with a short clip (out/surgery_render/); exits non-zero when a check of either fails.
     Demo,
     /// List each kind of haptic device and whether it can be opened here: for a vendor SDK the library
     /// found, or each path tried with the loader's message, a missing dependency or symbol
@@ -469,24 +469,30 @@ fn main() -> ExitCode {
             if r.is_ok() {
                 println!("demo: the force curves are in {}", out.join("sphere_drop.png").display());
             }
-            // Figure 4 after it, with a short clip. Its table is printed, but while the surgery case fails
-            // checks (docs/validation.md, "Surgery") the exit status is the sphere drop's alone.
-            // From the front, above the muscle, looking at the intestine by the tray's far wall.
-            let camera = Some("0.05,0.30,0.36,0.0,0.02,-0.03,40".to_string());
+            // Figure 4 after it, with a short clip; the exit status is non-zero when a check of either fails.
+            // From the front, low above the tray floor, looking at the intestine by the tray's near wall and
+            // at the mouth of the gap between the ledges, where the blood runs out.
+            let camera = Some("0.04,0.13,0.20,0.0,0.015,-0.08,45".to_string());
             let clip = (out.join("surgery_render"), tactus::run::RenderOptions { fps: 10.0, size: (640, 360), camera });
             let surgery = surgery(out.clone(), SurgeryCase::Organ, Some(clip)).or_else(|e| {
                 eprintln!("surgery: no clip ({e}); running it without one");
                 surgery(out.clone(), SurgeryCase::Organ, None)
             });
-            match surgery {
-                Ok(true) => println!("demo: the surgery case passes; clip in {}", out.join("surgery_render").display()),
-                Ok(false) => println!(
-                    "demo: the surgery case fails some checks (known, docs/validation.md); clip in {}; the exit status is the sphere drop's",
-                    out.join("surgery_render").display()
-                ),
-                Err(e) => eprintln!("demo: the surgery case did not run: {e}"),
-            }
-            r
+            let surgery_ok = match surgery {
+                Ok(true) => {
+                    println!("demo: the surgery case passes; clip in {}", out.join("surgery_render").display());
+                    true
+                }
+                Ok(false) => {
+                    println!("demo: the surgery case fails some checks (docs/validation.md); clip in {}", out.join("surgery_render").display());
+                    false
+                }
+                Err(e) => {
+                    eprintln!("demo: the surgery case did not run: {e}");
+                    false
+                }
+            };
+            r.map(|ok| ok && surgery_ok)
         }
     };
     match result {

@@ -43,7 +43,7 @@ pub fn open_pointer(model: &Model, state: &State, scene: Option<&HapticConfig>, 
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
     let k = model.bodies()[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];
-    target.set(Pose { position: rs.position, orientation: rs.orientation });
+    target.set(Pose::from(rs));
     HapticSession::new(model, state, &config, Box::new(PointerDevice::new(target.clone())), Mode::RealTime)
 }
 
@@ -69,7 +69,7 @@ pub fn open_with(
     let b = model.body_index(&config.proxy).ok_or_else(|| HapticError::Config(format!("no body is named {:?}", config.proxy)))?;
     let k = model.bodies()[b].rigid.ok_or_else(|| HapticError::Config(format!("the proxy {:?} must be a rigid body", config.proxy)))?;
     let rs = &state.rigids[k];
-    let proxy = Pose { position: rs.position, orientation: rs.orientation };
+    let proxy = Pose::from(rs);
     let Opened { device, mode } = devices::open(spec, &mut OpenArgs { config: &mut config, proxy })?;
     // What the driver found (model, limits from the device, torque it cannot render): said at start.
     for note in device.notes() {

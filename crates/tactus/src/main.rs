@@ -36,6 +36,18 @@ enum BackendKind {
     Gpu,
 }
 
+/// The `tactus devices` section of the GPU adapters (`--backend gpu` takes the first one wgpu prefers).
+fn gpu_adapters(adapters: &[tactus_gpu::AdapterSummary]) -> String {
+    let mut out = String::from("\nGPU adapters for --backend gpu (docs/gpu.md):\n");
+    if adapters.is_empty() {
+        out.push_str("  none: no Vulkan driver found (install the GPU's Vulkan driver, or mesa-vulkan-drivers for the lavapipe software GPU)\n");
+    }
+    for a in adapters {
+        out.push_str(&format!("  {} ({}, {}, driver {})\n", a.name, a.backend, a.device_type, a.driver));
+    }
+    out
+}
+
 /// Prints a scene's warnings (an open mesh, ...).
 fn warn_about(scene: &tactus_scene::Scene) {
     for w in &scene.warnings {
@@ -194,7 +206,7 @@ enum Command {
     Demo,
     /// List each kind of haptic device and whether it can be opened here: for a vendor SDK the library
     /// found, or each path tried with the loader's message, a missing dependency or symbol
-    /// (docs/haptics.md).
+    /// (docs/haptics.md); then the GPU adapters `--backend gpu` can use (docs/gpu.md).
     Devices,
 }
 
@@ -475,6 +487,7 @@ fn main() -> ExitCode {
         }
         Command::Devices => {
             print!("{}", tactus_haptics::devices::format(&tactus_haptics::devices::list()));
+            print!("{}", gpu_adapters(&tactus_gpu::adapters()));
             Ok(true)
         }
         Command::Demo => {

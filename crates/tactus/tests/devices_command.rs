@@ -36,6 +36,9 @@ fn devices_lists_what_loads_and_why_the_rest_does_not() {
     let out = String::from_utf8_lossy(&st.stdout);
     let line = |spec: &str| out.lines().find(|l| l.starts_with(spec)).unwrap_or_else(|| panic!("no {spec} row:\n{out}")).to_string();
     assert!(line("sim").contains("ready") && line("udp:").contains("ready"), "{out}");
+    // The GPU section follows, with an adapter or the reason there is none.
+    let gpu = out.split_once("GPU adapters for --backend gpu").unwrap_or_else(|| panic!("no GPU section:\n{out}")).1;
+    assert!(gpu.lines().nth(1).is_some_and(|l| l.starts_with("  ") && l.len() > 4), "{out}");
     assert!(line("dhd").contains("ready"), "{out}");
     assert!(out.contains(&format!("library: {}", lib.display())) && out.contains("devices connected: 2"), "{out}");
     assert!(line("openhaptics").contains("missing") && line("virtuose").contains("missing"), "{out}");

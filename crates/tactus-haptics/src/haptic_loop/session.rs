@@ -100,7 +100,7 @@ impl HapticSession {
             return Err(bad(format!("coupling gains must be numbers ≥ 0, got {gains:?}")));
         }
         let rs = &state.rigids[k];
-        let initial = ProxySample { clock: 0.0, sim_time: state.time, pose: Pose { position: rs.position, orientation: rs.orientation }, twist: Twist { linear: rs.velocity, angular: rs.angular_velocity }, ..Default::default() };
+        let initial = ProxySample { clock: 0.0, sim_time: state.time, pose: Pose::from(rs), twist: Twist::from(rs), ..Default::default() };
         let (mut proxy_out, proxy_in) = slot(initial);
         let (device_out, device_in) = slot(DeviceSample::default());
         let workspace = Workspace { scale: config.workspace_scale, offset: config.workspace_offset.unwrap_or(DVec3::NAN) };
@@ -256,7 +256,7 @@ impl HapticSession {
         // Before the first tick no device sample exists: the proxy rests in its initial pose.
         let mut compensate = seq == 0;
         if seq > 0 {
-            let proxy = (Pose { position: rs.position, orientation: rs.orientation }, Twist { linear: rs.velocity, angular: rs.angular_velocity });
+            let proxy = (Pose::from(rs), Twist::from(rs));
             let target = if d.valid { d.twist } else { Twist::default() };
             w = coupling_wrench(&self.gains, (&d.pose, &target), (&proxy.0, &proxy.1));
             // A non-finite coupling holds nothing, so nothing is compensated. (After Ctrl-C the run
@@ -293,8 +293,8 @@ impl HapticSession {
         self.proxy_out.publish(ProxySample {
             clock,
             sim_time: state.time,
-            pose: Pose { position: rs.position, orientation: rs.orientation },
-            twist: Twist { linear: rs.velocity, angular: rs.angular_velocity },
+            pose: Pose::from(rs),
+            twist: Twist::from(rs),
             force,
             contact_stiffness,
             applied,

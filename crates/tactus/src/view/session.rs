@@ -274,7 +274,7 @@ impl Observer for StepRecord {
         let rs = &tick.state().rigids[k];
         self.proxy_view = Some(ProxyView {
             body: b,
-            pose: Pose { position: rs.position, orientation: rs.orientation },
+            pose: Pose::from(rs),
             device_pose: d.pose,
             felt: d.sent,
         });
@@ -592,7 +592,7 @@ impl Sim {
         let h = self.driver.haptics()?;
         let b = h.proxy_body();
         let rs = &self.driver.state().rigids[self.driver.model().bodies()[b].rigid?];
-        let pose = Pose { position: rs.position, orientation: rs.orientation };
+        let pose = Pose::from(rs);
         Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
     }
 }

@@ -134,3 +134,10 @@ mod tests {
         }
     }
 }
+
+/// Mean of `pos[range]` in f64 (a deformable or static body's centroid: the probes' `pos_*` and the point
+/// its torque is taken about), summed by [`tree_sum`]; the origin for an empty range.
+pub fn centroid(pos: &[Vec3], range: std::ops::Range<usize>) -> glam::DVec3 {
+    let n = range.len().max(1) as f64;
+    tree_sum(range, glam::DVec3::ZERO, &|i| pos[i].as_dvec3()) / n
+}

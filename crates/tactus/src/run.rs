@@ -71,11 +71,7 @@ pub const FORCES_HEADER: [&str; 11] = [
 pub fn body_position(model: &Model, state: &State, b: usize) -> glam::DVec3 {
     match model.bodies()[b].rigid {
         Some(k) => state.rigids[k].position,
-        None => {
-            let r = model.bodies()[b].particles.clone();
-            let n = r.len().max(1) as f64;
-            state.position[r].iter().fold(glam::DVec3::ZERO, |a, p| a + p.as_dvec3()) / n
-        }
+        None => tactus_core::math::centroid(&state.position, model.bodies()[b].particles.clone()),
     }
 }
 

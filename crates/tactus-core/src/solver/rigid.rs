@@ -109,11 +109,7 @@ pub fn body_wrenches(model: &Model, state: &mut State) {
         }
         let centre = match body.rigid {
             Some(k) => state.rigids[k].position,
-            None => {
-                let r = body.particles.clone();
-                let sum = crate::math::tree_sum(r.clone(), DVec3::ZERO, &|i| state.position[i].as_dvec3());
-                sum / r.len().max(1) as f64
-            }
+            None => crate::math::centroid(&state.position, body.particles.clone()),
         };
         let (f, t) = force_and_torque(&state.position, &state.force, body.particles.clone(), centre);
         state.body_force[b] = f;

@@ -3,7 +3,7 @@
 //! [`HapticConfig`] (its defaults where a key is not given). A child of the reader: it uses its
 //! checked value readers and error priorities.
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use toml::de::DeValue;
 
 use super::{did_you_mean, join, Cx, Table, Val, MISSING, VALUE};
@@ -28,10 +28,7 @@ pub(crate) const LIMIT_KEYS: &[&str] = &["max_force", "max_torque", "max_stiffne
 pub(crate) const COUPLING_KEYS: &[&str] = &["stiffness", "damping", "angular_stiffness", "angular_damping"];
 pub(crate) const KEYFRAME_KEYS: &[&str] = &["time", "position", "rotation"];
 
-fn euler_xyz_degrees_f64(a: DVec3) -> DQuat {
-    let [x, y, z] = a.to_array().map(f64::to_radians);
-    DQuat::from_rotation_z(z) * DQuat::from_rotation_y(y) * DQuat::from_rotation_x(x)
-}
+use super::euler_xyz_degrees_f64;
 
 impl Cx<'_> {
     /// `[haptics]`. `top` is the whole file; the proxy is checked against the bodies as written.

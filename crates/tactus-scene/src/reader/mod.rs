@@ -56,9 +56,15 @@ pub fn default_color(state: MatterState) -> [f32; 3] {
 }
 
 /// XYZ Euler angles in degrees -> quaternion: rotate about x first, then y, then z (q = qz·qy·qx).
+/// Bodies' `rotation` (f32, rounded from [`euler_xyz_degrees_f64`]).
 pub fn euler_xyz_degrees(angles: Vec3) -> Quat {
-    let [x, y, z] = angles.to_array().map(|a| (a as f64).to_radians() as f32);
-    Quat::from_rotation_z(z) * Quat::from_rotation_y(y) * Quat::from_rotation_x(x)
+    euler_xyz_degrees_f64(angles.as_dvec3()).as_quat()
+}
+
+/// [`euler_xyz_degrees`] in f64: the one definition (the haptics' workspace rotation uses it directly).
+pub fn euler_xyz_degrees_f64(a: glam::DVec3) -> glam::DQuat {
+    let [x, y, z] = a.to_array().map(f64::to_radians);
+    glam::DQuat::from_rotation_z(z) * glam::DQuat::from_rotation_y(y) * glam::DQuat::from_rotation_x(x)
 }
 
 /// Where each value of a scene was written, for pointing build errors at their line.

@@ -70,6 +70,7 @@ fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
     if !(s.density_diffusion.is_finite() && (0.0..=1.0).contains(&s.density_diffusion)) {
         return Err(world_err("world.solver.density_diffusion", format!("must be a number in [0, 1] (0: off), got {}", s.density_diffusion)));
     }
+    crate::dfsph::check_settings(s).map_err(|(field, message)| world_err(field, message))?;
     Ok(())
 }
 
@@ -322,7 +323,10 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
     let (elastic, viscous) = crate::model::material_limits(&bodies, h, s, cfl);
-    let limits = TimeStepLimits { sound: cfl * s / c, elastic, viscous };
+    let mut limits = TimeStepLimits { sound: cfl * s / c, flow: None, elastic, viscous };
+    if w.solver.pressure == crate::desc::PressureSolver::Dfsph {
+        crate::dfsph::flow_limit(&mut limits, &bodies, checks::scene_speed(g, height, (v0, fastest.map(|b| bodies[b].name.as_str()))), s, cfl);
+    }
     let stable = limits.largest_stable();
     let dt = match w.dt {
         Some(dt) if dt > stable * (1.0 + 1e-6) => {
@@ -375,6 +379,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         rest_number_density: kernel.lattice_sum(s),
         max_speed: w.solver.max_speed.unwrap_or(c),
         density_diffusion: w.solver.density_diffusion,
+        dfsph: crate::dfsph::Settings::from_desc(&w.solver),
         limits,
         cfl,
         particle_body,
@@ -406,6 +411,7 @@ pub fn build_with(desc: &SceneDesc, budget: &Limits) -> Result<(Model, State), B
         pressure: vec![0.0; n],
         density_diffusion: vec![0.0; n],
         diffusion_scratch: vec![0.0; n],
+        dfsph: crate::dfsph::Solver::new(if model.dfsph.is_some() { n } else { 0 }),
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![Mat3::ZERO; n],
         pair_terms: vec![Default::default(); n],

@@ -167,7 +167,46 @@ pub struct SolverDesc {
     /// δ-SPH density diffusion coefficient δ (`density_diffusion.rs`), in [0, 1]; 0 turns it off.
     /// Default 0 (off, see [`DEFAULT_DENSITY_DIFFUSION`]); [`DENSITY_DIFFUSION`] is the value measured.
     pub density_diffusion: f32,
+    /// The fluid pressure solver (`world.solver.pressure`): the weakly compressible equation of state
+    /// (default) or DFSPH (`dfsph.rs`).
+    pub pressure: PressureSolver,
+    /// DFSPH: the largest average density error ρ/ρ0 − 1 of the constant-density solve (default 0.001).
+    pub max_density_error: f32,
+    /// DFSPH: the largest average density change per step the remaining velocity divergence may cause,
+    /// dt · (Dρ/Dt)/ρ0, after the divergence-free solve (default 0.001).
+    pub max_divergence_error: f32,
 }
+
+/// Which solver gives the fluid its pressure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PressureSolver {
+    /// Weakly compressible SPH: pressure from a stiff equation of state, dt bounded by the speed of sound.
+    #[default]
+    Wcsph,
+    /// Divergence-free SPH (Bender and Koschier 2015, 2017): pressures solved each step so that the
+    /// density stays within `max_density_error` and the velocity field is divergence-free; dt bounded by
+    /// the flow speed, not the speed of sound (`dfsph.rs`).
+    Dfsph,
+}
+
+impl PressureSolver {
+    pub const ALL: [PressureSolver; 2] = [Self::Wcsph, Self::Dfsph];
+
+    /// The name in a scene file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Wcsph => "wcsph",
+            Self::Dfsph => "dfsph",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == s)
+    }
+}
+
+/// Default `max_density_error` and `max_divergence_error` of DFSPH: 0.1%.
+pub const DEFAULT_MAX_DENSITY_ERROR: f32 = 0.001;
 
 /// Default δ-SPH density diffusion coefficient: off. The diffused density d_i is a state carried by the
 /// particle and never relaxed, so a particle that leaves the bulk in a splash keeps the pressure of its d_i
@@ -182,7 +221,16 @@ pub const DENSITY_DIFFUSION: f32 = 0.1;
 
 impl Default for SolverDesc {
     fn default() -> Self {
-        Self { support_radius: None, speed_of_sound: None, cfl: 0.4, max_speed: None, density_diffusion: DEFAULT_DENSITY_DIFFUSION }
+        Self {
+            support_radius: None,
+            speed_of_sound: None,
+            cfl: 0.4,
+            max_speed: None,
+            density_diffusion: DEFAULT_DENSITY_DIFFUSION,
+            pressure: PressureSolver::Wcsph,
+            max_density_error: DEFAULT_MAX_DENSITY_ERROR,
+            max_divergence_error: DEFAULT_MAX_DENSITY_ERROR,
+        }
     }
 }
 

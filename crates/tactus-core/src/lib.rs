@@ -7,6 +7,7 @@ pub mod build;
 pub mod checks;
 pub mod density_diffusion;
 pub mod desc;
+pub mod dfsph;
 pub mod elastic;
 pub mod fluid;
 pub mod friction;

@@ -56,8 +56,12 @@ pub struct Bond {
 /// Largest stable time steps for this model, with what limits them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeStepLimits {
-    /// cfl · spacing / c: the speed of sound of the equation of state (all contacts use it).
+    /// cfl · spacing / c: the speed of sound of the equation of state (all contacts use it; with DFSPH
+    /// only contacts between solids, and infinite without a moving solid body).
     pub sound: f32,
+    /// DFSPH only: cfl · spacing / v, v the fastest speed the scene is expected to reach (the CFL
+    /// condition on the flow), with what sets v (`dfsph::flow_limit`).
+    pub flow: Option<(f32, String)>,
     /// cfl · spacing / c_p for the stiffest deformable body, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed
     /// (≥ sqrt(E/ρ)).
     pub elastic: Option<(f32, String)>,
@@ -68,6 +72,9 @@ pub struct TimeStepLimits {
 impl TimeStepLimits {
     pub fn largest_stable(&self) -> f32 {
         let mut dt = self.sound;
+        if let Some((f, _)) = &self.flow {
+            dt = dt.min(*f);
+        }
         if let Some((e, _)) = &self.elastic {
             dt = dt.min(*e);
         }
@@ -88,6 +95,11 @@ impl TimeStepLimits {
         if let Some((v, b)) = &self.viscous {
             if *v == dt {
                 return format!("the viscosity of body \"{b}\"");
+            }
+        }
+        if let Some((f, why)) = &self.flow {
+            if *f == dt {
+                return format!("the flow speed (CFL condition of DFSPH on {why})");
             }
         }
         "the speed of sound".to_string()
@@ -138,6 +150,9 @@ pub struct Model {
     pub max_speed: f32,
     /// δ-SPH density diffusion coefficient δ (0: off; `density_diffusion.rs`).
     pub density_diffusion: f32,
+    /// DFSPH's settings when it gives the fluid its pressure (`world.solver.pressure = "dfsph"`); `None`:
+    /// the weakly compressible equation of state.
+    pub dfsph: Option<crate::dfsph::Settings>,
     pub limits: TimeStepLimits,
     /// Courant number the limits were computed with.
     pub cfl: f32,

@@ -56,6 +56,8 @@ pub fn reorder_fluids(model: &Model, state: &mut State, cell: f32) {
         let src = &state.density_diffusion[r.clone()];
         d.par_iter_mut().zip(keys.par_iter()).for_each(|(t, &(_, k))| *t = src[k as usize]);
         state.density_diffusion[r.clone()].copy_from_slice(d);
+        // So do DFSPH's warm-start pressures.
+        crate::dfsph::permute(&mut state.dfsph, keys, r.clone());
         // The ids, through the same permutation.
         let ids = &mut state.particle_id[r.clone()];
         let old: &mut [u32] = &mut state.reorder_ids[..r.len()];

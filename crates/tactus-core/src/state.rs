@@ -44,6 +44,8 @@ pub struct State {
     pub density_diffusion: Vec<f32>,
     /// Scratch of the density diffusion and of its reordering (kept to avoid allocation per step).
     pub(crate) diffusion_scratch: Vec<f32>,
+    /// DFSPH's warm-start pressures, scratch and last report (empty without DFSPH).
+    pub dfsph: crate::dfsph::Solver,
     /// Corotation R_i of deformable particles (identity elsewhere), warm start for the next step.
     pub rotation: Vec<Quat>,
     /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.

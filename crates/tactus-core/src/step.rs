@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use crate::desc::MatterState;
 use crate::model::Model;
 use crate::state::State;
-use crate::{density_diffusion, elastic, fluid, interaction, rigid};
+use crate::{density_diffusion, dfsph, elastic, fluid, interaction, rigid};
 
 /// An external wrench on a rigid body (the device side of the haptic coupling, eq. 8-9), about its centre
 /// of mass, world frame, N and N·m. Held constant over the step.
@@ -155,8 +155,11 @@ fn compute_forces_observed(model: &Model, state: &mut State, done: &mut dyn FnMu
     done(Stage::Elastic);
     fluid::compute_density(model, state);
     density_diffusion::diffuse(model, state, diffusion_dt);
+    dfsph::prepare(model, state);
     done(Stage::Density);
     interaction::compute_forces(model, state);
+    // DFSPH: the fluid pressure solved against the forces so far, its pair forces added (nothing for WCSPH).
+    dfsph::solve(model, state, if diffusion_dt > 0.0 { 1.0 } else { 0.5 });
     done(Stage::Forces);
     rigid::body_wrenches(model, state);
     done(Stage::Sums);

@@ -125,3 +125,31 @@ fn density_diffusion_conserves_the_diffused_density() {
     run(&model, &mut state, 0.1);
     assert!(state.density_diffusion.iter().all(|&d| d == 0.0));
 }
+
+/// DFSPH (`world.solver.pressure = "dfsph"`) in the same tank, at its own (flow CFL) time step, 8 times
+/// the weakly compressible one here: the solved pressure is hydrostatic (slope ρ g) and the tank settles
+/// within 2 s. Measured: 8.5 mm/s, 11% layer scatter, slope −6.2%, at dt = 4.04 ms. Broken variants
+/// of the solver (full warm start, unrelaxed boundary) gave 46 mm/s and 55% or diverged.
+#[test]
+fn dfsph_resting_tank_settles_and_is_hydrostatic() {
+    let mut dt = 0.0;
+    let r = resting_tank(2.0, |d| {
+        d.world.solver.pressure = PressureSolver::Dfsph;
+        dt = build(d).unwrap().0.dt;
+    });
+    let rho_g = 1000.0 * 9.81;
+    println!(
+        "DFSPH resting tank at 2 s (dt {:.2} ms): rms speed {:.2} mm/s, layer scatter {:.2}% of the bottom pressure, slope {:.1} Pa/m ({:+.2}% of ρg), max density error {:.3}%",
+        dt * 1e3,
+        r.rms_speed * 1e3,
+        r.layer_scatter * 100.0,
+        r.slope,
+        (r.slope / rho_g - 1.0) * 100.0,
+        r.max_compression * 100.0
+    );
+    assert!(dt > 3.0e-3, "DFSPH's step {dt} s is not the flow CFL limit");
+    assert!(r.rms_speed < 0.02, "not settled: rms speed {:.2} mm/s", r.rms_speed * 1e3);
+    assert!(r.layer_scatter < 0.2, "pressure within a layer scatters by {:.2}% of the bottom pressure", r.layer_scatter * 100.0);
+    assert!((r.slope / rho_g - 1.0).abs() < 0.1, "slope {:.1} Pa/m, ρg = {rho_g:.1}", r.slope);
+    assert!(r.max_compression < 0.01, "density error {:.3}%", r.max_compression * 100.0);
+}

@@ -23,7 +23,8 @@ pub(crate) type Pos = (usize, usize);
 
 pub(crate) const TOP_KEYS: &[&str] = &["world", "output", "body", "haptics"];
 pub(crate) const WORLD_KEYS: &[&str] = &["gravity", "spacing", "dt", "duration", "domain", "solver"];
-pub(crate) const SOLVER_KEYS: &[&str] = &["support_radius", "speed_of_sound", "cfl", "max_speed", "density_diffusion"];
+pub(crate) const SOLVER_KEYS: &[&str] =
+    &["support_radius", "speed_of_sound", "cfl", "max_speed", "density_diffusion", "pressure", "max_density_error", "max_divergence_error"];
 pub(crate) const DOMAIN_KEYS: &[&str] = &["min", "max"];
 pub(crate) const OUTPUT_KEYS: &[&str] = &["frame_interval", "probes"];
 pub(crate) const BODY_KEYS: &[&str] = &[
@@ -522,6 +523,22 @@ impl<'s> Cx<'s> {
         if let Some(v) = self.get(&t, "density_diffusion") {
             if let Some(d) = self.real(v, "world.solver.density_diffusion", "a number in [0, 1] (0: off)", |x| (0.0..=1.0).contains(&x)) {
                 s.density_diffusion = d;
+            }
+        }
+        // DFSPH (issue 11): the pressure solver and its error bounds.
+        if let Some(v) = self.get(&t, "pressure") {
+            if let Some(name) = self.string(v, "world.solver.pressure", "one of \"wcsph\", \"dfsph\"") {
+                match tactus_core::PressureSolver::from_name(name) {
+                    Some(p) => s.pressure = p,
+                    None => self.err(VALUE, v.span(), "world.solver.pressure", format!("unknown pressure solver {name:?}; allowed: wcsph, dfsph")),
+                }
+            }
+        }
+        for (key, slot) in [("max_density_error", &mut s.max_density_error), ("max_divergence_error", &mut s.max_divergence_error)] {
+            if let Some(v) = self.get(&t, key) {
+                if let Some(e) = self.real(v, &format!("world.solver.{key}"), "a fraction in (0, 0.1] (0.001 is 0.1%)", |x| x > 0.0 && x <= 0.1) {
+                    *slot = e;
+                }
             }
         }
     }

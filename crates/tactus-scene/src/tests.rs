@@ -315,7 +315,7 @@ fn unknown_keys() {
         "body \"ball\".shape.height",
         "unknown key `height` in [body.shape] of type \"sphere\"; known keys: type, radius",
     );
-    check(&format!("{BASE}\n[world.solver]\ncfll = 0.5\n"), 21, "world.solver.cfll", "known keys: support_radius, speed_of_sound, cfl, max_speed, density_diffusion");
+    check(&format!("{BASE}\n[world.solver]\ncfll = 0.5\n"), 21, "world.solver.cfll", "known keys: support_radius, speed_of_sound, cfl, max_speed, density_diffusion, pressure, max_density_error, max_divergence_error");
     check(&format!("{BASE}\n[output]\nframes = 0.5\n"), 21, "output.frames", "known keys: frame_interval, probes");
     check(
         &BASE.replace("spacing = 0.02", "spacing = 0.02\ndomain = { min = [0, 0, 0], max = [1, 1, 1], mid = 2 }"),
@@ -351,6 +351,10 @@ fn wrong_values() {
     check(&format!("{BASE}\n[world.solver]\ncfl = 0\n"), 21, "world.solver.cfl", "a number in (0, 1]");
     check(&format!("{BASE}\n[world.solver]\ncfl = 1.5\n"), 21, "world.solver.cfl", "a number in (0, 1]");
     check(&format!("{BASE}\n[world.solver]\ndensity_diffusion = 1.5\n"), 21, "world.solver.density_diffusion", "a number in [0, 1]");
+    check(&format!("{BASE}\n[world.solver]\npressure = \"iisph\"\n"), 21, "world.solver.pressure", "unknown pressure solver \"iisph\"; allowed: wcsph, dfsph");
+    check(&format!("{BASE}\n[world.solver]\npressure = 1\n"), 21, "world.solver.pressure", "one of \"wcsph\", \"dfsph\"");
+    check(&format!("{BASE}\n[world.solver]\nmax_density_error = 0\n"), 21, "world.solver.max_density_error", "a fraction in (0, 0.1]");
+    check(&format!("{BASE}\n[world.solver]\nmax_divergence_error = 0.5\n"), 21, "world.solver.max_divergence_error", "a fraction in (0, 0.1]");
     check(&format!("{BASE}\n[world.solver]\nspeed_of_sound = -1\n"), 21, "world.solver.speed_of_sound", "(m/s)");
     check(&format!("{BASE}\n[world.solver]\nsupport_radius = 0\n"), 21, "world.solver.support_radius", "(m)");
     check(&format!("{BASE}\n[output]\nframe_interval = -0.1\n"), 21, "output.frame_interval", "≥ 0");
@@ -700,4 +704,17 @@ fn friction_keys() {
         "≥ material.friction (0.5), got 0.3",
     );
     check(&BASE.replace("viscosity = 0.05", "viscosity = 0.05\nfriction = 0.3"), 12, "body \"water\".material.friction", "does not apply to a fluid");
+}
+
+/// `world.solver.pressure` and DFSPH's error bounds are read (issue 11); the default is the weakly
+/// compressible solver with 0.1% bounds.
+#[test]
+fn pressure_solver_keys_are_read() {
+    let scene = parse(&format!("{BASE}\n[world.solver]\npressure = \"dfsph\"\nmax_density_error = 0.0005\nmax_divergence_error = 0.002\n"), Path::new("dfsph.toml")).unwrap();
+    let s = &scene.desc.world.solver;
+    assert_eq!(s.pressure, tactus_core::PressureSolver::Dfsph);
+    assert_eq!((s.max_density_error, s.max_divergence_error), (0.0005, 0.002));
+    let scene = parse(BASE, Path::new("base.toml")).unwrap();
+    let s = &scene.desc.world.solver;
+    assert_eq!((s.pressure, s.max_density_error, s.max_divergence_error), (tactus_core::PressureSolver::Wcsph, 0.001, 0.001));
 }

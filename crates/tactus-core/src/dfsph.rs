@@ -1,0 +1,491 @@
+//! Divergence-free SPH (DFSPH; Bender and Koschier 2015, 2017), the second fluid pressure solver
+//! (`world.solver.pressure = "dfsph"`).
+//!
+//! The weakly compressible solver takes the pressure from a stiff equation of state, so its step is
+//! bounded by the speed of sound. DFSPH solves for the pressures instead, each step, so that the
+//! predicted density stays within `max_density_error` of the rest density and the velocity field is
+//! divergence-free; its step is bounded by the flow speed (CFL), not by a speed of sound.
+//!
+//! # In the kick-drift-kick step
+//! Over the two half kicks around step n + 1, a particle's velocity goes from v_{n+1/2} to
+//! v_{n+3/2} = v_{n+1/2} + dt a_{n+1}, and x_{n+2} = x_{n+1} + dt v_{n+3/2}: the leapfrog is symplectic Euler
+//! on the half-step velocities. So at the new positions x_{n+1}, after the non-pressure forces (viscosity,
+//! elasticity, contact between solids, friction; `interaction::compute_forces` with the fluid pressure
+//! zero), the fluid pressure is solved for on the velocity v = v_{n+1/2} (`State::velocity` then):
+//!
+//! 1. divergence-free solve (Bender and Koschier 2017, alg. 2): pressures P^v with
+//!    Dδ_i/Dt = Σ_j (v*_i − v*_j)·∇W_ij = 0 for v* = v + dt a_p(P^v);
+//! 2. constant-density solve (alg. 3): pressures P^ρ with the predicted number density
+//!    δ*_i = δ_i + dt Σ_j (v*_i − v*_j)·∇W_ij = δ0, for v* = v + dt a_p(P^v) + dt (a_np + g) + dt a_p(P^ρ).
+//!
+//! The pressure that acts is P = P^v + P^ρ (the pair force is linear in P), through the pair term of
+//! the weakly compressible solver, −(P_i V_i² + P_j V_j²) ∇W_ij (eq. 2, V = 1/δ), for every pair of a
+//! fluid particle with any particle. It is exactly antisymmetric and the other particle gets its
+//! negation, so Newton's third law holds pair by pair, and rigid and deformable bodies get the fluid's
+//! push through their particles (eq. 8-9 sums) as with the weakly compressible solver.
+//!
+//! # Solids: pressure boundaries
+//! Solids take part as boundary particles: they count in δ_i with their kernel weight, as every particle
+//! does (the lattice sampling gives each the volume of a fluid particle), and move with their velocity
+//! during the solve. A solid particle with fluid neighbours has a pressure unknown of its own (the
+//! "pressure boundaries" of Band et al. 2018) with the constraint δ^b ≤ δ0, δ^b its own body's rest
+//! number density plus the fluid's: the wall pushes fluid back where the fluid would compress it, with the
+//! same symmetric pair term. (Mirroring the fluid's pressure onto the wall, as Akinci et al. 2012, left
+//! fluid squeezed into the tank's bottom edges until it shot out.) Their contact pressure with other
+//! solids keeps the equation of state, from the number density of the other solid bodies only
+//! (`prepare`).
+//!
+//! # The iteration
+//! Both solves are a projected, relaxed Jacobi iteration in κ_i = P_i V_i² (as IISPH/DFSPH): with only
+//! κ_i changing, δ*_i changes by −dt² κ_i D_i, D_i = |Σ_j ∇W_ij|²/m_i + Σ_{j fluid} |∇W_ij|²/m_j for a
+//! fluid particle (the DFSPH factor α_i = 1/D_i in number-density form), D_b = Σ_{j fluid} |∇W_bj|²/m_j for
+//! a boundary particle (it does not move), so
+//!
+//! κ_i ← max(0, κ_i + ω (δ*_i − δ0)/(dt² D_i))   (density),   κ_i ← max(0, κ_i + ω (Dδ_i/Dt)/(dt D_i))   (divergence),
+//!
+//! ω = [`RELAXATION`] ([`BOUNDARY_RELAXATION`]), each step warm-started from [`WARM_START`] of the last
+//! step's pressures where the constraint is violated. The clamp keeps pressures non-negative (a
+//! free-surface particle lacks neighbours: its deficit is no expansion to pull against). The divergence
+//! solve acts only on fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours (Bender) and
+//! boundary particles at rest density; a particle with D_i below [`MIN_FACTOR_FRACTION`] of a full
+//! neighbourhood's takes no part.
+//!
+//! Errors, averaged over all fluid particles with [`tree_sum`] (deterministic): density
+//! ⟨max(δ*_i − δ0, 0)⟩/δ0; divergence dt ⟨max(Dδ_i/Dt, 0)⟩/δ0 (the density change it would cause in one
+//! step). At least [`MIN_ITERATIONS`] and at most [`MAX_ITERATIONS`] iterations each; a solve stopped by the
+//! cap leaves its error above the bound and counts in [`Report::capped_solves`].
+//!
+//! # Time step
+//! The pressure no longer limits dt through a speed of sound: dt ≤ cfl · spacing / v, v the fastest speed
+//! the scene is expected to reach (free fall over the height of the moving bodies, or the fastest initial
+//! speed; `flow_limit`). The elastic and viscous limits stay (those forces are explicit), and so does
+//! cfl · spacing / c where a rigid or deformable body can touch another solid (their contact keeps the
+//! equation of state).
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::desc::{MatterState, PressureSolver, SolverDesc};
+use crate::math::tree_sum;
+use crate::model::{Body, Model, TimeStepLimits};
+use crate::state::State;
+
+const FLUID: u8 = MatterState::Fluid as u8;
+const STATIC: u8 = MatterState::Static as u8;
+
+/// Fewest iterations of each solve (Bender and Koschier 2017).
+pub const MIN_ITERATIONS: u32 = 2;
+/// Most iterations of each solve: a solve that reaches it stops with its error above the bound and is
+/// counted in [`Report::capped_solves`].
+pub const MAX_ITERATIONS: u32 = 100;
+/// The divergence-free solve acts on particles with at least this many neighbours within h: fewer is a
+/// free-surface particle (a full neighbourhood at h = 2 spacings has about 33).
+pub const MIN_DIVERGENCE_NEIGHBORS: u32 = 20;
+
+/// Relaxation ω of the Jacobi update of fluid particles (κ_i += ω · violation / (dt² D_i)): a plain
+/// Jacobi step (ω = 1) overshoots on the pressure's checkerboard modes and diverges slowly.
+pub const RELAXATION: f32 = 0.5;
+/// The same for boundary particles: several of them push on each fluid particle near a wall (1.0
+/// diverges in the resting tank).
+pub const BOUNDARY_RELAXATION: f32 = 0.5;
+/// Fraction of the last step's pressure a solve starts from (where its constraint is violated), as in
+/// Bender's implementation: the whole of it re-applies the impulse of a rebound; measured in the resting
+/// tank, 1.0 gives 46 mm/s and 55% layer scatter at 2 s, 0.5 gives 8.5 mm/s and 11%.
+pub const WARM_START: f32 = 0.5;
+
+/// A particle takes part in a solve when its D_i m_i is at least this fraction of Σ |∇W|² over a full
+/// lattice neighbourhood (`factors`).
+pub const MIN_FACTOR_FRACTION: f32 = 0.05;
+
+/// DFSPH's parameters (`Model::dfsph`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// Largest average density error ρ/ρ0 − 1 of the constant-density solve.
+    pub max_density_error: f32,
+    /// Largest average density change per step dt (Dρ/Dt)/ρ0 left by the divergence-free solve.
+    pub max_divergence_error: f32,
+}
+
+impl Settings {
+    /// The settings of `world.solver` when it chooses DFSPH; `None` for the weakly compressible solver.
+    pub fn from_desc(s: &SolverDesc) -> Option<Self> {
+        (s.pressure == PressureSolver::Dfsph)
+            .then_some(Settings { max_density_error: s.max_density_error, max_divergence_error: s.max_divergence_error })
+    }
+}
+
+/// What the last solves did, and totals over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Report {
+    /// Iterations of the last step's divergence-free and constant-density solves.
+    pub divergence_iterations: u32,
+    pub density_iterations: u32,
+    /// Their errors when they stopped (see the module doc).
+    pub divergence_error: f64,
+    pub density_error: f64,
+    /// Largest density error any solve stopped with.
+    pub worst_density_error: f64,
+    /// Solves that stopped at [`MAX_ITERATIONS`] with their error above the bound (either kind).
+    pub capped_solves: u64,
+    /// Steps solved (force evaluations), and the iterations of all of them.
+    pub solves: u64,
+    pub total_divergence_iterations: u64,
+    pub total_density_iterations: u64,
+}
+
+impl std::fmt::Display for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let per = |t: u64| t as f64 / self.solves.max(1) as f64;
+        write!(
+            f,
+            "DFSPH: {} solves, {:.1} divergence and {:.1} density iterations per step, last density error {:.4}%, worst {:.4}%, {} solves stopped at the cap of {MAX_ITERATIONS} iterations",
+            self.solves,
+            per(self.total_divergence_iterations),
+            per(self.total_density_iterations),
+            self.density_error * 100.0,
+            self.worst_density_error * 100.0,
+            self.capped_solves
+        )
+    }
+}
+
+/// DFSPH's per-particle state (`State::dfsph`): the warm-start pressures, which move with their particles
+/// when fluids are re-sorted, and the solve's scratch, sized at build (no allocation while stepping).
+#[derive(Clone, Debug, Default)]
+pub struct Solver {
+    pub report: Report,
+    /// Last step's pressures of the divergence-free and constant-density solves, Pa (fluid particles).
+    pub divergence_pressure: Vec<f32>,
+    pub density_pressure: Vec<f32>,
+    /// Predicted velocities v* of every particle (solids: their velocity).
+    predicted: Vec<Vec3>,
+    /// 1/D_i (see the module doc), 0 for particles that take no part; the same or 0 for the
+    /// divergence-free solve.
+    factor: Vec<f32>,
+    divergence_factor: Vec<f32>,
+    /// κ_i = P_i V_i² of the solve in progress, and its change in the last iteration.
+    kappa: Vec<f32>,
+    increment: Vec<f32>,
+    /// Σ_j (v*_i − v*_j)·∇W_ij.
+    residual: Vec<f32>,
+    /// Solid particles: the number density of their own body and the fluid (`prepare`).
+    boundary_density: Vec<f32>,
+    /// Scratch of `permute`.
+    scratch: Vec<f32>,
+}
+
+impl Solver {
+    /// A solver for `n` particles (0 without DFSPH: nothing is allocated).
+    pub fn new(n: usize) -> Self {
+        Solver {
+            report: Report::default(),
+            divergence_pressure: vec![0.0; n],
+            density_pressure: vec![0.0; n],
+            predicted: vec![Vec3::ZERO; n],
+            factor: vec![0.0; n],
+            divergence_factor: vec![0.0; n],
+            kappa: vec![0.0; n],
+            increment: vec![0.0; n],
+            residual: vec![0.0; n],
+            boundary_density: vec![0.0; n],
+            scratch: vec![0.0; n],
+        }
+    }
+}
+
+/// `world.solver.max_density_error` and `max_divergence_error`: fractions in (0, 0.1]; DFSPH and density
+/// diffusion (a weakly compressible remedy) exclude each other. Errors as (field, message).
+pub fn check_settings(s: &SolverDesc) -> Result<(), (&'static str, String)> {
+    for (v, field) in [(s.max_density_error, "world.solver.max_density_error"), (s.max_divergence_error, "world.solver.max_divergence_error")] {
+        if !(v.is_finite() && v > 0.0 && v <= 0.1) {
+            return Err((field, format!("must be a fraction in (0, 0.1] (0.001 is 0.1%), got {v}")));
+        }
+    }
+    if s.pressure == PressureSolver::Dfsph && s.density_diffusion > 0.0 {
+        return Err((
+            "world.solver.density_diffusion",
+            format!(
+                "density diffusion is for the weakly compressible solver; with pressure = \"dfsph\" the density is solved for, remove it (got {})",
+                s.density_diffusion
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// DFSPH's time step rule (see the module doc): the flow CFL limit cfl · spacing / v with `speed` = (v,
+/// what sets it), and no speed-of-sound limit unless a rigid or deformable body can touch another solid.
+pub(crate) fn flow_limit(limits: &mut TimeStepLimits, bodies: &[Body], speed: (f32, String), spacing: f32, cfl: f32) {
+    let (v, why) = speed;
+    limits.flow = Some((cfl * spacing / v.max(1e-6), format!("{v:.3} m/s, {why}")));
+    if !bodies.iter().any(|b| matches!(b.state, MatterState::Rigid | MatterState::Deformable)) {
+        limits.sound = f32::INFINITY;
+    }
+}
+
+/// Move the warm-start pressures with their particles: `keys[k].1` is the old index (within `range`) of
+/// the particle now at `range.start + k` (`reorder::reorder_fluids`).
+pub(crate) fn permute(solver: &mut Solver, keys: &[(u64, u32)], range: std::ops::Range<usize>) {
+    if solver.scratch.is_empty() {
+        return;
+    }
+    for data in [&mut solver.divergence_pressure, &mut solver.density_pressure] {
+        let src = &data[range.clone()];
+        let tmp = &mut solver.scratch[..range.len()];
+        tmp.par_iter_mut().zip(keys.par_iter()).for_each(|(t, &(_, k))| *t = src[k as usize]);
+        data[range.clone()].copy_from_slice(tmp);
+    }
+}
+
+/// After the density pass, with DFSPH: fluid pressure zero for the non-pressure force pass; each solid
+/// particle's contact pressure from the equation of state of its number density without the fluid's
+/// part (the fluid pushes through the solved pressure), and its boundary density δ^b = own body + fluid
+/// (what the solve keeps at δ0; other solid bodies are left to the contact pressure). δ_i itself (its
+/// volume) is kept.
+pub fn prepare(model: &Model, state: &mut State) {
+    if model.dfsph.is_none() {
+        return;
+    }
+    let (k, inv_d0, b) = (&model.kernel, 1.0 / model.rest_number_density, model.stiffness);
+    let (kind, pos, delta, grid, own) = (&model.particle_state, &state.position, &state.number_density, &state.grid, &state.bonds.own_number_density);
+    state.pressure.par_iter_mut().zip(state.dfsph.boundary_density.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (p, db))| {
+        if kind[i] == FLUID {
+            (*p, *db) = (0.0, 0.0);
+            return;
+        }
+        let xi = pos[i];
+        let fluid: f32 = grid.neighbors(i).iter().filter(|&&j| kind[j as usize] == FLUID).map(|&j| k.w((xi - pos[j as usize]).length())).sum();
+        *p = (b * ((delta[i] - fluid) * inv_d0 - 1.0)).max(0.0);
+        *db = own[i] + fluid;
+    });
+}
+
+/// Which constraint a solve enforces.
+#[derive(Clone, Copy, PartialEq)]
+enum Constraint {
+    Divergence,
+    Density,
+}
+
+/// After the non-pressure force pass, with DFSPH: solve the pressure (divergence-free, then constant
+/// density), write the fluid's to `State::pressure`, and add its pair forces to `State::force` (fluid
+/// particles and their solid neighbours). `kick` is the fraction of dt the next kick gives these forces
+/// before the drift: 1 in a step, ½ at the first evaluation (the first half kick alone moves the
+/// particles). Nothing for the weakly compressible solver.
+pub fn solve(model: &Model, state: &mut State, kick: f32) {
+    let Some(settings) = model.dfsph else { return };
+    let fluid_count = model.particles_per_state()[MatterState::Fluid.code() as usize];
+    if fluid_count == 0 {
+        return;
+    }
+    let mut sv = std::mem::take(&mut state.dfsph);
+    let dt = model.dt;
+    let kick_dt = kick * dt;
+    factors(model, state, &mut sv);
+    // 1. Divergence-free: v* = v + dt a_p(P^v).
+    sv.predicted.copy_from_slice(&state.velocity);
+    let (div_it, div_err) = iterate(model, state, &mut sv, Constraint::Divergence, settings.max_divergence_error, fluid_count, kick_dt);
+    // 2. Constant density: v* += dt (a_np + g), then + dt a_p(P^ρ).
+    let (kind, mass, force, g) = (&model.particle_state, &model.mass, &state.force, model.gravity);
+    sv.predicted.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
+        if kind[i] == FLUID {
+            *v += (force[i] / mass[i] + g) * kick_dt;
+        }
+    });
+    let (den_it, den_err) = iterate(model, state, &mut sv, Constraint::Density, settings.max_density_error, fluid_count, kick_dt);
+    // The κ = P V² that acts, P = P^v + P^ρ (fluid and boundary), and its pair forces.
+    let (pv, pr, delta) = (&sv.divergence_pressure, &sv.density_pressure, &state.number_density);
+    state.pressure.par_iter_mut().zip(sv.kappa.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (p, kp))| {
+        let v = 1.0 / delta[i];
+        *kp = (pv[i] + pr[i]) * (v * v);
+        if kind[i] == FLUID {
+            *p = pv[i] + pr[i];
+        }
+    });
+    add_pressure_forces(model, state, &sv.kappa);
+    let r = &mut sv.report;
+    r.divergence_iterations = div_it;
+    r.density_iterations = den_it;
+    r.divergence_error = div_err;
+    r.density_error = den_err;
+    r.worst_density_error = r.worst_density_error.max(den_err);
+    r.capped_solves += (div_it >= MAX_ITERATIONS && div_err > settings.max_divergence_error as f64) as u64
+        + (den_it >= MAX_ITERATIONS && den_err > settings.max_density_error as f64) as u64;
+    r.solves += 1;
+    r.total_divergence_iterations += div_it as u64;
+    r.total_density_iterations += den_it as u64;
+    state.dfsph = sv;
+}
+
+/// 1/D_i of every particle with a constraint (module doc), 0 elsewhere. Fluid:
+/// D_i = |Σ_j ∇W_ij|²/m_i + Σ_{j fluid} |∇W_ij|²/m_j; a boundary (solid) particle with fluid neighbours,
+/// which does not move in the solve: D_b = Σ_{j fluid} |∇W_bj|²/m_j. The divergence factor is the same
+/// for fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours and boundary particles at
+/// or above the rest density, else 0.
+fn factors(model: &Model, state: &State, sv: &mut Solver) {
+    let (k, kind, mass, d0) = (&model.kernel, &model.particle_state, &model.mass, model.rest_number_density);
+    let (pos, grid, bd) = (&state.position, &state.grid, &sv.boundary_density);
+    // Σ |∇W|² over a full neighbourhood on the sampling lattice: a particle whose D_i is far below it
+    // (neighbours only near the edge of the support, where ∇W vanishes) takes no part, or its 1/D_i
+    // would turn round-off into huge pressures.
+    let n = (k.h / model.spacing).ceil() as i32;
+    let mut lattice = 0.0f32;
+    for (x, y, z) in (-n..=n).flat_map(|x| (-n..=n).flat_map(move |y| (-n..=n).map(move |z| (x, y, z)))) {
+        lattice += k.gradient(Vec3::new(x as f32, y as f32, z as f32) * model.spacing).length_squared();
+    }
+    let floor = MIN_FACTOR_FRACTION * lattice;
+    sv.factor.par_iter_mut().zip(sv.divergence_factor.par_iter_mut()).enumerate().with_min_len(512).for_each(|(i, (f, fd))| {
+        let fluid = kind[i] == FLUID;
+        let xi = pos[i];
+        let (mut sum, mut squares, mut count) = (Vec3::ZERO, 0.0f32, 0u32);
+        for &j in grid.neighbors(i) {
+            let j = j as usize;
+            let d = xi - pos[j];
+            let r = d.length();
+            if r >= k.h {
+                continue;
+            }
+            let gw = d * k.grad_scale(r);
+            sum += gw;
+            count += 1;
+            if kind[j] == FLUID {
+                squares += gw.length_squared() / mass[j];
+            }
+        }
+        let den = if fluid { sum.length_squared() / mass[i] + squares } else { squares };
+        *f = if den * mass[i] > floor { 1.0 / den } else { 0.0 };
+        let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { bd[i] >= d0 };
+        *fd = if active { *f } else { 0.0 };
+    });
+}
+
+/// One projected Jacobi solve of `constraint` on `sv.predicted`, warm-started from the last step's
+/// pressures (which it then replaces). Returns (iterations, error at the end).
+#[allow(clippy::too_many_arguments)]
+fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint, bound: f32, fluid_count: usize, kick_dt: f32) -> (u32, f64) {
+    let dt = model.dt;
+    let (kind, delta) = (&model.particle_state, &state.number_density);
+    let d0 = model.rest_number_density;
+    let bd = &sv.boundary_density;
+    // The constrained density: a fluid particle's own, a boundary particle's own body + fluid.
+    let density = |i: usize| if kind[i] == FLUID { delta[i] } else { bd[i] };
+    let warm = match constraint {
+        Constraint::Divergence => &mut sv.divergence_pressure,
+        Constraint::Density => &mut sv.density_pressure,
+    };
+    let factor = match constraint {
+        Constraint::Divergence => &sv.divergence_factor,
+        Constraint::Density => &sv.factor,
+    };
+    // Each particle's violation: predicted compression, or the density change of one step.
+    let violation = |i: usize, res: &[f32]| -> f32 {
+        match constraint {
+            Constraint::Density => density(i) + dt * res[i] - d0,
+            Constraint::Divergence => dt * res[i],
+        }
+    };
+    // Warm start (as Bender's implementation): part of the last step's κ = P V², where the constraint
+    // is violated now (a fluid at rest under gravity needs the same pressure every step; a rebound does not).
+    divergence(model, state, &sv.predicted, &mut sv.residual);
+    let res = &sv.residual;
+    sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
+        let v = 1.0 / delta[i];
+        *kp = if factor[i] > 0.0 && violation(i, res) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
+        *inc = *kp;
+    });
+    apply_increment(model, state, &sv.increment, &mut sv.predicted, kick_dt);
+    let mut iterations = 0;
+    let error = loop {
+        divergence(model, state, &sv.predicted, &mut sv.residual);
+        let res = &sv.residual;
+        let err = |i: usize| -> f64 {
+            if kind[i] != FLUID || factor[i] == 0.0 {
+                return 0.0;
+            }
+            violation(i, res).max(0.0) as f64
+        };
+        let error = tree_sum(0..state.particle_count(), 0.0f64, &err) / (d0 as f64 * fluid_count as f64);
+        if iterations >= MAX_ITERATIONS || (iterations >= MIN_ITERATIONS && error <= bound as f64) {
+            break error;
+        }
+        sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
+            let f = factor[i];
+            if f == 0.0 {
+                (*inc, *kp) = (-*kp, 0.0);
+                return;
+            }
+            let w = if kind[i] == FLUID { RELAXATION } else { BOUNDARY_RELAXATION };
+            let next = (*kp + w * violation(i, res) * f / (dt * kick_dt)).max(0.0);
+            *inc = next - *kp;
+            *kp = next;
+        });
+        apply_increment(model, state, &sv.increment, &mut sv.predicted, kick_dt);
+        iterations += 1;
+    };
+    let kappa = &sv.kappa;
+    warm.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, p)| *p = kappa[i] * delta[i] * delta[i]);
+    (iterations, error)
+}
+
+/// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
+/// particle over its fluid neighbours (the part of its boundary density that moves).
+fn divergence(model: &Model, state: &State, v: &[Vec3], out: &mut [f32]) {
+    let (k, kind, pos, grid) = (&model.kernel, &model.particle_state, &state.position, &state.grid);
+    out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
+        let (xi, vi, fluid) = (pos[i], v[i], kind[i] == FLUID);
+        let mut sum = 0.0f32;
+        for &j in grid.neighbors(i) {
+            let j = j as usize;
+            if fluid || kind[j] == FLUID {
+                let d = xi - pos[j];
+                sum += (vi - v[j]).dot(d) * k.grad_scale(d.length());
+            }
+        }
+        *o = sum;
+    });
+}
+
+/// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid
+/// ones with their boundary Δκ_j): the pressure acceleration of the change Δκ = `inc`. Solids keep their
+/// velocity.
+fn apply_increment(model: &Model, state: &State, inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
+    let (k, kind, mass) = (&model.kernel, &model.particle_state, &model.mass);
+    let (pos, grid) = (&state.position, &state.grid);
+    v.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, vi)| {
+        if kind[i] != FLUID {
+            return;
+        }
+        let (xi, ki) = (pos[i], inc[i]);
+        let mut acc = Vec3::ZERO;
+        for &j in grid.neighbors(i) {
+            let j = j as usize;
+            let d = xi - pos[j];
+            acc += d * ((ki + inc[j]) * k.grad_scale(d.length()));
+        }
+        *vi -= acc * (kick_dt / mass[i]);
+    });
+}
+
+/// Add the pressure forces of κ = P V² to `State::force`: each pair of a fluid particle with any
+/// particle, −(κ_i + κ_j) ∇W_ij (eq. 2), with its negation on the other particle (for static ones only
+/// for a probe, as the force pass). Exactly antisymmetric.
+fn add_pressure_forces(model: &Model, state: &mut State, kappa: &[f32]) {
+    let (k, kind, body) = (&model.kernel, &model.particle_state, &model.particle_body);
+    let (pos, grid) = (&state.position, &state.grid);
+    state.force.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, f)| {
+        let fluid = kind[i] == FLUID;
+        if kind[i] == STATIC && !model.static_force[body[i] as usize] {
+            return;
+        }
+        let (xi, ki) = (pos[i], kappa[i]);
+        let mut acc = Vec3::ZERO;
+        for &j in grid.neighbors(i) {
+            let j = j as usize;
+            if fluid || kind[j] == FLUID {
+                let d = xi - pos[j];
+                acc -= d * ((ki + kappa[j]) * k.grad_scale(d.length()));
+            }
+        }
+        *f += acc;
+    });
+}

@@ -80,7 +80,9 @@ fn current_hashes() -> BTreeMap<String, String> {
         let out = tmp.join(&name);
         let args = vec![
             "run".to_string(),
-            s.to_string_lossy().to_string(),
+            // Relative to the repository root (the working directory below): `summary.json` records the
+            // scene path as given, and an absolute one would differ between checkouts.
+            format!("scenes/{}", s.file_name().unwrap().to_string_lossy()),
             "--duration".into(),
             DURATION.into(),
             "--out".into(),

@@ -12,8 +12,8 @@ use tactus_haptics::{HapticReport, HapticSession, Mode};
 
 /// A rigid box probe 0.06 m on a side lowered by the simulated user until half-submerged in resting water
 /// (spacing 0.02 m, c = 8 m/s) and held still there; the felt force over [1.5, 2.5] s: (mean |F|, rms of
-/// F_y above 20 Hz).
-fn held_probe(density_diffusion: f32) -> (f64, f64) {
+/// F_y above 20 Hz), with the fluid pressure solver `pressure`.
+fn held_probe(density_diffusion: f32, pressure: PressureSolver) -> (f64, f64) {
     let s = 0.02;
     let depth = 0.16;
     let mut water = body("water", MatterState::Fluid, cuboid(Vec3::new(0.3, depth, 0.3)), Vec3::new(0.0, 0.5 * depth, 0.0));
@@ -23,6 +23,7 @@ fn held_probe(density_diffusion: f32) -> (f64, f64) {
     let mut w = world(s);
     w.solver.speed_of_sound = Some(8.0);
     w.solver.density_diffusion = density_diffusion;
+    w.solver.pressure = pressure;
     let desc = SceneDesc { world: w, bodies: vec![tank(s, Vec3::new(0.3, 0.3, 0.3), 3), water, probe] };
     let (model, mut state) = build(&desc).unwrap();
     let start = state.rigids[0].position;
@@ -42,14 +43,29 @@ fn held_probe(density_diffusion: f32) -> (f64, f64) {
 /// has less high-frequency (> 20 Hz) noise than with plain weakly compressible SPH.
 #[test]
 fn probe_held_in_resting_water_feels_less_noise_with_density_diffusion() {
-    let (mean_plain, noise_plain) = held_probe(0.0);
-    let (mean, noise) = held_probe(DENSITY_DIFFUSION);
+    let (mean_plain, noise_plain) = held_probe(0.0, PressureSolver::Wcsph);
+    let (mean, noise) = held_probe(DENSITY_DIFFUSION, PressureSolver::Wcsph);
     println!(
         "probe held half-submerged: felt force {mean_plain:.3} N with {noise_plain:.4} N rms above 20 Hz (plain WCSPH); \
          {mean:.3} N with {noise:.4} N rms (δ-SPH, δ = {DENSITY_DIFFUSION})"
     );
     assert!(mean > 0.1, "the water must hold the probe up: mean felt force {mean} N");
     assert!(noise < 0.8 * noise_plain, "density diffusion should quiet the felt force: {noise} N vs {noise_plain} N rms");
+}
+
+/// DFSPH (issue 11): the same probe held half-submerged feels the water hold it up, with at most the
+/// issue's 0.02 N rms above 20 Hz, and no more noise than with plain weakly compressible SPH.
+#[test]
+fn probe_held_in_resting_water_with_dfsph_is_quiet() {
+    let (mean_plain, noise_plain) = held_probe(0.0, PressureSolver::Wcsph);
+    let (mean, noise) = held_probe(0.0, PressureSolver::Dfsph);
+    println!(
+        "probe held half-submerged: felt force {mean_plain:.3} N with {noise_plain:.4} N rms above 20 Hz (plain WCSPH); \
+         {mean:.3} N with {noise:.4} N rms (DFSPH)"
+    );
+    assert!(mean > 0.1, "the water must hold the probe up: mean felt force {mean} N");
+    assert!(noise <= 0.02, "felt noise {noise} N rms above 20 Hz, target 0.02 N");
+    assert!(noise <= noise_plain, "DFSPH should not be noisier than plain WCSPH: {noise} N vs {noise_plain} N rms");
 }
 
 /// The issue's heavy proxy: a steel box 0.12 × 0.08 × 0.12 m, density 8000 (9.2 kg as sampled, 90 N,

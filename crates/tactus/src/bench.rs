@@ -132,6 +132,18 @@ pub fn run_mixed_case(particles: usize, spacing: f32, warmup: u64, blocks: usize
 }
 
 fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+    run_scene_case_with(label, make, warmup, blocks, block_seconds, &mut |_| {})
+}
+
+/// [`run_scene_case`] of any scene, handing the final state to `last` (`peer_splash` reads DFSPH's report).
+pub fn run_scene_case_with(
+    label: &str,
+    make: impl FnOnce() -> SceneDesc,
+    warmup: u64,
+    blocks: usize,
+    block_seconds: f64,
+    last: &mut dyn FnMut(&tactus_core::State),
+) -> Result<CaseResult, String> {
     alloc::reset_peak();
     let base_bytes = alloc::live_bytes();
     let desc = make();
@@ -166,6 +178,7 @@ fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, bl
         }
         timed_steps += n;
     }
+    last(&state);
     let sps = median(&mut block_rates);
     let n_medium = model.particle_count() - model.particles_per_state()[MatterState::Static.code() as usize];
     let pairs = state.neighbors().pair_count();

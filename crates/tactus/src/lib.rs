@@ -5,6 +5,7 @@ pub mod bench;
 pub mod output;
 #[cfg(feature = "salva")]
 pub mod peer_salva;
+pub mod peer_splash;
 pub mod render_cmd;
 pub mod run;
 pub mod surfaces;

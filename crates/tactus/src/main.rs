@@ -108,7 +108,8 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         mixed: Vec<usize>,
         /// Also run the fluid and deformable cases with a peer engine and print the ratios, tactus over
-        /// peer (`salva`; needs a build with the `salva` feature).
+        /// peer (`salva`; needs a build with the `salva` feature), or `splishsplash`: the fluid cuboid with
+        /// tactus's WCSPH and DFSPH beside SPlisHSPlasH's DFSPH (`pip install pysplishsplash`).
         #[arg(long)]
         peer: Option<String>,
         /// Time the renderer instead: 30,000 particles of all media at 1280x720 (software driver where
@@ -274,13 +275,18 @@ fn bench(
     mixed: Vec<usize>,
     peer: Option<String>,
 ) -> Result<bool, String> {
+    if peer.as_deref().map(str::trim) == Some("splishsplash") {
+        // The fluid cuboid, tactus (WCSPH, DFSPH) beside SPlisHSPlasH's DFSPH (issue 11, peer_splash.rs).
+        tactus::peer_splash::compare(&particles, spacing, blocks, block_seconds, tactus_core::DEFAULT_MAX_DENSITY_ERROR, None)?;
+        return Ok(true);
+    }
     let peer = match peer.as_deref().map(str::trim) {
         None => false,
         Some("salva") if cfg!(feature = "salva") => true,
         Some("salva") => {
             return Err("tactus was built without the `salva` feature; rebuild with `cargo run --release -p tactus --features salva -- bench --peer salva`".into())
         }
-        Some(other) => return Err(format!("--peer: unknown peer `{other}`; allowed: salva")),
+        Some(other) => return Err(format!("--peer: unknown peer `{other}`; allowed: salva, splishsplash")),
     };
     let media: Vec<MatterState> = if media.is_empty() && !mixed.is_empty() {
         Vec::new()

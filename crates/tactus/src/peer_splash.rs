@@ -1,0 +1,297 @@
+//! `tactus bench --peer splishsplash`: the Figure 2 fluid cuboid run by tactus (weakly compressible and
+//! DFSPH, `world.solver.pressure = "dfsph"`) and by SPlisHSPlasH's DFSPH (`splash`, from
+//! `pip install pysplishsplash`), side by side: steps/s and real-time factor.
+//!
+//! What is matched: the fluid block (the cuboid of `bench::scene`: 0.5 m square base, height from the
+//! particle count, on a lattice of the same spacing: SPlisHSPlasH's particle radius is spacing/2), the
+//! tank (a wall box of the same inner size: SPlisHSPlasH samples its own boundary particles on it), the
+//! gravity, the rest density, the viscosity (its `Standard` method with tactus's kinematic viscosity
+//! μ/ρ0) and the maximum density error (`maxError`, in percent; divergence `maxErrorV` the same) of
+//! tactus's DFSPH. SPlisHSPlasH keeps its own CFL-adaptive time step (CFL 0.5, at most 5 ms); its real-time
+//! factor is simulated time over wall time, and tactus's is its fixed dt times steps/s.
+//!
+//! `splash` runs headless (`--no-gui --stopAt T`) with absolute scene paths; it needs the system GL
+//! libraries preloaded (`libGLdispatch.so.0`, `libOpenGL.so.0`, `libGLX.so.0`), which this module puts in
+//! `LD_PRELOAD` when it finds them.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use tactus_core::{MatterState, PressureSolver};
+
+use crate::bench::{self, CaseResult};
+
+/// How to get `splash` when it is missing.
+pub const HOW_TO_GET: &str = "SPlisHSPlasH's `splash` was not found: install it with `python3 -m venv .venv && .venv/bin/pip install \
+     pysplishsplash` (it provides `.venv/bin/splash`), then pass `--splash PATH` or put it on PATH; it needs the system GL \
+     libraries (libGLdispatch.so.0, libOpenGL.so.0, libGLX.so.0: `apt-get install libopengl0 libglx0 libgldispatch0`), which \
+     tactus preloads";
+
+/// One SPlisHSPlasH run.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SplashResult {
+    pub particles: usize,
+    pub simulated_s: f64,
+    pub wall_s: f64,
+    pub steps: u64,
+    pub steps_per_second: f64,
+    pub mean_dt_s: f64,
+    pub real_time_factor: f64,
+}
+
+/// The `splash` executable: `explicit`, else `.venv/bin/splash`, else `splash` on PATH.
+pub fn find_splash(explicit: Option<&Path>) -> Option<PathBuf> {
+    if let Some(p) = explicit {
+        return p.is_file().then(|| p.to_path_buf());
+    }
+    let venv = PathBuf::from(".venv/bin/splash");
+    if venv.is_file() {
+        return Some(venv);
+    }
+    std::env::var_os("PATH").and_then(|paths| std::env::split_paths(&paths).map(|d| d.join("splash")).find(|p| p.is_file()))
+}
+
+/// The SPlisHSPlasH scene (JSON) of the Figure 2 fluid cuboid of about `particles` particles.
+pub fn scene_json(particles: usize, spacing: f32, max_density_error: f32, stop_at: f64, box_obj: &Path) -> String {
+    let desc = bench::scene(MatterState::Fluid, particles, spacing);
+    let tank = &desc.bodies[0];
+    let fluid = &desc.bodies[1];
+    let tactus_core::Shape::Box { half_extents: h } = fluid.shape else { unreachable!("the bench fluid is a box") };
+    let (lo, hi) = (fluid.position - h, fluid.position + h);
+    let tactus_core::Shape::Box { half_extents: outer } = tank.shape else { unreachable!("the bench tank is a box") };
+    // The tank's inner box: its outer box less the walls (open_tank: 3 layers), floor at y = 0.
+    let wall = 3.0 * spacing;
+    let inner = glam::Vec3::new(2.0 * outer.x - 2.0 * wall, 2.0 * outer.y - wall, 2.0 * outer.z - 2.0 * wall);
+    let centre = glam::Vec3::new(0.0, 0.5 * inner.y, 0.0);
+    let nu = fluid.material.viscosity / fluid.material.density;
+    let g = desc.world.gravity;
+    let percent = max_density_error * 100.0;
+    format!(
+        r#"{{
+  "Configuration": {{
+    "particleRadius": {r},
+    "simulationMethod": 4,
+    "gravitation": [{gx}, {gy}, {gz}],
+    "timeStepSize": 0.001,
+    "cflMethod": 1,
+    "cflFactor": 0.5,
+    "cflMaxTimeStepSize": 0.005,
+    "boundaryHandlingMethod": 2,
+    "stopAt": {stop_at},
+    "enablePartioExport": false,
+    "enableVTKExport": false,
+    "DFSPH": {{
+      "minIterations": 2,
+      "maxIterations": 100,
+      "maxError": {percent},
+      "maxIterationsV": 100,
+      "maxErrorV": {percent},
+      "enableDivergenceSolver": true
+    }}
+  }},
+  "Materials": [{{ "id": "Fluid", "density0": {rho}, "viscosityMethod": 1, "Standard viscosity": {{ "viscosity": {nu} }} }}],
+  "RigidBodies": [{{
+    "geometryFile": "{obj}",
+    "translation": [{cx}, {cy}, {cz}],
+    "rotationAxis": [1, 0, 0],
+    "rotationAngle": 0,
+    "scale": [{sx}, {sy}, {sz}],
+    "isDynamic": false,
+    "isWall": true,
+    "mapInvert": true,
+    "mapThickness": 0.0,
+    "mapResolution": [30, 30, 30]
+  }}],
+  "FluidBlocks": [{{
+    "denseMode": 0,
+    "start": [{lx}, {ly}, {lz}],
+    "end": [{ux}, {uy}, {uz}],
+    "translation": [0, 0, 0],
+    "scale": [1, 1, 1]
+  }}]
+}}
+"#,
+        r = 0.5 * spacing,
+        rho = fluid.material.density,
+        gx = g.x,
+        gy = g.y,
+        gz = g.z,
+        obj = box_obj.display(),
+        cx = centre.x,
+        cy = centre.y,
+        cz = centre.z,
+        sx = inner.x,
+        sy = inner.y,
+        sz = inner.z,
+        lx = lo.x,
+        ly = lo.y,
+        lz = lo.z,
+        ux = hi.x,
+        uy = hi.y,
+        uz = hi.z,
+    )
+}
+
+/// A unit box (−0.5..0.5) as OBJ, SPlisHSPlasH's wall geometry scaled to the tank.
+const UNIT_BOX_OBJ: &str = "v -0.5 -0.5 -0.5\nv 0.5 -0.5 -0.5\nv 0.5 0.5 -0.5\nv -0.5 0.5 -0.5\nv -0.5 -0.5 0.5\nv 0.5 -0.5 0.5\nv 0.5 0.5 0.5\nv -0.5 0.5 0.5\n\
+f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 4 7 3\nf 4 8 7\nf 1 5 8\nf 1 8 4\nf 2 3 7\nf 2 7 6\n";
+
+/// The system GL libraries `splash` needs preloaded, those found.
+fn gl_preload() -> String {
+    let dirs = ["/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/usr/lib/aarch64-linux-gnu"];
+    let libs = ["libGLdispatch.so.0", "libOpenGL.so.0", "libGLX.so.0"];
+    libs.iter().filter_map(|l| dirs.iter().map(|d| Path::new(d).join(l)).find(|p| p.is_file())).map(|p| p.display().to_string()).collect::<Vec<_>>().join(":")
+}
+
+/// Run `splash` on the cuboid of about `particles` particles for `seconds` of simulated time, and read
+/// its particle count and step count from its log. The wall time is measured around the process, as
+/// the difference of a run to 0.05 s + `seconds` and one to 0.05 s (start-up and loading cancel).
+pub fn run_splash(splash: &Path, particles: usize, spacing: f32, max_density_error: f32, seconds: f64, dir: &Path) -> Result<SplashResult, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let dir = std::fs::canonicalize(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    // SPlisHSPlasH's own unit box where the package has it (next to `splash`), else one written here.
+    let bundled = std::fs::canonicalize(splash).ok().and_then(|p| p.parent().map(|d| d.join("data/models/UnitBox.obj"))).filter(|p| p.is_file());
+    let obj = match bundled {
+        Some(p) => p,
+        None => {
+            let obj = dir.join("UnitBox.obj");
+            std::fs::write(&obj, UNIT_BOX_OBJ).map_err(|e| format!("{}: {e}", obj.display()))?;
+            obj
+        }
+    };
+    let run = |stop: f64| -> Result<(f64, String), String> {
+        let scene = dir.join(format!("cuboid_{particles}_{stop}.json"));
+        std::fs::write(&scene, scene_json(particles, spacing, max_density_error, stop, &obj)).map_err(|e| format!("{}: {e}", scene.display()))?;
+        let start = Instant::now();
+        let out = Command::new(splash)
+            .args(["--no-gui", "--stopAt", &stop.to_string(), "--output-dir"])
+            .arg(dir.join("out"))
+            .arg(&scene)
+            .env("LD_PRELOAD", gl_preload())
+            .output()
+            .map_err(|e| format!("could not run {}: {e}. {HOW_TO_GET}", splash.display()))?;
+        let wall = start.elapsed().as_secs_f64();
+        let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        if !out.status.success() {
+            let tail: String = log.lines().rev().take(15).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join("\n");
+            return Err(format!("{} failed ({}):\n{tail}", splash.display(), out.status));
+        }
+        Ok((wall, log))
+    };
+    // A short run first: the difference of the two takes out start-up and scene loading.
+    let (wall0, log0) = run(0.05)?;
+    let (wall1, log) = run(0.05 + seconds)?;
+    let count = parse_number_after(&log, "Number of particles:").map(|n| n as usize).unwrap_or(0);
+    let read = |log: &str| parse_steps(log).ok_or_else(|| format!("could not read the step count from splash's log:\n{}", last_lines(log, 20)));
+    let (steps0, steps1) = (read(&log0)?, read(&log)?);
+    let (steps, wall) = (steps1.saturating_sub(steps0), (wall1 - wall0).max(1e-9));
+    Ok(SplashResult {
+        particles: count,
+        simulated_s: seconds,
+        wall_s: wall,
+        steps,
+        steps_per_second: steps as f64 / wall,
+        mean_dt_s: seconds / steps.max(1) as f64,
+        real_time_factor: seconds / wall,
+    })
+}
+
+fn last_lines(s: &str, n: usize) -> String {
+    let v: Vec<&str> = s.lines().collect();
+    v[v.len().saturating_sub(n)..].join("\n")
+}
+
+/// The first number after `key` in `log`.
+fn parse_number_after(log: &str, key: &str) -> Option<f64> {
+    let at = log.find(key)? + key.len();
+    log[at..].split_whitespace().next()?.trim_matches(|c: char| !c.is_ascii_digit() && c != '.').parse().ok()
+}
+
+/// Time steps in SPlisHSPlasH's timing summary: the count `#N` on its `SimStep` line (the last one).
+fn parse_steps(log: &str) -> Option<u64> {
+    let line = log.lines().rev().find(|l| l.contains("SimStep"))?;
+    let at = line.find('#')?;
+    line[at + 1..].split(|c: char| !c.is_ascii_digit()).next()?.parse().ok()
+}
+
+/// `tactus bench --peer splishsplash`: for each count, tactus's fluid cuboid with the weakly
+/// compressible solver and with DFSPH (at its largest stable step), then SPlisHSPlasH's, and a table.
+pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64, max_density_error: f32, splash: Option<&Path>) -> Result<(), String> {
+    let splash = find_splash(splash);
+    let mut rows: Vec<(CaseResult, CaseResult, Option<SplashResult>, tactus_core::dfsph::Report)> = Vec::new();
+    for &n in counts {
+        eprintln!("bench: fluid {n} (wcsph)");
+        let wc = bench::run_case(MatterState::Fluid, n, spacing, 20, blocks, block_seconds)?;
+        eprintln!("bench: fluid {n} (dfsph, max density error {:.3}%)", max_density_error * 100.0);
+        let mut report = tactus_core::dfsph::Report::default();
+        let df = crate::run::in_pool(|| {
+            bench::run_scene_case_with(
+                "fluid-dfsph",
+                || {
+                    let mut d = bench::scene(MatterState::Fluid, n, spacing);
+                    d.world.solver.pressure = PressureSolver::Dfsph;
+                    d.world.solver.max_density_error = max_density_error;
+                    d
+                },
+                20,
+                blocks,
+                block_seconds,
+                &mut |s| report = s.dfsph.report,
+            )
+        })?;
+        let sp = match &splash {
+            Some(p) => {
+                eprintln!("bench: SPlisHSPlasH {n} ({})", p.display());
+                Some(run_splash(p, n, spacing, max_density_error, 1.0, &std::env::temp_dir().join("tactus-splash"))?)
+            }
+            None => None,
+        };
+        rows.push((wc, df, sp, report));
+    }
+    println!("{:<14} {:>9} {:>9} {:>9} {:>7}  {}", "engine", "particles", "steps/s", "dt ms", "RTF", "notes");
+    for (wc, df, sp, report) in &rows {
+        for (name, r) in [("tactus wcsph", wc), ("tactus dfsph", df)] {
+            let note = if name == "tactus dfsph" { report.to_string() } else { String::new() };
+            println!("{:<14} {:>9} {:>9.1} {:>9.3} {:>7.3}  {note}", name, r.particles, r.steps_per_second, r.dt_s * 1e3, r.real_time_factor);
+        }
+        match sp {
+            Some(s) => println!(
+                "{:<14} {:>9} {:>9.1} {:>9.3} {:>7.3}  adaptive dt (mean), {:.2} s simulated in {:.2} s wall",
+                "SPlisHSPlasH", s.particles, s.steps_per_second, s.mean_dt_s * 1e3, s.real_time_factor, s.simulated_s, s.wall_s
+            ),
+            None => println!("{:<14} {HOW_TO_GET}", "SPlisHSPlasH"),
+        }
+        if let Some(s) = sp {
+            println!("  real-time factor, tactus dfsph over SPlisHSPlasH: {:.2}, tactus wcsph over SPlisHSPlasH: {:.2}", df.real_time_factor / s.real_time_factor, wc.real_time_factor / s.real_time_factor);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_json_matches_the_bench_cuboid() {
+        let j = scene_json(20_000, 0.02, 0.001, 1.0, Path::new("/tmp/UnitBox.obj"));
+        let v: serde_json::Value = serde_json::from_str(&j).expect("valid JSON");
+        let c = &v["Configuration"];
+        assert_eq!(c["particleRadius"].as_f64().unwrap() as f32, 0.01);
+        assert_eq!(c["simulationMethod"], 4, "DFSPH");
+        assert!((c["DFSPH"]["maxError"].as_f64().unwrap() - 0.1).abs() < 1e-6, "0.1% in percent");
+        let (s, e) = (&v["FluidBlocks"][0]["start"], &v["FluidBlocks"][0]["end"]);
+        let size: Vec<f64> = (0..3).map(|k| e[k].as_f64().unwrap() - s[k].as_f64().unwrap()).collect();
+        // 0.5 m square base, 32 layers of 2 cm for 20,000 particles (625 per layer).
+        assert!((size[0] - 0.5).abs() < 1e-5 && (size[2] - 0.5).abs() < 1e-5 && (size[1] - 0.64).abs() < 1e-5, "{size:?}");
+        assert_eq!(v["RigidBodies"][0]["isWall"], true);
+    }
+
+    #[test]
+    fn splash_timing_lines_are_read() {
+        let log = "Number of particles: 20000\n...\nSimStep: avg: 15.2 ms, total: 3040.1 ms, #200\n";
+        assert_eq!(parse_number_after(log, "Number of particles:"), Some(20000.0));
+        assert_eq!(parse_steps(log), Some(200));
+    }
+}

@@ -170,6 +170,12 @@ pub struct Solver {
     residual: Vec<f32>,
     /// Solid particles: the number density of their own body and the fluid (`prepare`).
     boundary_density: Vec<f32>,
+    /// ∇W_ij of each listed pair of the step (zero beyond h): particle i's at `i * stride + k` for its
+    /// k-th neighbour, `stride` the longest list. Positions do not move during the solves, so every
+    /// iteration reads them instead of evaluating the kernel again. Grown with the lists (rarely: the
+    /// lists themselves grow only when a particle gets more neighbours than ever before).
+    gradient: Vec<Vec3>,
+    stride: usize,
     /// Scratch of `permute`.
     scratch: Vec<f32>,
 }
@@ -188,6 +194,8 @@ impl Solver {
             increment: vec![0.0; n],
             residual: vec![0.0; n],
             boundary_density: vec![0.0; n],
+            gradient: Vec::new(),
+            stride: 0,
             scratch: vec![0.0; n],
         }
     }
@@ -302,7 +310,7 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
             *p = pv[i] + pr[i];
         }
     });
-    add_pressure_forces(model, state, &sv.kappa);
+    add_pressure_forces(model, state, (&sv.gradient, sv.stride), &sv.kappa);
     let r = &mut sv.report;
     r.divergence_iterations = div_it;
     r.density_iterations = den_it;
@@ -334,18 +342,25 @@ fn factors(model: &Model, state: &State, sv: &mut Solver) {
         lattice += k.gradient(Vec3::new(x as f32, y as f32, z as f32) * model.spacing).length_squared();
     }
     let floor = MIN_FACTOR_FRACTION * lattice;
-    sv.factor.par_iter_mut().zip(sv.divergence_factor.par_iter_mut()).enumerate().with_min_len(512).for_each(|(i, (f, fd))| {
+    let stride = (0..pos.len()).into_par_iter().map(|i| grid.neighbors(i).len()).max().unwrap_or(0).max(1);
+    if sv.gradient.len() < stride * pos.len() {
+        sv.gradient.resize(stride * pos.len(), Vec3::ZERO);
+    }
+    sv.stride = stride;
+    let gradient = &mut sv.gradient[..stride * pos.len()];
+    gradient.par_chunks_mut(stride).zip(sv.factor.par_iter_mut().zip(sv.divergence_factor.par_iter_mut())).enumerate().with_min_len(512).for_each(|(i, (grad, (f, fd)))| {
         let fluid = kind[i] == FLUID;
         let xi = pos[i];
         let (mut sum, mut squares, mut count) = (Vec3::ZERO, 0.0f32, 0u32);
-        for &j in grid.neighbors(i) {
+        for (slot, &j) in grad.iter_mut().zip(grid.neighbors(i)) {
             let j = j as usize;
             let d = xi - pos[j];
             let r = d.length();
+            *slot = d * k.grad_scale(r);
             if r >= k.h {
                 continue;
             }
-            let gw = d * k.grad_scale(r);
+            let gw = *slot;
             sum += gw;
             count += 1;
             if kind[j] == FLUID {
@@ -386,17 +401,17 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     };
     // Warm start (as Bender's implementation): part of the last step's κ = P V², where the constraint
     // is violated now (a fluid at rest under gravity needs the same pressure every step; a rebound does not).
-    divergence(model, state, &sv.predicted, &mut sv.residual);
+    divergence(model, state, (&sv.gradient, sv.stride), &sv.predicted, &mut sv.residual);
     let res = &sv.residual;
     sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
         let v = 1.0 / delta[i];
         *kp = if factor[i] > 0.0 && violation(i, res) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
         *inc = *kp;
     });
-    apply_increment(model, state, &sv.increment, &mut sv.predicted, kick_dt);
+    apply_increment(model, state, (&sv.gradient, sv.stride), &sv.increment, &mut sv.predicted, kick_dt);
     let mut iterations = 0;
     let error = loop {
-        divergence(model, state, &sv.predicted, &mut sv.residual);
+        divergence(model, state, (&sv.gradient, sv.stride), &sv.predicted, &mut sv.residual);
         let res = &sv.residual;
         let err = |i: usize| -> f64 {
             if kind[i] != FLUID || factor[i] == 0.0 {
@@ -419,7 +434,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
             *inc = next - *kp;
             *kp = next;
         });
-        apply_increment(model, state, &sv.increment, &mut sv.predicted, kick_dt);
+        apply_increment(model, state, (&sv.gradient, sv.stride), &sv.increment, &mut sv.predicted, kick_dt);
         iterations += 1;
     };
     let kappa = &sv.kappa;
@@ -429,16 +444,16 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
 
 /// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
 /// particle over its fluid neighbours (the part of its boundary density that moves).
-fn divergence(model: &Model, state: &State, v: &[Vec3], out: &mut [f32]) {
-    let (k, kind, pos, grid) = (&model.kernel, &model.particle_state, &state.position, &state.grid);
+fn divergence(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), v: &[Vec3], out: &mut [f32]) {
+    let (kind, grid) = (&model.particle_state, &state.grid);
+    let (gradient, stride) = sv_gradient;
     out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
-        let (xi, vi, fluid) = (pos[i], v[i], kind[i] == FLUID);
+        let (vi, fluid) = (v[i], kind[i] == FLUID);
         let mut sum = 0.0f32;
-        for &j in grid.neighbors(i) {
+        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
             let j = j as usize;
             if fluid || kind[j] == FLUID {
-                let d = xi - pos[j];
-                sum += (vi - v[j]).dot(d) * k.grad_scale(d.length());
+                sum += (vi - v[j]).dot(*g);
             }
         }
         *o = sum;
@@ -448,19 +463,17 @@ fn divergence(model: &Model, state: &State, v: &[Vec3], out: &mut [f32]) {
 /// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid
 /// ones with their boundary Δκ_j): the pressure acceleration of the change Δκ = `inc`. Solids keep their
 /// velocity.
-fn apply_increment(model: &Model, state: &State, inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
-    let (k, kind, mass) = (&model.kernel, &model.particle_state, &model.mass);
-    let (pos, grid) = (&state.position, &state.grid);
+fn apply_increment(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
+    let (kind, mass, grid) = (&model.particle_state, &model.mass, &state.grid);
+    let (gradient, stride) = sv_gradient;
     v.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, vi)| {
         if kind[i] != FLUID {
             return;
         }
-        let (xi, ki) = (pos[i], inc[i]);
+        let ki = inc[i];
         let mut acc = Vec3::ZERO;
-        for &j in grid.neighbors(i) {
-            let j = j as usize;
-            let d = xi - pos[j];
-            acc += d * ((ki + inc[j]) * k.grad_scale(d.length()));
+        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
+            acc += *g * (ki + inc[j as usize]);
         }
         *vi -= acc * (kick_dt / mass[i]);
     });
@@ -469,21 +482,22 @@ fn apply_increment(model: &Model, state: &State, inc: &[f32], v: &mut [Vec3], ki
 /// Add the pressure forces of κ = P V² to `State::force`: each pair of a fluid particle with any
 /// particle, −(κ_i + κ_j) ∇W_ij (eq. 2), with its negation on the other particle (for static ones only
 /// for a probe, as the force pass). Exactly antisymmetric.
-fn add_pressure_forces(model: &Model, state: &mut State, kappa: &[f32]) {
-    let (k, kind, body) = (&model.kernel, &model.particle_state, &model.particle_body);
-    let (pos, grid) = (&state.position, &state.grid);
+fn add_pressure_forces(model: &Model, state: &mut State, sv_gradient: (&[Vec3], usize), kappa: &[f32]) {
+    let (kind, body) = (&model.particle_state, &model.particle_body);
+    let grid = &state.grid;
+    let (gradient, stride) = sv_gradient;
     state.force.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, f)| {
         let fluid = kind[i] == FLUID;
         if kind[i] == STATIC && !model.static_force[body[i] as usize] {
             return;
         }
-        let (xi, ki) = (pos[i], kappa[i]);
+        let ki = kappa[i];
         let mut acc = Vec3::ZERO;
-        for &j in grid.neighbors(i) {
+        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
             let j = j as usize;
             if fluid || kind[j] == FLUID {
-                let d = xi - pos[j];
-                acc -= d * ((ki + kappa[j]) * k.grad_scale(d.length()));
+                // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
+                acc -= *g * (ki + kappa[j]);
             }
         }
         *f += acc;

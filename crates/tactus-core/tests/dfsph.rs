@@ -96,7 +96,7 @@ fn dfsph_keeps_newtons_third_law() {
 /// A box of density 500 kg/m³ dropped on water in a tank floats at Archimedes' depth with DFSPH: the
 /// fluid force on it equals its weight, and half of it is below the water line, within 0.2 of its height.
 /// The margin covers SPH's free surface: the pressure vanishes over the top layer of particles, so the
-/// hydrostatic water line sits about a spacing (0.17 of the box) below the geometric one; measured 0.64
+/// hydrostatic water line sits about a spacing (0.17 of the box) below the geometric one; measured 0.67
 /// with DFSPH, 0.69 with the weakly compressible solver in the same scene.
 #[test]
 fn dfsph_box_floats_at_archimedes_depth() {

@@ -128,7 +128,7 @@ fn density_diffusion_conserves_the_diffused_density() {
 
 /// DFSPH (`world.solver.pressure = "dfsph"`) in the same tank, at its own (flow CFL) time step, 8 times
 /// the weakly compressible one here: the solved pressure is hydrostatic (slope ρ g) and the tank settles
-/// within 2 s. Measured: 8.5 mm/s, 11% layer scatter, slope −6.2%, at dt = 4.04 ms. Broken variants
+/// within 2 s. Measured: 8.9 mm/s, 10.5% layer scatter, slope −1.8%, at dt = 4.04 ms. Broken variants
 /// of the solver (full warm start, unrelaxed boundary) gave 46 mm/s and 55% or diverged.
 #[test]
 fn dfsph_resting_tank_settles_and_is_hydrostatic() {

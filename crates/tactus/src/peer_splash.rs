@@ -4,11 +4,13 @@
 //!
 //! What is matched: the fluid block (the cuboid of `bench::scene`: 0.5 m square base, height from the
 //! particle count, on a lattice of the same spacing: SPlisHSPlasH's particle radius is spacing/2), the
-//! tank (a wall box of the same inner size: SPlisHSPlasH samples its own boundary particles on it), the
+//! tank (a wall box one spacing larger than the block on the sides and below, as SPlisHSPlasH samples
+//! blocks with a one-spacing gap to their walls: it then has one particle fewer per axis), the
 //! gravity, the rest density, the viscosity (its `Standard` method with tactus's kinematic viscosity
 //! μ/ρ0) and the maximum density error (`maxError`, in percent; divergence `maxErrorV` the same) of
 //! tactus's DFSPH. SPlisHSPlasH keeps its own CFL-adaptive time step (CFL 0.5, at most 5 ms); its real-time
-//! factor is simulated time over wall time, and tactus's is its fixed dt times steps/s.
+//! factor is simulated time over the wall time of its steps (its own timing summary), and tactus's is
+//! its fixed dt times steps/s.
 //!
 //! `splash` runs headless (`--no-gui --stopAt T`) with absolute scene paths; it needs the system GL
 //! libraries preloaded (`libGLdispatch.so.0`, `libOpenGL.so.0`, `libGLX.so.0`), which this module puts in
@@ -16,7 +18,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
 
 use tactus_core::{MatterState, PressureSolver};
 
@@ -27,6 +28,9 @@ pub const HOW_TO_GET: &str = "SPlisHSPlasH's `splash` was not found: install it 
      pysplishsplash` (it provides `.venv/bin/splash`), then pass `--splash PATH` or put it on PATH; it needs the system GL \
      libraries (libGLdispatch.so.0, libOpenGL.so.0, libGLX.so.0: `apt-get install libopengl0 libglx0 libgldispatch0`), which \
      tactus preloads";
+
+/// Simulated seconds of each SPlisHSPlasH run.
+pub const SPLASH_SECONDS: f64 = 1.0;
 
 /// One SPlisHSPlasH run.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -60,10 +64,14 @@ pub fn scene_json(particles: usize, spacing: f32, max_density_error: f32, stop_a
     let tactus_core::Shape::Box { half_extents: h } = fluid.shape else { unreachable!("the bench fluid is a box") };
     let (lo, hi) = (fluid.position - h, fluid.position + h);
     let tactus_core::Shape::Box { half_extents: outer } = tank.shape else { unreachable!("the bench tank is a box") };
-    // The tank's inner box: its outer box less the walls (open_tank: 3 layers), floor at y = 0.
-    let wall = 3.0 * spacing;
-    let inner = glam::Vec3::new(2.0 * outer.x - 2.0 * wall, 2.0 * outer.y - wall, 2.0 * outer.z - 2.0 * wall);
-    let centre = glam::Vec3::new(0.0, 0.5 * inner.y, 0.0);
+    // The wall box: SPlisHSPlasH samples a fluid block with a one-spacing gap to its walls (a block
+    // touching them, as tactus's lattice does its tank, starts with particles inside the boundary and
+    // dt collapses to 0.15 ms), so its box is the block grown by one spacing on the sides and below, up
+    // to the top of tactus's tank (open_tank: 3 wall layers, floor at y = 0).
+    let top = 2.0 * outer.y - 3.0 * spacing;
+    let (blo, bhi) = (lo - glam::Vec3::splat(spacing), glam::Vec3::new(hi.x + spacing, top, hi.z + spacing));
+    let inner = bhi - blo;
+    let centre = 0.5 * (blo + bhi);
     let nu = fluid.material.viscosity / fluid.material.density;
     let g = desc.world.gravity;
     let percent = max_density_error * 100.0;
@@ -145,8 +153,9 @@ fn gl_preload() -> String {
 }
 
 /// Run `splash` on the cuboid of about `particles` particles for `seconds` of simulated time, and read
-/// its particle count and step count from its log. The wall time is measured around the process, as
-/// the difference of a run to 0.05 s + `seconds` and one to 0.05 s (start-up and loading cancel).
+/// its own timing summary: the particle count, the wall time of its steps ("Time sum: SimStep", which
+/// leaves out loading and start-up), their mean ("Average time: SimStep": the step count is their ratio)
+/// and the simulated time ("Total number: Time step size").
 pub fn run_splash(splash: &Path, particles: usize, spacing: f32, max_density_error: f32, seconds: f64, dir: &Path) -> Result<SplashResult, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let dir = std::fs::canonicalize(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -160,40 +169,32 @@ pub fn run_splash(splash: &Path, particles: usize, spacing: f32, max_density_err
             obj
         }
     };
-    let run = |stop: f64| -> Result<(f64, String), String> {
-        let scene = dir.join(format!("cuboid_{particles}_{stop}.json"));
-        std::fs::write(&scene, scene_json(particles, spacing, max_density_error, stop, &obj)).map_err(|e| format!("{}: {e}", scene.display()))?;
-        let start = Instant::now();
-        let out = Command::new(splash)
-            .args(["--no-gui", "--stopAt", &stop.to_string(), "--output-dir"])
-            .arg(dir.join("out"))
-            .arg(&scene)
-            .env("LD_PRELOAD", gl_preload())
-            .output()
-            .map_err(|e| format!("could not run {}: {e}. {HOW_TO_GET}", splash.display()))?;
-        let wall = start.elapsed().as_secs_f64();
-        let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-        if !out.status.success() {
-            let tail: String = log.lines().rev().take(15).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join("\n");
-            return Err(format!("{} failed ({}):\n{tail}", splash.display(), out.status));
-        }
-        Ok((wall, log))
-    };
-    // A short run first: the difference of the two takes out start-up and scene loading.
-    let (wall0, log0) = run(0.05)?;
-    let (wall1, log) = run(0.05 + seconds)?;
-    let count = parse_number_after(&log, "Number of particles:").map(|n| n as usize).unwrap_or(0);
-    let read = |log: &str| parse_steps(log).ok_or_else(|| format!("could not read the step count from splash's log:\n{}", last_lines(log, 20)));
-    let (steps0, steps1) = (read(&log0)?, read(&log)?);
-    let (steps, wall) = (steps1.saturating_sub(steps0), (wall1 - wall0).max(1e-9));
+    let scene = dir.join(format!("cuboid_{particles}.json"));
+    std::fs::write(&scene, scene_json(particles, spacing, max_density_error, seconds, &obj)).map_err(|e| format!("{}: {e}", scene.display()))?;
+    let out = Command::new(splash)
+        .args(["--no-gui", "--stopAt", &seconds.to_string(), "--output-dir"])
+        .arg(dir.join("out"))
+        .arg(&scene)
+        .env("LD_PRELOAD", gl_preload())
+        .output()
+        .map_err(|e| format!("could not run {}: {e}. {HOW_TO_GET}", splash.display()))?;
+    let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    if !out.status.success() {
+        return Err(format!("{} failed ({}):\n{}", splash.display(), out.status, last_lines(&log, 15)));
+    }
+    let read = |key: &str| parse_number_after(&log, key).ok_or_else(|| format!("could not read `{key}` from splash's log:\n{}", last_lines(&log, 30)));
+    let count = read("Number of fluid particles:")? as usize;
+    let (sum_ms, mean_ms, simulated) = (read("Time sum: SimStep:")?, read("Average time: SimStep:")?, read("Total number: Time step size:")?);
+    let steps = (sum_ms / mean_ms).round() as u64;
+    let wall = sum_ms * 1e-3;
     Ok(SplashResult {
         particles: count,
-        simulated_s: seconds,
+        simulated_s: simulated,
         wall_s: wall,
         steps,
         steps_per_second: steps as f64 / wall,
-        mean_dt_s: seconds / steps.max(1) as f64,
-        real_time_factor: seconds / wall,
+        mean_dt_s: simulated / steps.max(1) as f64,
+        real_time_factor: simulated / wall,
     })
 }
 
@@ -206,13 +207,6 @@ fn last_lines(s: &str, n: usize) -> String {
 fn parse_number_after(log: &str, key: &str) -> Option<f64> {
     let at = log.find(key)? + key.len();
     log[at..].split_whitespace().next()?.trim_matches(|c: char| !c.is_ascii_digit() && c != '.').parse().ok()
-}
-
-/// Time steps in SPlisHSPlasH's timing summary: the count `#N` on its `SimStep` line (the last one).
-fn parse_steps(log: &str) -> Option<u64> {
-    let line = log.lines().rev().find(|l| l.contains("SimStep"))?;
-    let at = line.find('#')?;
-    line[at + 1..].split(|c: char| !c.is_ascii_digit()).next()?.parse().ok()
 }
 
 /// `tactus bench --peer splishsplash`: for each count, tactus's fluid cuboid with the weakly
@@ -243,7 +237,7 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
         let sp = match &splash {
             Some(p) => {
                 eprintln!("bench: SPlisHSPlasH {n} ({})", p.display());
-                Some(run_splash(p, n, spacing, max_density_error, 1.0, &std::env::temp_dir().join("tactus-splash"))?)
+                Some(run_splash(p, n, spacing, max_density_error, SPLASH_SECONDS, &std::env::temp_dir().join("tactus-splash"))?)
             }
             None => None,
         };
@@ -290,8 +284,9 @@ mod tests {
 
     #[test]
     fn splash_timing_lines_are_read() {
-        let log = "Number of particles: 20000\n...\nSimStep: avg: 15.2 ms, total: 3040.1 ms, #200\n";
-        assert_eq!(parse_number_after(log, "Number of particles:"), Some(20000.0));
-        assert_eq!(parse_steps(log), Some(200));
+        let log = "Number of fluid particles: 17856\nAverage time: SimStep: 130.967 ms\nTime sum: SimStep: 47017.3 ms\nTotal number: Time step size: 0.0494175\n";
+        assert_eq!(parse_number_after(log, "Number of fluid particles:"), Some(17856.0));
+        assert_eq!(parse_number_after(log, "Average time: SimStep:"), Some(130.967));
+        assert_eq!(parse_number_after(log, "Total number: Time step size:"), Some(0.0494175));
     }
 }

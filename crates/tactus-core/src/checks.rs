@@ -172,7 +172,7 @@ pub(crate) fn check_steps(
             _ if limits.flow.as_ref().is_some_and(|(f, _)| *f == stable) => (
                 None,
                 "world.spacing".to_string(),
-                format!("dt is limited by the flow speed (DFSPH: dt ≤ cfl · spacing / v); increase the spacing"),
+                "dt is limited by the flow speed (DFSPH: dt ≤ cfl · spacing / v); increase the spacing".to_string(),
             ),
             _ => (
                 None,

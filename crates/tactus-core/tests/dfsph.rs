@@ -141,3 +141,31 @@ fn dfsph_box_floats_at_archimedes_depth() {
     assert!((submerged - 0.5).abs() < 0.2, "submerged fraction {submerged:.3}, Archimedes says 0.5");
     assert!((force / weight - 1.0).abs() < 0.05, "fluid force {force:.2} N, weight {weight:.2} N");
 }
+
+/// DFSPH's settings are checked when the world is built, naming the field: error bounds in (0, 0.1], no
+/// density diffusion (a weakly compressible remedy) with it; and its time step is the flow limit, not the
+/// speed of sound, in a scene of fluid and static bodies only.
+#[test]
+fn dfsph_settings_are_checked_and_set_the_time_step() {
+    let s = 0.02;
+    let water = body("water", MatterState::Fluid, cuboid(Vec3::new(0.2, 0.2, 0.2)), Vec3::new(0.0, 0.1, 0.0));
+    let scene = |edit: &dyn Fn(&mut SolverDesc)| {
+        let mut w = world(s);
+        dfsph(&mut w);
+        w.solver.speed_of_sound = Some(20.0);
+        edit(&mut w.solver);
+        SceneDesc { world: w, bodies: vec![water.clone(), tank(s, Vec3::new(0.24, 0.3, 0.24), 2)] }
+    };
+    let err = build(&scene(&|s| s.max_density_error = 0.0)).unwrap_err();
+    assert_eq!(err.field, "world.solver.max_density_error");
+    let err = build(&scene(&|s| s.max_divergence_error = 0.5)).unwrap_err();
+    assert_eq!(err.field, "world.solver.max_divergence_error");
+    let err = build(&scene(&|s| s.density_diffusion = DENSITY_DIFFUSION)).unwrap_err();
+    assert_eq!(err.field, "world.solver.density_diffusion");
+    let (model, _) = build(&scene(&|_| {})).unwrap();
+    // Free fall over the 0.2 m of water: v = sqrt(2 g 0.2), dt = cfl s / v, far above cfl s / c.
+    let v = (2.0f32 * 9.81 * 0.2).sqrt();
+    assert!((model.dt - 0.4 * s / v).abs() < 1e-6 * model.dt, "dt {} vs the flow limit {}", model.dt, 0.4 * s / v);
+    assert!(model.dt > 5.0 * 0.4 * s / 20.0);
+    assert!(model.limits.limited_by().contains("flow speed"), "{}", model.limits.limited_by());
+}

@@ -70,6 +70,7 @@ fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
     if !(s.density_diffusion.is_finite() && (0.0..=1.0).contains(&s.density_diffusion)) {
         return Err(world_err("world.solver.density_diffusion", format!("must be a number in [0, 1] (0: off), got {}", s.density_diffusion)));
     }
+    crate::solver::dfsph::check_settings(s).map_err(|(field, message)| world_err(field, message))?;
     Ok(())
 }
 
@@ -330,7 +331,10 @@ fn solver_params(
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
     let (elastic, viscous) = material_limits(bodies, h, s, cfl);
-    let limits = TimeStepLimits { sound: sound_limit(cfl, s, c), elastic, viscous };
+    let mut limits = TimeStepLimits { sound: sound_limit(cfl, s, c), flow: None, elastic, viscous };
+    if w.solver.pressure == crate::desc::PressureSolver::Dfsph {
+        crate::solver::dfsph::flow_limit(&mut limits, bodies, checks::scene_speed(g, height, (v0, fastest.map(|b| bodies[b].name.as_str()))), s, cfl);
+    }
     let stable = limits.largest_stable();
     let dt = match w.dt {
         Some(dt) if dt > stable * (1.0 + 1e-6) => {
@@ -361,6 +365,7 @@ fn solver_params(
         rest_number_density: kernel.lattice_sum(s),
         max_speed: w.solver.max_speed.unwrap_or(c),
         density_diffusion: w.solver.density_diffusion,
+        dfsph: crate::solver::dfsph::Settings::from_desc(&w.solver),
     })
 }
 
@@ -436,6 +441,7 @@ fn initial_state(model: &Model, position: Vec<Vec3>, velocity: Vec<Vec3>, rigids
         pressure: vec![0.0; n],
         density_diffusion: vec![0.0; n],
         diffusion_scratch: vec![0.0; n],
+        dfsph: crate::solver::dfsph::Solver::new(if model.solver.dfsph.is_some() { n } else { 0 }),
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![Mat3::ZERO; n],
         pair_terms: vec![Default::default(); n],

@@ -26,6 +26,7 @@ pub use checks::Limits;
 pub use desc::*;
 pub use geometry::{Shape, TriMesh};
 pub use model::{elastic_limit, sound_limit, viscous_limit, Body, Bond, Bonds, Model, Particles, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
+pub use solver::dfsph::{Report as DfsphReport, Settings as DfsphSettings, Solver as DfsphSolver};
 pub use solver::elastic::LiveBonds;
 pub use solver::kernel::Kernel;
 pub use solver::neighbors::{NeighborGrid, NO_GROUP};

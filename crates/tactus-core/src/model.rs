@@ -63,8 +63,12 @@ pub struct Bond {
 /// Largest stable time steps for this model, with what limits them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeStepLimits {
-    /// [`sound_limit`]: the speed of sound of the equation of state (all contacts use it).
+    /// [`sound_limit`]: the speed of sound of the equation of state (all contacts use it; with DFSPH
+    /// only contacts between solids, and infinite without a moving solid body).
     pub sound: f32,
+    /// DFSPH only: cfl · spacing / v, v the fastest speed the scene is expected to reach (the CFL
+    /// condition on the flow), with what sets v (`solver/dfsph.rs` `flow_limit`).
+    pub flow: Option<(f32, String)>,
     /// [`elastic_limit`] for the stiffest deformable body, with its name.
     pub elastic: Option<(f32, String)>,
     /// [`viscous_limit`] for the most viscous body, with its name.
@@ -91,6 +95,9 @@ pub fn viscous_limit(h: f32, rho: f32, mu: f32) -> f32 {
 impl TimeStepLimits {
     pub fn largest_stable(&self) -> f32 {
         let mut dt = self.sound;
+        if let Some((f, _)) = &self.flow {
+            dt = dt.min(*f);
+        }
         if let Some((e, _)) = &self.elastic {
             dt = dt.min(*e);
         }
@@ -111,6 +118,11 @@ impl TimeStepLimits {
         if let Some((v, b)) = &self.viscous {
             if *v == dt {
                 return format!("the viscosity of body \"{b}\"");
+            }
+        }
+        if let Some((f, why)) = &self.flow {
+            if *f == dt {
+                return format!("the flow speed (CFL condition of DFSPH on {why})");
             }
         }
         "the speed of sound".to_string()
@@ -172,6 +184,9 @@ pub struct SolverParams {
     pub max_speed: f32,
     /// δ-SPH density diffusion coefficient δ (0: off; `solver/density_diffusion.rs`).
     pub density_diffusion: f32,
+    /// DFSPH's settings when it gives the fluid its pressure (`world.solver.pressure = "dfsph"`); `None`:
+    /// the weakly compressible equation of state.
+    pub dfsph: Option<crate::solver::dfsph::Settings>,
 }
 
 /// What a backend reads of the model per particle (index = particle), read-only: [`Model::particles`].

@@ -60,6 +60,12 @@ pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuErr
             detail: format!("body \"{}\" sets it", b.name),
         });
     }
+    if model.solver().dfsph.is_some() {
+        return Err(GpuError::Unsupported {
+            feature: "DFSPH (world.solver.pressure = \"dfsph\")".into(),
+            detail: "the GPU backend runs the weakly compressible pressure (\"wcsph\") only".into(),
+        });
+    }
     if state.bonds.broken > 0 || state.bonds.freed > 0 {
         return Err(GpuError::Unsupported { feature: "tearing".into(), detail: "the state has broken bonds".into() });
     }

@@ -6,6 +6,7 @@ pub mod driver;
 pub mod output;
 #[cfg(feature = "salva")]
 pub mod peer_salva;
+pub mod peer_splash;
 pub mod render_cmd;
 pub mod run;
 pub mod surfaces;

@@ -14,6 +14,7 @@
 pub(crate) mod density;
 pub(crate) mod fluid;
 pub(crate) mod density_diffusion;
+pub(crate) mod dfsph;
 pub(crate) mod elastic;
 pub(crate) mod friction;
 pub(crate) mod interaction;

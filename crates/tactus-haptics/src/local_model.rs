@@ -16,9 +16,9 @@
 //! F = k_t (x_d − x) + b_t (v_d − v) (and the passivity observer, and the safety filter) then use the
 //! device now and the local proxy: the felt force follows the device at the haptic rate.
 //!
-//! The haptic loop uses the local model only when the simulation step is longer than the haptic period
-//! (with one or more steps per tick, every tick has a fresh sample and nothing changes). K is bounded
-//! by `MAX_OMEGA_DT`² m / h², the bound the coupling spring has at the simulation step.
+//! The haptic loop uses the local model unless a whole number of simulation steps fills a haptic period
+//! (then every tick has a fresh sample and nothing changes; `haptic_loop::session::local_model_helps`).
+//! K is bounded by `MAX_OMEGA_DT`² m / h², the bound the coupling spring has at the simulation step.
 
 use glam::{DQuat, DVec3};
 
@@ -55,6 +55,12 @@ impl LocalProxy {
             self.clock = sample.clock;
             self.pose = sample.pose;
             self.twist = sample.twist;
+        }
+        // The model predicts across one simulation step from its sample, no further: a sample older than
+        // that (a stalled or slower-than-real-time simulation) is rendered as it is, as without the model,
+        // instead of a local proxy drifting on from it tick after tick.
+        if now > sample.clock + self.max_step * (1.0 + 1e-6) {
+            return *sample;
         }
         let h = (now - self.clock).min(self.max_step);
         if h > 0.0 && self.mass > 0.0 {
@@ -158,5 +164,20 @@ mod tests {
             last = p.twist.linear.y;
         }
         assert!(last > -0.1, "the contact must slow the proxy, v = {last}");
+    }
+
+    /// Past one simulation step from its sample (a stalled or slow simulation) the sample is rendered as
+    /// it is: the local proxy does not drift on towards the device.
+    #[test]
+    fn a_sample_older_than_one_step_is_held_as_it_is() {
+        let mut local = LocalProxy::new(1.0, DVec3::ZERO, 0.5e-3);
+        let mut sample = ProxySample { clock: 0.0, applied: DVec3::new(5.0, 0.0, 0.0), ..Default::default() };
+        sample.twist.linear = DVec3::new(0.1, 0.0, 0.0);
+        let inside = local.at(1, &sample, 0.4e-3);
+        assert!(inside.pose.position.x > 0.0 && inside.twist.linear.x > 0.1, "predicted within the step");
+        for n in 1..=20 {
+            let late = local.at(1, &sample, 0.5e-3 + n as f64 * 1e-3);
+            assert_eq!((late.pose, late.twist), (sample.pose, sample.twist), "tick {n} after the step");
+        }
     }
 }

@@ -123,7 +123,7 @@ impl HapticSession {
             // The controller's damping is bounded by ten times the larger of the damping in use and the
             // critical damping of the proxy on the coupling spring.
             // f32 dt: 1 ms is 1.0000000475e-3 s.
-            local: (config.local_model && model.solver().dt as f64 > haptic_dt * (1.0 + 1e-6))
+            local: (config.local_model && local_model_helps(model.solver().dt as f64, haptic_dt))
                 .then(|| LocalProxy::new(rb.mass, model.solver().gravity.as_dvec3(), model.solver().dt as f64)),
             passivity: PassivityObserver {
                 force_rate: limits.max_force_rate,
@@ -485,3 +485,27 @@ fn spawn_haptic_thread(
     })
 }
 
+
+/// Whether the haptic loop renders the local proxy model between samples (`local_model.rs`): when a
+/// simulation step is longer than the haptic period, and also when it is shorter but does not divide it
+/// (0.45 ms against 1 ms): then the newest sample is 0 to dt old at a tick, by a pattern that beats with
+/// the tick, and holding it makes the felt force ripple at the beat. With a whole number of steps per
+/// tick every tick has a fresh sample and the model changes nothing. (f32 dt: 1 ms is 1.0000000475e-3 s.)
+pub(crate) fn local_model_helps(dt: f64, haptic_dt: f64) -> bool {
+    let steps_per_tick = haptic_dt / dt;
+    dt > haptic_dt * (1.0 + 1e-6) || (steps_per_tick - steps_per_tick.round()).abs() > 1e-3 * steps_per_tick
+}
+
+#[cfg(test)]
+mod tests {
+    use super::local_model_helps;
+
+    #[test]
+    fn the_local_model_runs_unless_whole_steps_fill_a_tick() {
+        let tick = 1e-3;
+        // A step longer than the tick, or one that does not divide it: the newest sample ages between ticks.
+        assert!(local_model_helps(2e-3, tick) && local_model_helps(0.454e-3, tick) && local_model_helps(0.3e-3, tick));
+        // 1, 2 or 4 steps per tick (1 ms in f32 is 1.0000000475e-3 s): a fresh sample at every tick.
+        assert!(!local_model_helps(1e-3f32 as f64, tick) && !local_model_helps(0.5e-3f32 as f64, tick) && !local_model_helps(0.25e-3, tick));
+    }
+}

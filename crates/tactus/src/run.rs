@@ -247,7 +247,7 @@ pub fn summary_json(
     }
     particles.insert("total".into(), json!(model.particle_count()));
     let limits = &model.solver().limits;
-    json!({
+    let mut summary = json!({
         "scene": scene.path.display().to_string(),
         "status": match outcome { Ok(()) => "ok".to_string(), Err(_) => "error".to_string() },
         "error": outcome.as_ref().err(),
@@ -268,5 +268,22 @@ pub fn summary_json(
         "steps_per_second": if wall > 0.0 { state.step as f64 / wall } else { 0.0 },
         "real_time_factor": if wall > 0.0 { state.time / wall } else { 0.0 },
         "threads": rayon::current_num_threads(),
-    })
+    });
+    // The implicit pressure solver's record (only with `world.solver.pressure = "dfsph"`).
+    if let Some(settings) = &model.solver().dfsph {
+        let r = &state.dfsph.report;
+        let mean = |total: u64| if r.solves > 0 { total as f64 / r.solves as f64 } else { 0.0 };
+        summary["dfsph"] = json!({
+            "max_density_error": settings.max_density_error,
+            "max_divergence_error": settings.max_divergence_error,
+            "solves": r.solves,
+            "mean_density_iterations": mean(r.total_density_iterations),
+            "mean_divergence_iterations": mean(r.total_divergence_iterations),
+            "last_density_error": r.density_error,
+            "last_divergence_error": r.divergence_error,
+            "worst_density_error": r.worst_density_error,
+            "capped_solves": r.capped_solves,
+        });
+    }
+    summary
 }

@@ -2,7 +2,7 @@
 //! and step and never reaches the files as NaN.
 
 mod common;
-use common::{tactus, temp_dir, write, BALL};
+use common::{summary, tactus, temp_dir, write, BALL, DFSPH_TANK};
 
 #[test]
 fn run_writes_forces_summary_and_frames() {
@@ -114,4 +114,32 @@ fn every_example_scene_loads_builds_and_steps() {
             tactus_core::step(&model, &mut state, &tactus_core::Inputs::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         }
     }
+}
+
+/// With `world.solver.pressure = "dfsph"` the summary records the solver: every step solved, its density
+/// error under the scene's bound (0.1% by default) with no solve cut off at the iteration cap; without
+/// it the record is absent.
+#[test]
+fn a_dfsph_run_records_its_solver_in_the_summary() {
+    let dir = temp_dir("dfsph-summary");
+    let scene = write(&dir, "tank.toml", DFSPH_TANK);
+    let out = dir.join("out");
+    let st = tactus().args(["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let s = summary(&out);
+    let d = &s["dfsph"];
+    let steps = s["steps"].as_u64().unwrap();
+    assert!(d["solves"].as_u64().unwrap() >= steps && steps > 0, "{d}");
+    let bound = d["max_density_error"].as_f64().unwrap();
+    assert!((bound - 1e-3).abs() < 1e-9, "{d}");
+    assert!(d["worst_density_error"].as_f64().unwrap() <= bound * 1.0001, "{d}");
+    assert_eq!(d["capped_solves"].as_u64(), Some(0), "{d}");
+    assert!(d["mean_density_iterations"].as_f64().unwrap() >= 2.0, "at least the minimum iterations: {d}");
+    assert!(s["dt_limited_by"].as_str().unwrap().contains("flow speed"), "{s}");
+
+    let wcsph = write(&dir, "wcsph.toml", &DFSPH_TANK.replace("solver = { pressure = \"dfsph\" }", ""));
+    let out2 = dir.join("out2");
+    let st = tactus().args(["run", wcsph.to_str().unwrap(), "--out", out2.to_str().unwrap(), "--quiet"]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(summary(&out2).get("dfsph").is_none());
 }

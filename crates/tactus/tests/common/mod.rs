@@ -7,6 +7,9 @@ use std::process::Command;
 /// A rigid ball dropped on a static ground slab (tests/fixtures/ball.toml).
 pub const BALL: &str = include_str!("../fixtures/ball.toml");
 
+/// Water at rest in an open static tank, with the implicit pressure solver (tests/fixtures/dfsph_tank.toml).
+pub const DFSPH_TANK: &str = include_str!("../fixtures/dfsph_tank.toml");
+
 /// The `tactus` binary of this build.
 pub fn tactus() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tactus"))

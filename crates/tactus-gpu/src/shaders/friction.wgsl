@@ -3,13 +3,6 @@
 // R_i, static: as at rest), and each rigid body's count of particles in contact (number density above
 // their own body's); then, in cell order, what the force pass reads of it.
 
-struct RigidPose {
-    centre: vec4<f32>,
-    orientation: vec4<f32>,
-    velocity: vec4<f32>,
-    angular_velocity: vec4<f32>,
-}
-
 @group(0) @binding(1) var<storage, read> info: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read> fluid: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> mat: array<vec4<f32>>;
@@ -19,11 +12,6 @@ struct RigidPose {
 @group(0) @binding(7) var<storage, read> friction: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read> poses: array<RigidPose>;
 @group(0) @binding(9) var<storage, read_write> sorted_fr: array<vec4<f32>>;
-
-fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
-    let t = 2.0 * cross(q.xyz, v);
-    return v + q.w * t + cross(q.xyz, t);
-}
 
 @compute @workgroup_size(256)
 fn count_touching(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {

@@ -2,13 +2,6 @@
 // body's pose (integrated on the host in f64); the per-body force and torque partial sums (eq. 8-9),
 // finished in f64 on the host; the divergence flag.
 
-struct RigidPose {
-    centre: vec4<f32>,
-    orientation: vec4<f32>,
-    velocity: vec4<f32>,
-    angular_velocity: vec4<f32>,
-}
-
 @group(0) @binding(1) var<storage, read> info: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read> mat: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> pos: array<vec4<f32>>;
@@ -23,11 +16,6 @@ struct RigidPose {
 
 fn moves(s: u32) -> bool {
     return s == FLUID || s == DEFORMABLE;
-}
-
-fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
-    let t = 2.0 * cross(q.xyz, v);
-    return v + q.w * t + cross(q.xyz, t);
 }
 
 // Stage 4 first half and the drift: v += ½dt (f/m + g), x += dt v; rigid particles at c + R r⁰ with

@@ -112,3 +112,17 @@ fn dense_cell(x: vec3<f32>, origin: vec3<f32>, dims: vec3<u32>) -> vec3<i32> {
 fn dense_key(c: vec3<i32>, dims: vec3<u32>) -> u32 {
     return u32(c.x) + dims.x * (u32(c.y) + dims.y * u32(c.z));
 }
+
+// A rigid body's pose and velocities as the host uploads them (friction.wgsl, integrate.wgsl).
+struct RigidPose {
+    centre: vec4<f32>,
+    orientation: vec4<f32>,
+    velocity: vec4<f32>,
+    angular_velocity: vec4<f32>,
+}
+
+// v rotated by the unit quaternion q (x, y, z, w).
+fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
+    let t = 2.0 * cross(q.xyz, v);
+    return v + q.w * t + cross(q.xyz, t);
+}

@@ -24,7 +24,7 @@ pub mod schedule;
 pub use backend::{make_backend, BackendChoice};
 pub use observer::{from_fn, EachStep, Observer, Tick};
 
-use tactus_core::{Backend, Inputs, Model, Stage, State, StepError};
+use tactus_core::{Backend, ExternalWrench, Inputs, Model, Stage, State, StepError};
 use tactus_haptics::signals::{self, StopReason};
 use tactus_haptics::HapticSession;
 
@@ -89,6 +89,9 @@ pub struct Driver {
     /// The external wrenches of a step; its capacity is kept, so stepping never allocates.
     inputs: Inputs,
     haptics: Option<HapticSession>,
+    /// Wrenches held at every step until changed (the Python API's `Body.apply_wrench`), at most one
+    /// per body, in body order; they go into the inputs before the device wrench.
+    applied: Vec<ExternalWrench>,
     options: DriverOptions,
 }
 
@@ -96,7 +99,7 @@ impl Driver {
     pub fn new(backend: Box<dyn Backend>, options: DriverOptions) -> Self {
         let mut inputs = Inputs::default();
         inputs.wrenches.reserve(1);
-        Driver { backend, inputs, haptics: None, options }
+        Driver { backend, inputs, haptics: None, applied: Vec::new(), options }
     }
 
     pub fn model(&self) -> &Model {
@@ -125,6 +128,28 @@ impl Driver {
 
     pub fn options(&self) -> &DriverOptions {
         &self.options
+    }
+
+    /// The options, to change between steps (the Python API's pacing of a haptic session).
+    pub fn options_mut(&mut self) -> &mut DriverOptions {
+        &mut self.options
+    }
+
+    /// Holds `wrench` on `body` at every following step until changed (None: removes it); applied
+    /// before the device wrench (eq. 8-9's external term). Allocates here, never in a step.
+    pub fn set_applied_wrench(&mut self, body: usize, wrench: Option<ExternalWrench>) {
+        self.applied.retain(|w| w.body != body);
+        if let Some(w) = wrench {
+            let at = self.applied.partition_point(|a| a.body < body);
+            self.applied.insert(at, ExternalWrench { body, ..w });
+        }
+        let room = self.applied.len() + 1;
+        self.inputs.wrenches.reserve(room.saturating_sub(self.inputs.wrenches.len()));
+    }
+
+    /// The wrenches held by [`Driver::set_applied_wrench`], in body order.
+    pub fn applied_wrenches(&self) -> &[ExternalWrench] {
+        &self.applied
     }
 
     /// From now on every step applies `session`'s coupling wrench and publishes the proxy to it.
@@ -198,6 +223,7 @@ impl Driver {
             panic!("injected fault: the simulation panics before step {next}");
         }
         self.inputs.wrenches.clear();
+        self.inputs.wrenches.extend_from_slice(&self.applied);
         if let Some(h) = &mut self.haptics {
             self.inputs.wrenches.push(h.wrench(self.backend.state()));
         }
@@ -285,6 +311,36 @@ mod tests {
         assert_eq!(driver.state().velocity, state.velocity);
         // The drop falls: 20 steps moved it.
         assert!(driver.state().position[0].y < model.particles().rest_position[0].y);
+    }
+
+    /// A held wrench goes into every step's inputs until removed: the same state, bit for bit, as the
+    /// core stepping with that wrench; setting it again replaces it (one per body).
+    #[test]
+    fn an_applied_wrench_is_held_until_removed() {
+        let mut world = WorldDesc { spacing: 0.025, gravity: Vec3::ZERO, domain_min: Vec3::splat(-2.0), domain_max: Vec3::splat(2.0), ..Default::default() };
+        world.dt = Some(1.0e-3);
+        let block = BodyDesc::new("block", MatterState::Rigid, Shape::Box { half_extents: Vec3::splat(0.05) }, Vec3::ZERO, MaterialDesc { density: 1000.0, ..Default::default() });
+        let (model, mut state) = tactus_core::build(&SceneDesc { world, bodies: vec![block] }).unwrap();
+        let mut driver = Driver::new(make_backend(model.clone(), state.clone(), BackendChoice::Cpu).unwrap(), DriverOptions::until(10));
+        let push = ExternalWrench { body: 0, force: glam::DVec3::new(0.5, -0.2, 0.1), torque: glam::DVec3::new(0.0, 0.0, 0.01) };
+        driver.set_applied_wrench(0, Some(ExternalWrench { force: glam::DVec3::X, ..push }));
+        driver.set_applied_wrench(0, Some(push));
+        assert_eq!(driver.applied_wrenches(), &[push]);
+        assert_eq!(driver.run(&mut []).unwrap(), Status::Finished);
+        let inputs = Inputs { wrenches: vec![push] };
+        for _ in 0..10 {
+            tactus_core::step(&model, &mut state, &inputs).unwrap();
+        }
+        assert_eq!(driver.state().rigids[0].velocity, state.rigids[0].velocity);
+        assert_eq!(driver.state().rigids[0].angular_velocity, state.rigids[0].angular_velocity);
+        assert!(state.rigids[0].velocity.x > 0.0, "the wrench pushed the block");
+        // Removed: the block coasts (no gravity, nothing to touch).
+        driver.set_applied_wrench(0, None);
+        assert!(driver.applied_wrenches().is_empty());
+        let v = driver.state().rigids[0].velocity;
+        driver.options_mut().end_step = Some(20);
+        driver.run(&mut []).unwrap();
+        assert_eq!(driver.state().rigids[0].velocity, v);
     }
 
     /// Observers see t = 0 once (not stepped), then every step; the end step stops the loop, and a

@@ -8,10 +8,10 @@ use glam::DQuat;
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use tactus_haptics::{setup, DeviceSpec, PointerTarget, Pose};
+use tactus_haptics::{setup, DeviceSpec, HapticSession, PointerTarget, Pose};
 
 use crate::convert::{array3, array4, quat, vec3};
-use crate::world::{lock, Attached, Engine, World};
+use crate::world::{lock, Engine, World};
 
 /// Worlds that have had a haptic session, for the exit hook.
 static OPEN: Mutex<Vec<Weak<Mutex<Engine>>>> = Mutex::new(Vec::new());
@@ -51,10 +51,10 @@ pub struct Haptics {
 }
 
 impl Haptics {
-    fn with<R>(&self, f: impl FnOnce(&mut Attached) -> R) -> PyResult<R> {
+    fn with<R>(&self, f: impl FnOnce(&mut HapticSession) -> R) -> PyResult<R> {
         let mut e = lock(&self.engine)?;
-        match &mut e.haptics {
-            Some(a) => Ok(f(a)),
+        match e.driver.haptics_mut() {
+            Some(s) => Ok(f(s)),
             None => Err(PyRuntimeError::new_err("the haptic session is closed")),
         }
     }
@@ -72,7 +72,7 @@ impl Haptics {
     fn new(world: &Bound<'_, World>, device: &str, proxy: Option<String>, pace: bool) -> PyResult<Self> {
         let engine = world.get().engine.clone();
         let mut e = lock(&engine)?;
-        if e.haptics.is_some() {
+        if e.driver.haptics().is_some() {
             return Err(PyRuntimeError::new_err("this world already has a haptic session; close it first"));
         }
         let mut desc = e.haptics_desc.clone();
@@ -81,15 +81,18 @@ impl Haptics {
         }
         let (session, target, realtime) = if device == "target" {
             let target = PointerTarget::new(Pose::IDENTITY);
-            let s = setup::open_pointer(&e.model, &e.state, desc.as_ref(), &target).map_err(|err| PyRuntimeError::new_err(err.to_string()))?;
+            let s = setup::open_pointer(e.model(), e.state(), desc.as_ref(), &target).map_err(|err| PyRuntimeError::new_err(err.to_string()))?;
             (s, Some(target), true)
         } else {
             let spec = DeviceSpec::parse(device).map_err(|err| PyValueError::new_err(err.to_string()))?;
             let realtime = !matches!(spec, DeviceSpec::Sim { realtime: false });
-            let s = setup::open(&e.model, &e.state, desc.as_ref(), &spec).map_err(|err| PyRuntimeError::new_err(err.to_string()))?;
+            let s = setup::open(e.model(), e.state(), desc.as_ref(), &spec).map_err(|err| PyRuntimeError::new_err(err.to_string()))?;
             (s, None, realtime)
         };
-        e.haptics = Some(Attached { session, pace: pace && realtime });
+        // The driver applies the session's wrench before every step and publishes the proxy after it;
+        // it paces a real-time session to the wall clock unless told not to.
+        e.driver.attach_haptics(session);
+        e.driver.options_mut().no_pacing = !(pace && realtime);
         drop(e);
         let mut open = OPEN.lock().unwrap_or_else(|e| e.into_inner());
         open.retain(|w| w.strong_count() > 0);
@@ -125,7 +128,7 @@ impl Haptics {
     /// The device's newest sample: pose (world frame), and the wrench last sent to the device (what
     /// the user feels; after the safety filter), as a dict of numpy arrays and numbers.
     fn sample<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        let (ticks, s) = self.with(|a| a.session.device_ticks())?;
+        let (ticks, s) = self.with(|a| a.device_ticks())?;
         let d = pyo3::types::PyDict::new(py);
         d.set_item("ticks", ticks)?;
         d.set_item("valid", s.valid)?;
@@ -141,7 +144,7 @@ impl Haptics {
     /// The force last sent to the device, N (device frame; world frame for `device="target"`).
     #[getter]
     fn felt_force<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let s = self.with(|a| a.session.device_sample())?;
+        let s = self.with(|a| a.device_sample())?;
         Ok(array3(py, s.sent.force))
     }
 
@@ -152,7 +155,7 @@ impl Haptics {
 
     #[getter]
     fn closed(&self) -> PyResult<bool> {
-        Ok(lock(&self.engine)?.haptics.is_none())
+        Ok(lock(&self.engine)?.driver.haptics().is_none())
     }
 
     /// Ends the session: zero wrench, device closed. Returns the loop's statistics (as `haptics` in

@@ -31,10 +31,11 @@ pub fn run<'py>(py: Python<'py>, scene: &Bound<'py, Scene>, out: PathBuf, durati
 /// The world of `tactus bench` for `medium` (fluid, deformable, rigid) with about `particles`
 /// particles at `spacing` (the cuboid of the paper's Figure 2): to compare `world.step` with the CLI.
 #[pyfunction]
-#[pyo3(name = "_bench_world", signature = (medium = "fluid", particles = 20_000, spacing = 0.02))]
-pub fn bench_world(medium: &str, particles: usize, spacing: f32) -> PyResult<World> {
+#[pyo3(name = "_bench_world", signature = (medium = "fluid", particles = 20_000, spacing = 0.02, backend = "cpu"))]
+pub fn bench_world(medium: &str, particles: usize, spacing: f32, backend: &str) -> PyResult<World> {
+    let choice = crate::world::backend_choice(backend)?;
     let m = MatterState::from_name(medium)
         .filter(|m| *m != MatterState::Static)
         .ok_or_else(|| PyValueError::new_err(format!("medium must be fluid, deformable or rigid, got {medium:?}")))?;
-    World::from_desc(&tactus::bench::scene(m, particles, spacing))
+    World::from_desc(&tactus::bench::scene(m, particles, spacing), choice)
 }

@@ -182,10 +182,14 @@ impl Scene {
         Ok(self.resolve(py)?.desc.bodies.iter().map(|b| b.name.clone()).collect())
     }
 
-    /// Samples the bodies and makes the world (raises `SceneError` pointing at the field).
-    fn build(&self, py: Python<'_>) -> PyResult<World> {
+    /// Samples the bodies and makes the world (raises `SceneError` pointing at the field), stepped by
+    /// `backend`: `"cpu"` or `"gpu"` (as `tactus run --backend`; RuntimeError when there is no GPU
+    /// adapter or the GPU backend does not implement something the scene uses).
+    #[pyo3(signature = (backend = "cpu"))]
+    fn build(&self, py: Python<'_>, backend: &str) -> PyResult<World> {
+        let choice = crate::world::backend_choice(backend)?;
         let scene = self.resolve(py)?;
-        World::from_scene(py, &scene)
+        World::from_scene(py, &scene, choice)
     }
 
     fn __repr__(&self) -> String {

@@ -142,3 +142,20 @@ def test_a_world_being_stepped_is_busy_for_other_threads():
     world.step(3000)
     t.join()
     assert errors and "another thread" in errors[0]
+
+
+def test_views_outlive_material_changes():
+    # Changing a material re-derives the model's per-particle arrays; the views (body ids and states
+    # included) stay on buffers that never move, with the same values.
+    world = splash()
+    views = {name: getattr(world, name) for name in ARRAYS}
+    kept = {name: v.copy() for name, v in views.items()}
+    world.body("water").set_viscosity(0.1)
+    world.body("cube").set_viscosity(0.2)
+    for name in ARRAYS:
+        assert views[name].ctypes.data == world.buffer_address(name), f"{name} moved"
+        np.testing.assert_array_equal(views[name], kept[name], err_msg=name)
+    world.step(5)
+    np.testing.assert_array_equal(views["body_ids"], kept["body_ids"])
+    np.testing.assert_array_equal(views["states"], kept["states"])
+    assert world.backend == "cpu"

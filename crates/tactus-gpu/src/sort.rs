@@ -1,8 +1,10 @@
 //! The uniform grid's counting sort on the device: cell keys (hashed), counts by integer atomics, an
 //! exclusive prefix sum by reduce-then-scan (per-block sums, one workgroup scanning the block sums, then
 //! each block scanning itself with its offset: three dispatches, no decoupled look-back, so no assumption
-//! of forward progress between workgroups), the scatter, and a stable order inside each bucket (sorted by
-//! particle index) so that every neighbour sum has the same order on every run.
+//! of forward progress between workgroups), the scatter, and each bucket put in particle index order so
+//! that every neighbour sum has the same order on every run: by rank counting for buckets of at most
+//! [`SMALL_BUCKET`] keys, by a workgroup's bitonic sort for larger ones (grid.wgsl `cell_rank`,
+//! `bucket_sort`).
 //!
 //! [`prefix_sum`] and [`counting_sort`] run the same pipelines on given data, for the tests.
 
@@ -11,6 +13,13 @@ use crate::GpuError;
 
 /// Elements per prefix-sum block (grid.wgsl `BLOCK`).
 pub const SCAN_BLOCK: u32 = 1024;
+
+/// Buckets of at most this many keys are ordered by rank counting (grid.wgsl `SMALL_BUCKET`), larger ones
+/// by `bucket_sort`.
+pub const SMALL_BUCKET: u32 = 64;
+
+/// Workgroups of `bucket_sort` (grid.wgsl `LARGE_GROUPS`).
+const LARGE_GROUPS: u32 = 64;
 
 pub(crate) const GRID_WGSL: &str = include_str!("shaders/grid.wgsl");
 
@@ -24,14 +33,15 @@ pub(crate) struct GridPipelines {
     pub scan_blocks: wgpu::ComputePipeline,
     pub scan_down: wgpu::ComputePipeline,
     pub scatter: wgpu::ComputePipeline,
-    pub cell_sort: wgpu::ComputePipeline,
+    pub cell_rank: wgpu::ComputePipeline,
+    pub bucket_sort: wgpu::ComputePipeline,
     pub gather: wgpu::ComputePipeline,
 }
 
 impl GridPipelines {
     pub fn new(gpu: &Gpu) -> Self {
         let mut p = gpu
-            .pipelines("grid", GRID_WGSL, &["bounds", "grid_setup", "hash", "count_keys", "scan_reduce", "scan_blocks", "scan_down", "scatter", "cell_sort", "gather"])
+            .pipelines("grid", GRID_WGSL, &["bounds", "grid_setup", "hash", "count_keys", "scan_reduce", "scan_blocks", "scan_down", "scatter", "cell_rank", "bucket_sort", "gather"])
             .into_iter();
         let mut next = || p.next().unwrap();
         GridPipelines {
@@ -43,7 +53,8 @@ impl GridPipelines {
             scan_blocks: next(),
             scan_down: next(),
             scatter: next(),
-            cell_sort: next(),
+            cell_rank: next(),
+            bucket_sort: next(),
             gather: next(),
         }
     }
@@ -56,7 +67,11 @@ pub(crate) struct SortBuffers {
     pub cell_start: wgpu::Buffer,
     pub block_sums: wgpu::Buffer,
     pub cursor: wgpu::Buffer,
+    /// The scatter's output: each bucket's indices in scheduling order.
+    pub scattered: wgpu::Buffer,
     pub sorted_index: wgpu::Buffer,
+    /// The buckets of more than [`SMALL_BUCKET`] keys: their count, then their ids.
+    pub large: wgpu::Buffer,
 }
 
 impl SortBuffers {
@@ -68,7 +83,9 @@ impl SortBuffers {
             cell_start: gpu.storage_zeroed("cell_start", 4 * (buckets as u64 + 1)),
             block_sums: gpu.storage_zeroed("block_sums", 4 * blocks),
             cursor: gpu.storage_zeroed("cursor", 4 * buckets as u64),
+            scattered: gpu.storage_zeroed("scattered", 4 * n as u64),
             sorted_index: gpu.storage_zeroed("sorted_index", 4 * n as u64),
+            large: gpu.storage_zeroed("large", 4 * (1 + (n / (SMALL_BUCKET + 1)) as u64)),
         }
     }
 }
@@ -79,7 +96,8 @@ pub(crate) struct SortBinds {
     pub scan_blocks: wgpu::BindGroup,
     pub scan_down: wgpu::BindGroup,
     pub scatter: wgpu::BindGroup,
-    pub cell_sort: wgpu::BindGroup,
+    pub cell_rank: wgpu::BindGroup,
+    pub bucket_sort: wgpu::BindGroup,
 }
 
 impl SortBinds {
@@ -88,15 +106,19 @@ impl SortBinds {
             scan_reduce: gpu.bind(&p.scan_reduce, &[(0, params), (11, &b.counts), (5, &b.block_sums)]),
             scan_blocks: gpu.bind(&p.scan_blocks, &[(0, params), (5, &b.block_sums), (4, &b.cell_start)]),
             scan_down: gpu.bind(&p.scan_down, &[(0, params), (11, &b.counts), (5, &b.block_sums), (4, &b.cell_start)]),
-            scatter: gpu.bind(&p.scatter, &[(0, params), (2, &b.keys), (4, &b.cell_start), (6, &b.cursor), (7, &b.sorted_index)]),
-            cell_sort: gpu.bind(&p.cell_sort, &[(0, params), (4, &b.cell_start), (7, &b.sorted_index)]),
+            scatter: gpu.bind(&p.scatter, &[(0, params), (2, &b.keys), (4, &b.cell_start), (6, &b.cursor), (16, &b.scattered), (17, &b.large)]),
+            cell_rank: gpu.bind(
+                &p.cell_rank,
+                &[(0, params), (2, &b.keys), (4, &b.cell_start), (16, &b.scattered), (7, &b.sorted_index), (17, &b.large)],
+            ),
+            bucket_sort: gpu.bind(&p.bucket_sort, &[(4, &b.cell_start), (16, &b.scattered), (7, &b.sorted_index), (17, &b.large)]),
         }
     }
 }
 
 /// Encode the exclusive prefix sum of `counts` into `cell_start` (with the total at the end), the
-/// scatter and the in-bucket sort, for `n` keys and `buckets` buckets (`counts` filled, `cursor` cleared
-/// by the caller's encoder).
+/// scatter and the in-bucket order (rank counting, then the large buckets' sort), for `n` keys and
+/// `buckets` buckets (`counts` filled, `cursor` cleared by the caller's encoder).
 pub(crate) fn encode_sort(pass: &mut wgpu::ComputePass, p: &GridPipelines, binds: &SortBinds, n: u32, buckets: u32, max_x: u32) {
     let blocks = buckets.div_ceil(SCAN_BLOCK).max(1);
     let (bx, by) = if blocks <= max_x { (blocks, 1) } else { (max_x, blocks.div_ceil(max_x)) };
@@ -113,10 +135,12 @@ pub(crate) fn encode_sort(pass: &mut wgpu::ComputePass, p: &GridPipelines, binds
     pass.set_pipeline(&p.scatter);
     pass.set_bind_group(0, &binds.scatter, &[]);
     pass.dispatch_workgroups(x, y, 1);
-    let (x, y) = groups(buckets, max_x);
-    pass.set_pipeline(&p.cell_sort);
-    pass.set_bind_group(0, &binds.cell_sort, &[]);
+    pass.set_pipeline(&p.cell_rank);
+    pass.set_bind_group(0, &binds.cell_rank, &[]);
     pass.dispatch_workgroups(x, y, 1);
+    pass.set_pipeline(&p.bucket_sort);
+    pass.set_bind_group(0, &binds.bucket_sort, &[]);
+    pass.dispatch_workgroups(LARGE_GROUPS, 1, 1);
 }
 
 fn sort_params(n: u32, buckets: u32) -> Params {

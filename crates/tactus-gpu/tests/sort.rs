@@ -56,35 +56,39 @@ fn counting_sort_matches_the_cpu_on_random_keys() {
     }
 }
 
-/// Every key in one bucket: the starts are right and the order holds every key once. `in_index_order`
-/// also asks for the in-bucket sort by index (the determinism step, made for cells of tens of particles).
-fn every_key_in_one_bucket(in_index_order: bool) {
+/// Every key in one bucket (up to 20,000: a collapse into one cell): the starts are right and the bucket
+/// comes back in index order, the determinism of every neighbour sum. (The former one-thread insertion
+/// sort failed this in about a quarter of the runs on lavapipe: llvmpipe's loop limiter, grid.wgsl.)
+#[test]
+fn counting_sort_with_every_key_in_one_bucket_in_index_order() {
     let Some(gpu) = gpu() else { return };
-    for &(n, buckets, key) in &[(3000usize, 1024u32, 17u32), (2500, 1, 0), (1001, 5000, 4999)] {
+    for &(n, buckets, key) in &[(3000usize, 1024u32, 17u32), (2500, 1, 0), (1001, 5000, 4999), (20_000, 4096, 4095)] {
         let keys = vec![key; n];
         let (starts, order) = tactus_gpu::sort::counting_sort(&gpu, &keys, buckets).unwrap();
         assert_eq!((starts[key as usize], starts[key as usize + 1]), (0, n as u32));
         assert_eq!(starts[buckets as usize], n as u32);
-        let mut sorted = order.clone();
-        sorted.sort_unstable();
-        assert_eq!(sorted, (0..n as u32).collect::<Vec<_>>(), "every key once, {n} keys in bucket {key} of {buckets}");
-        if in_index_order {
-            assert_eq!(order, (0..n as u32).collect::<Vec<_>>(), "{n} keys in bucket {key} of {buckets}");
-        }
+        assert_eq!(order, (0..n as u32).collect::<Vec<_>>(), "{n} keys in bucket {key} of {buckets}");
     }
 }
 
+/// Buckets on both sides of the rank-counting bound (`SMALL_BUCKET` keys and one more), and more large
+/// buckets than `bucket_sort` has workgroups, so that a workgroup sorts several: the same starts and
+/// order as the CPU's, exactly.
 #[test]
-fn counting_sort_with_every_key_in_one_bucket() {
-    every_key_in_one_bucket(false);
-}
-
-/// A known bug (issue 14): with a thousand or more keys in one bucket, the in-bucket sort by index (one
-/// invocation's insertion sort, O(n²) there) comes back only partly sorted in about a quarter of the runs
-/// on lavapipe, also with the sort in a submission of its own; random keys (cells of tens) always come
-/// back in index order. Run it with `--ignored` when working on the sort.
-#[test]
-#[ignore = "known bug: the in-bucket sort of a bucket of 1000+ keys is sometimes incomplete on lavapipe (issue 14)"]
-fn counting_sort_with_every_key_in_one_bucket_in_index_order() {
-    every_key_in_one_bucket(true);
+fn counting_sort_of_buckets_around_the_small_bound_and_many_large_ones() {
+    let Some(gpu) = gpu() else { return };
+    let small = tactus_gpu::sort::SMALL_BUCKET;
+    let mut sizes = vec![small - 1, small, small + 1, small + 2, 3 * small, 1, 0];
+    sizes.extend((0..150).map(|k| small + 1 + k % 40));
+    let mut keys: Vec<u32> = sizes.iter().enumerate().flat_map(|(b, &s)| std::iter::repeat_n(b as u32, s as usize)).collect();
+    // Shuffled, so that index order and bucket order differ.
+    let mut rng = Rng(4242);
+    for i in (1..keys.len()).rev() {
+        keys.swap(i, rng.below(i as u32 + 1) as usize);
+    }
+    let buckets = sizes.len() as u32 + 3;
+    let got = tactus_gpu::sort::counting_sort(&gpu, &keys, buckets).unwrap();
+    let want = cpu_sort(&keys, buckets);
+    assert_eq!(got.0, want.0, "starts");
+    assert_eq!(got.1, want.1, "order");
 }

@@ -1,5 +1,5 @@
 // The uniform grid, rebuilt every step: cell keys, counting sort of the particle indices by bucket
-// (count, reduce-then-scan prefix sum, scatter, a stable order inside each bucket), and the copy of the
+// (count, reduce-then-scan prefix sum, scatter, index order inside each bucket), and the copy of the
 // neighbour-read data in that order. No decoupled look-back: every pass depends only on the previous one.
 
 @group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
@@ -17,6 +17,8 @@
 @group(0) @binding(13) var<storage, read> hdr: array<u32, 16>;
 @group(0) @binding(14) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(15) var<storage, read_write> sorted_vv: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> scattered: array<u32>;
+@group(0) @binding(17) var<storage, read_write> large: array<atomic<u32>>;
 
 // Elements per workgroup in the prefix sum: 256 threads × 4.
 const BLOCK: u32 = 1024u;
@@ -201,31 +203,110 @@ fn scan_down(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nwg:
 @compute @workgroup_size(256)
 fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat(gid, nwg);
+    if i == 0u {
+        // This sort's list of large buckets starts empty (`cell_rank`, the next dispatch, fills it).
+        atomicStore(&large[0], 0u);
+    }
     if i >= P.n {
         return;
     }
     let k = keys[i];
-    sorted_index[cell_start[k] + atomicAdd(&cursor[k], 1u)] = i;
+    scattered[cell_start[k] + atomicAdd(&cursor[k], 1u)] = i;
 }
 
-// The scatter's order inside a bucket depends on the scheduling: sort each bucket by particle index
-// (insertion sort, buckets are small), so that every sum over neighbours has the same order every run.
+// The scatter's order inside a bucket depends on the scheduling; every neighbour sum must have the same
+// order on every run, so each bucket is put in particle index order, out of place (`scattered` →
+// `sorted_index`), in two ways by its size:
+// - at most SMALL_BUCKET keys (every cell of a normal step): one thread per key counts the bucket's
+//   smaller indices, its rank, and writes it there (k reads per key, all keys in parallel);
+// - more (a collapse, a crowd of hash collisions, every particle in one cell): the bucket's first key
+//   lists it in `large`, and `bucket_sort` sorts it with a whole workgroup (a bitonic network in
+//   storage memory: O(k log² k) compare-exchanges over 256 threads, instead of O(k²) on one thread).
+// (The insertion sort this replaces, one thread per bucket, came back partly sorted on lavapipe when a
+// bucket held thousands of keys: llvmpipe ends every loop of a shader invocation silently once the
+// invocation has taken 65,535 loop iterations in all, `LP_MAX_TGSI_LOOP_ITERATIONS`, one counter shared
+// by every loop. Here a thread takes at most SMALL_BUCKET iterations in `cell_rank` and about
+// log²(k)/2 · k/512 in `bucket_sort`: within that count up to k = 131,072 keys in one bucket.)
+const SMALL_BUCKET: u32 = 64u;
+// Workgroups of `bucket_sort`, each taking every LARGE_GROUPS-th listed bucket.
+const LARGE_GROUPS: u32 = 64u;
+
 @compute @workgroup_size(256)
-fn cell_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let b = flat(gid, nwg);
-    if b >= P.table {
+fn cell_rank(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat(gid, nwg);
+    if s >= P.n {
         return;
     }
-    let lo = cell_start[b];
-    let hi = cell_start[b + 1u];
-    for (var k = lo + 1u; k < hi; k++) {
-        let x = sorted_index[k];
-        var m = k;
-        while m > lo && sorted_index[m - 1u] > x {
-            sorted_index[m] = sorted_index[m - 1u];
-            m -= 1u;
+    let x = scattered[s];
+    let k = keys[x];
+    let lo = cell_start[k];
+    let hi = cell_start[k + 1u];
+    if hi - lo > SMALL_BUCKET {
+        if s == lo {
+            let e = atomicAdd(&large[0], 1u);
+            atomicStore(&large[1u + e], k);
         }
-        sorted_index[m] = x;
+        return;
+    }
+    var rank = 0u;
+    for (var t = lo; t < hi; t++) {
+        rank += select(0u, 1u, scattered[t] < x);
+    }
+    sorted_index[lo + rank] = x;
+}
+
+var<workgroup> wg_count: u32;
+var<workgroup> wg_lo: u32;
+var<workgroup> wg_hi: u32;
+
+// The buckets `cell_rank` listed as large, each sorted by one workgroup: copied to `sorted_index`, then
+// the bitonic network whose comparators all put the smaller index first (the first step of each merge
+// compares mirrored pairs), so that the virtual padding to a power of two (+∞) never moves and the
+// comparators that touch it are skipped. Storage barriers between the steps (one workgroup per bucket:
+// no dependence between workgroups).
+@compute @workgroup_size(256)
+fn bucket_sort(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) t: u32) {
+    if t == 0u {
+        wg_count = atomicLoad(&large[0]);
+    }
+    let count = workgroupUniformLoad(&wg_count);
+    for (var e = wg.x; e < count; e += LARGE_GROUPS) {
+        if t == 0u {
+            let k = atomicLoad(&large[1u + e]);
+            wg_lo = cell_start[k];
+            wg_hi = cell_start[k + 1u];
+        }
+        let lo = workgroupUniformLoad(&wg_lo);
+        let m = workgroupUniformLoad(&wg_hi) - lo;
+        for (var i = t; i < m; i += WG) {
+            sorted_index[lo + i] = scattered[lo + i];
+        }
+        var padded = 1u;
+        while padded < m {
+            padded = padded << 1u;
+        }
+        storageBarrier();
+        for (var size = 2u; size <= padded; size = size << 1u) {
+            for (var stride = size >> 1u; stride > 0u; stride = stride >> 1u) {
+                for (var p = t; p < padded / 2u; p += WG) {
+                    let offset = p % stride;
+                    let a = (p / stride) * 2u * stride + offset;
+                    var b = a + stride;
+                    if stride == size >> 1u {
+                        b = a - offset + size - 1u - offset;
+                    }
+                    if b < m {
+                        let va = sorted_index[lo + a];
+                        let vb = sorted_index[lo + b];
+                        if va > vb {
+                            sorted_index[lo + a] = vb;
+                            sorted_index[lo + b] = va;
+                        }
+                    }
+                }
+                storageBarrier();
+            }
+        }
     }
 }
 

@@ -41,6 +41,10 @@ pub enum StepError {
     Diverged { body: String, step: u64, time: f64, particle: Option<u32>, reason: String, remedy: String },
     /// An input named a body that cannot take it.
     BadInput(String),
+    /// The backend itself failed inside the step (a GPU device lost, a failed submission or read-back):
+    /// neither the physics nor the input is at fault, and the step's results are lost. `backend` is
+    /// [`Backend::name`](crate::Backend::name), `step` the step that failed, `message` what failed.
+    Backend { backend: String, step: u64, message: String },
 }
 
 impl std::fmt::Display for StepError {
@@ -54,6 +58,9 @@ impl std::fmt::Display for StepError {
                 write!(f, ": {reason}. {remedy}")
             }
             StepError::BadInput(m) => write!(f, "bad step input: {m}"),
+            StepError::Backend { backend, step, message } => {
+                write!(f, "the backend ({backend}) failed at step {step}: {message}")
+            }
         }
     }
 }

@@ -685,9 +685,9 @@ impl Pipelines {
     }
 }
 
-/// A device failure inside a step, as a step error (the seam has no variant of its own for it).
-fn device_failure(e: GpuError) -> StepError {
-    StepError::BadInput(format!("{e}"))
+/// A device failure inside step `step` of the backend `backend`, as the step error for it.
+fn device_failure(backend: String, step: u64, e: GpuError) -> StepError {
+    StepError::Backend { backend, step, message: e.to_string() }
 }
 
 impl Backend for GpuBackend {
@@ -716,10 +716,14 @@ impl Backend for GpuBackend {
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
         // Bad inputs are refused before anything runs, as on the CPU.
         upload::check_inputs(&self.model, inputs)?;
+        let step = self.state.step + 1;
         if let Some(e) = self.failure.take() {
-            return Err(device_failure(e));
+            return Err(device_failure(self.name(), step, e));
         }
-        let r = self.try_step(inputs).map_err(device_failure)?;
+        let r = match self.try_step(inputs) {
+            Ok(r) => r,
+            Err(e) => return Err(device_failure(self.name(), step, e)),
+        };
         for s in Stage::ALL {
             done(s);
         }

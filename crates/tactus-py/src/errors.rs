@@ -1,6 +1,6 @@
 //! `tactus.SceneError` and `tactus.SimulationError`: the CLI's messages, with the places as attributes.
 
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use tactus_core::StepError;
 
@@ -60,5 +60,6 @@ pub fn step_error(py: Python<'_>, e: &StepError) -> PyErr {
             }
         }
         StepError::BadInput(_) => PyValueError::new_err(e.to_string()),
+        StepError::Backend { .. } => PyRuntimeError::new_err(e.to_string()),
     }
 }

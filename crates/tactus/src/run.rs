@@ -201,7 +201,13 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     match &stopped {
         Some(StopReason::Signal(sig)) => outcome = Err(format!("interrupted by {}{zeroed}", signals::signal_name(*sig))),
         Some(StopReason::Panic(m)) => outcome = Err(format!("{m}{zeroed}")),
-        None => {}
+        // A failed step (divergence, a backend failure such as a lost GPU) or output: the session's
+        // `finish` below sends zero wrench as well.
+        None => {
+            if let Err(m) = &mut outcome {
+                m.push_str(zeroed);
+            }
+        }
     }
     progress.finish();
     let wall = start.elapsed().as_secs_f64();

@@ -237,10 +237,12 @@ mod tests {
         tactus_core::build(&SceneDesc { world, bodies: vec![body] }).unwrap()
     }
 
-    /// The CPU backend, counting the read-backs asked of it.
+    /// The CPU backend, counting the read-backs asked of it; with `fail_at`, that step fails as a lost
+    /// GPU's does (`StepError::Backend`), before anything of it runs.
     struct Counting {
         cpu: CpuBackend,
         syncs: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+        fail_at: Option<u64>,
     }
 
     impl Backend for Counting {
@@ -257,6 +259,10 @@ mod tests {
             self.cpu.compute_forces()
         }
         fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
+            let step = self.cpu.state().step + 1;
+            if self.fail_at == Some(step) {
+                return Err(StepError::Backend { backend: self.name(), step, message: "GPU device error: device lost".into() });
+            }
             self.cpu.step(inputs, done)
         }
         fn state(&self) -> &State {
@@ -331,7 +337,7 @@ mod tests {
     fn sync_happens_once_per_tick_and_only_when_asked() {
         let (model, state) = drop_of_water();
         let syncs = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-        let backend = Counting { cpu: CpuBackend::new(model, state), syncs: syncs.clone() };
+        let backend = Counting { cpu: CpuBackend::new(model, state), syncs: syncs.clone(), fail_at: None };
         let mut driver = Driver::new(Box::new(backend), DriverOptions::until(4));
         let mut quiet = from_fn(|tick| {
             let _ = tick.state().time;
@@ -350,5 +356,25 @@ mod tests {
         driver.options.end_step = Some(8);
         driver.run(&mut [&mut a, &mut b]).unwrap();
         assert_eq!(syncs.load(std::sync::atomic::Ordering::Relaxed), 4);
+    }
+
+    /// A backend that fails inside a step (a lost GPU) ends the run with `StepError::Backend` at that
+    /// step: the state stays at the last good step, no observer sees the failed one, and the message
+    /// names the backend, the step and the cause.
+    #[test]
+    fn a_backend_failure_ends_the_run_naming_the_backend_and_the_step() {
+        let (model, state) = drop_of_water();
+        let syncs = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let backend = Counting { cpu: CpuBackend::new(model, state), syncs, fail_at: Some(4) };
+        let mut driver = Driver::new(Box::new(backend), DriverOptions::until(10));
+        let mut seen = Vec::new();
+        let mut record = from_fn(|tick| {
+            seen.push(tick.state().step);
+            Ok(())
+        });
+        let e = driver.run(&mut [&mut record]).unwrap_err();
+        assert!(matches!(&e, DriverError::Step(StepError::Backend { step: 4, .. })), "{e}");
+        assert_eq!(e.to_string(), format!("the backend ({}) failed at step 4: GPU device error: device lost", driver.backend().name()));
+        assert_eq!((driver.state().step, seen), (3, vec![1, 2, 3]));
     }
 }

@@ -2,9 +2,23 @@
 
 use glam::{Mat3, Quat, Vec3, Vec4};
 
-/// Rotation part of `a` by the iterative method of Müller, Bender, Chentanez and Macklin (2016),
-/// warm-started from `q` (the previous step's rotation). Robust for inverted and degenerate matrices:
-/// it always returns a unit quaternion.
+/// [`extract_rotation`] stops once an iteration's correction is smaller than this angle, rad. Each iteration
+/// removes about 2/3 of the angle error (for a moment matrix near a rotation: ω = (I − U/tr U) δ for an error
+/// δ and stretch U), so the error left is about half the last correction, ≤ 5·10⁻⁵ rad; its effect on the
+/// strain is of second order at rest (a small rotation error is skew and cancels in ε) and ≤ 5·10⁻⁵ × the
+/// deviatoric strain under load (≤ 2·10⁻⁵ at 40% strain). A tighter bound was rarely reached in f32 (round-off
+/// keeps the correction near 10⁻⁶), so every particle ran all its iterations (7–20, 20% of a surgery step).
+pub const POLAR_TOLERANCE: f32 = 1.0e-4;
+
+/// Below this correction angle (rad) an iteration turns q by the first-order quaternion (ω/2, 1),
+/// normalized, instead of the exact exp(ω/2) (no sine or cosine): the two differ by O(w³), and the
+/// iteration's fixed point (Σ r_k × a_k = 0) is the same.
+const SMALL_ANGLE: f32 = 1.0e-2;
+
+/// Rotation part of `a` by the iterative method of Müller, Bender, Chentanez and Macklin (2016), "A Robust
+/// Method to Extract the Rotational Part of Deformations", warm-started from `q` (the previous step's
+/// rotation), at most `iterations` iterations, stopped at [`POLAR_TOLERANCE`]. Robust for inverted and
+/// degenerate matrices: it always returns a unit quaternion.
 pub fn extract_rotation(a: &Mat3, mut q: Quat, iterations: usize) -> Quat {
     for _ in 0..iterations {
         let r = Mat3::from_quat(q);
@@ -15,9 +29,14 @@ pub fn extract_rotation(a: &Mat3, mut q: Quat, iterations: usize) -> Quat {
         if !w.is_finite() || w < 1.0e-9 {
             break;
         }
-        q = (Quat::from_axis_angle(omega / w, w) * q).normalize();
-        // Converged to f32 precision: further iterations only add round-off.
-        if w < 1.0e-6 {
+        let turn = if w < SMALL_ANGLE {
+            let h = omega * 0.5;
+            Quat::from_xyzw(h.x, h.y, h.z, 1.0)
+        } else {
+            Quat::from_axis_angle(omega / w, w)
+        };
+        q = (turn * q).normalize();
+        if w < POLAR_TOLERANCE {
             break;
         }
     }
@@ -112,6 +131,26 @@ mod tests {
         let a = Mat3::from_quat(rot) * stretch;
         let q = extract_rotation(&a, Quat::IDENTITY, 100);
         assert!(q.dot(rot).abs() > 1.0 - 1e-5, "{q:?} vs {rot:?}");
+    }
+
+    /// Warm-started from last step's rotation (a small turn away), the iteration stops within a few
+    /// iterations at its tolerance, and the rotation it returns is that close to the exact one.
+    #[test]
+    fn warm_start_converges_in_few_iterations_to_the_tolerance() {
+        let stretch = Mat3::from_cols(Vec3::new(1.3, 0.05, 0.0), Vec3::new(0.05, 0.8, 0.02), Vec3::new(0.0, 0.02, 1.1));
+        let rot = Quat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, -0.2);
+        let a = Mat3::from_quat(rot) * stretch;
+        let exact = extract_rotation(&a, Quat::IDENTITY, 200);
+        // Last step's rotation: 2 mrad away.
+        let warm = (Quat::from_axis_angle(Vec3::new(1.0, 2.0, -1.0).normalize(), 2.0e-3) * exact).normalize();
+        let few = extract_rotation(&a, warm, 4);
+        let d = few * exact.inverse();
+        let angle = 2.0 * d.xyz().length(); // 2 sin(θ/2) ≈ θ, precise for small θ (an acos of the dot is not)
+        assert!(angle < POLAR_TOLERANCE, "{angle} rad from the exact rotation after 4 iterations");
+        assert!((few.length() - 1.0).abs() < 1e-6);
+        // The exact rotation is that of the polar decomposition: Rᵀ A symmetric.
+        let s = Mat3::from_quat(exact).transpose() * a;
+        assert!((s - s.transpose()).abs_diff_eq(Mat3::ZERO, 1e-4), "{s:?}");
     }
 
     #[test]

@@ -422,6 +422,18 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
         "view: {} frames ({:.1} ms mean) on {}; {} simulation steps, {} haptic ticks, {} resets",
         r.frames, r.mean_frame_ms, r.adapter, t.steps, t.haptic_ticks, t.resets
     );
+    if t.running_s > 0.0 {
+        println!(
+            "view: simulated {:.3} s in {:.3} s of running wall time: real-time factor {:.3}, {:.0} steps/s; the steps took {:.3} s ({:.0}% of it: unpaced {:.2} × real time)",
+            t.simulated_s,
+            t.running_s,
+            t.real_time_factor(),
+            t.steps as f64 / t.running_s,
+            t.stepping_s,
+            100.0 * t.stepping_s / t.running_s,
+            t.capacity()
+        );
+    }
     if let Some((name, a, b)) = &r.proxy {
         println!(
             "view: proxy \"{name}\" moved {:.4} m, from ({:.4}, {:.4}, {:.4}) to ({:.4}, {:.4}, {:.4}) m",

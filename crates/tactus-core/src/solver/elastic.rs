@@ -49,13 +49,6 @@ pub fn kernel_correction(m: Mat3) -> Option<Mat3> {
     (m.determinant().abs() > MIN_MOMENT_DET).then(|| m.inverse().transpose())
 }
 
-/// The engineering strain of a bond: |x_j − x_i| / |x⁰_ji| − 1, the stretch of its corotated
-/// displacement (see the module doc). Positive in tension.
-#[inline(always)]
-pub(crate) fn bond_strain(xi: Vec3, xj: Vec3, rest: Vec3) -> f32 {
-    (xj - xi).length() / rest.length() - 1.0
-}
-
 /// The tearing thresholds of a body: (strain, normal stress in Pa; infinite when not set).
 fn tear_thresholds(body: &Body) -> Option<(f32, f32)> {
     let m = &body.material;
@@ -156,7 +149,10 @@ fn rest_vector(model: &Model, i: usize, b: &Bond) -> Vec3 {
 /// is over the thresholds.
 #[inline(always)]
 fn over_threshold(rest: Vec3, xi: Vec3, xj: Vec3, sigma: &Mat3, (max_strain, max_stress): (f32, f32)) -> bool {
-    if bond_strain(xi, xj, rest) > max_strain {
+    // The bond's engineering strain |x_ij| / |x⁰_ij| − 1 over ε_max, without its two square roots and division (this runs on every bond of a
+    // tearing body every step): |x_ij|² > (1 + ε_max)² |x⁰_ij|², the same test for ε_max > −1.
+    let stretch = 1.0 + max_strain;
+    if (xj - xi).length_squared() > stretch * stretch * rest.length_squared() {
         return true;
     }
     max_stress.is_finite() && {

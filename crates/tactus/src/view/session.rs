@@ -171,6 +171,24 @@ pub struct SimTotals {
     pub steps: u64,
     pub haptic_ticks: u64,
     pub resets: u64,
+    /// Simulated seconds advanced (over every reset).
+    pub simulated_s: f64,
+    /// Wall seconds the simulation was running (not paused, not stopped by an error).
+    pub running_s: f64,
+    /// Wall seconds of those spent in the steps themselves (the rest: pacing sleeps, publishing).
+    pub stepping_s: f64,
+}
+
+impl SimTotals {
+    /// Simulated over running wall time: 1 when the viewer keeps real time (it never runs ahead).
+    pub fn real_time_factor(&self) -> f64 {
+        if self.running_s > 0.0 { self.simulated_s / self.running_s } else { 0.0 }
+    }
+
+    /// Simulated time over the wall time of the steps alone: how fast the simulation could run unpaced.
+    pub fn capacity(&self) -> f64 {
+        if self.stepping_s > 0.0 { self.simulated_s / self.stepping_s } else { 0.0 }
+    }
 }
 
 impl SimHandle {
@@ -392,6 +410,7 @@ impl Sim {
 
     fn run(&mut self, rx: Receiver<Command>) -> SimTotals {
         loop {
+            let turn = Instant::now();
             // Commands: block briefly while paused (nothing else to do), poll while running.
             let mut step_once = false;
             let first = if self.paused || self.error.is_some() {
@@ -409,6 +428,7 @@ impl Sim {
                     Command::Quit => {
                         self.close_haptics();
                         self.totals.steps += self.driver.state().step;
+                        self.totals.simulated_s += self.driver.state().time;
                         return self.totals;
                     }
                     Command::Pause(p) => {
@@ -429,7 +449,9 @@ impl Sim {
             }
             let running = !self.paused && self.error.is_none();
             if running || (step_once && self.error.is_none()) {
+                let t = Instant::now();
                 self.advance();
+                self.totals.stepping_s += t.elapsed().as_secs_f64();
                 if running {
                     self.pace();
                 }
@@ -438,6 +460,9 @@ impl Sim {
             let due = step_once || self.last_publish.elapsed() >= PUBLISH_EVERY;
             if due {
                 self.publish(false);
+            }
+            if running {
+                self.totals.running_s += turn.elapsed().as_secs_f64();
             }
         }
     }
@@ -500,6 +525,7 @@ impl Sim {
     fn reset(&mut self) {
         self.close_haptics();
         self.totals.steps += self.driver.state().step;
+        self.totals.simulated_s += self.driver.state().time;
         self.totals.resets += 1;
         match make_driver(&self.scene, &self.proxy_driver) {
             Ok(d) => self.driver = d,

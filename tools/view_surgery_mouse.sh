@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Measure `tactus view` on the surgery scene with the mouse driving the probe (docs/performance.md,
+# "Surgery in the viewer"): an X server without a screen (Xvfb), Mesa's software Vulkan (lavapipe) for the
+# window, and xdotool moving the mouse like a hand: onto the probe, press the muscle, lift, push the probe
+# back (wheel) over the intestine, press it, hold. The viewer prints its real-time factor when it closes.
+#
+# Usage: tools/view_surgery_mouse.sh [TACTUS] [SCENE] [SECONDS] [extra tactus view options...]
+#   TACTUS  default target/release/tactus; SCENE default scenes/surgery.toml; SECONDS default 30
+# Needs Xvfb and xdotool. Prints the viewer's summary lines; SHOT=path.png saves the last frame.
+set -euo pipefail
+tactus=${1:-target/release/tactus}
+scene=${2:-scenes/surgery.toml}
+secs=${3:-30}
+shift $(( $# < 3 ? $# : 3 ))
+display=:$(( 60 + $$ % 100 ))
+tmp=$(mktemp -d)
+Xvfb "$display" -screen 0 1280x800x24 -nolisten tcp >/dev/null 2>&1 &
+xvfb=$!
+trap 'kill $xvfb 2>/dev/null; rm -rf "$tmp"' EXIT
+for _ in $(seq 100); do [ -e "/tmp/.X11-unix/X${display#:}" ] && break; sleep 0.1; done
+export DISPLAY=$display XDG_RUNTIME_DIR=$tmp
+shot=()
+[ -n "${SHOT:-}" ] && shot=(--screenshot "$SHOT")
+"$tactus" view "$scene" --size 960x600 --exit-after "$secs" "${shot[@]}" "$@" >"$tmp/out" 2>"$tmp/err" &
+view=$!
+for _ in $(seq 600); do grep -q "window open" "$tmp/err" 2>/dev/null && break; sleep 0.1; done
+# Glide the cursor from (x0, y0) to (x1, y1) in n moves over s seconds.
+glide() { local x0=$1 y0=$2 x1=$3 y1=$4 n=$5 s=$6 i; for i in $(seq "$n"); do
+  xdotool mousemove $(( x0 + (x1 - x0) * i / n )) $(( y0 + (y1 - y0) * i / n )); sleep "$(echo "$s / $n" | bc -l)"; done; }
+# The default camera of scenes/surgery.toml in a 960x600 window: the probe at about (232, 285).
+xdotool mousemove 232 285; sleep 0.5
+xdotool mousedown 1
+glide 232 285 232 345 30 3     # down into the muscle
+glide 232 345 232 250 20 2     # lift
+glide 232 250 330 235 20 2     # towards the intestine
+xdotool mouseup 1
+for _ in $(seq 8); do xdotool click 4; sleep 0.15; done   # push back, over the loop
+xdotool mousedown 1
+glide 330 235 330 300 40 5     # press the loop
+sleep "$(( secs > 20 ? secs - 20 : 1 ))"
+xdotool mouseup 1
+wait $view || true
+grep "^view:" "$tmp/out" || { cat "$tmp/out" "$tmp/err"; exit 1; }

@@ -27,17 +27,19 @@ for _ in $(seq 600); do grep -q "window open" "$tmp/err" 2>/dev/null && break; s
 # Glide the cursor from (x0, y0) to (x1, y1) in n moves over s seconds.
 glide() { local x0=$1 y0=$2 x1=$3 y1=$4 n=$5 s=$6 i; for i in $(seq "$n"); do
   xdotool mousemove $(( x0 + (x1 - x0) * i / n )) $(( y0 + (y1 - y0) * i / n )); sleep "$(echo "$s / $n" | bc -l)"; done; }
-# The default camera of scenes/surgery.toml in a 960x600 window: the probe at about (232, 285).
-xdotool mousemove 232 285; sleep 0.5
+# The default camera of scenes/surgery.toml in a 960x600 window: the probe at about (232, 285), the loop's
+# crest at about (400, 250). Slow moves: the coupling pulls the probe after the cursor in simulated time.
+xdotool mousemove 232 285; sleep 1
 xdotool mousedown 1
-glide 232 285 232 345 30 3     # down into the muscle
-glide 232 345 232 250 20 2     # lift
-glide 232 250 330 235 20 2     # towards the intestine
+glide 232 285 232 330 30 4     # down onto the muscle
+glide 232 330 232 260 20 3     # lift
 xdotool mouseup 1
-for _ in $(seq 8); do xdotool click 4; sleep 0.15; done   # push back, over the loop
+for _ in $(seq 5); do xdotool click 4; sleep 0.5; done   # push back along the line of sight, over the loop
+xdotool mousemove 232 260; sleep 0.3
 xdotool mousedown 1
-glide 330 235 330 300 40 5     # press the loop
-sleep "$(( secs > 20 ? secs - 20 : 1 ))"
+glide 232 260 400 240 30 4     # over the loop
+glide 400 240 400 290 40 6     # press it
+sleep "$(( secs > 22 ? secs - 22 : 1 ))"
 xdotool mouseup 1
 wait $view || true
 grep "^view:" "$tmp/out" || { cat "$tmp/out" "$tmp/err"; exit 1; }

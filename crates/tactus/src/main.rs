@@ -433,6 +433,13 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
             100.0 * t.stepping_s / t.running_s,
             t.capacity()
         );
+        if let Some(cpu) = t.sim_cpu_s.filter(|&c| c > 0.0) {
+            println!(
+                "view: the simulation thread used {cpu:.3} s of CPU: {:.2} × real time on a core of its own ({:.3} ms of CPU a step)",
+                t.simulated_s / cpu,
+                1e3 * cpu / t.steps.max(1) as f64
+            );
+        }
     }
     if let Some((name, a, b)) = &r.proxy {
         println!(

@@ -177,6 +177,21 @@ pub struct SimTotals {
     pub running_s: f64,
     /// Wall seconds of those spent in the steps themselves (the rest: pacing sleeps, publishing).
     pub stepping_s: f64,
+    /// CPU seconds the simulation thread used (Linux, from /proc/thread-self/stat; `None` elsewhere). With
+    /// a pool of one thread (a device or the mouse on 2 cores) that is all of the steps' work, so
+    /// `simulated_s / sim_cpu_s` is the speed one free core would give, whatever else loads the machine.
+    pub sim_cpu_s: Option<f64>,
+}
+
+/// CPU time (user + system) of the calling thread, s: fields 14 and 15 of /proc/thread-self/stat, in
+/// USER_HZ (100 per second on Linux, whatever the kernel's tick).
+fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: count from the last ')'.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (utime, stime): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    Some((utime + stime) / 100.0)
 }
 
 impl SimTotals {
@@ -409,6 +424,7 @@ impl Sim {
     }
 
     fn run(&mut self, rx: Receiver<Command>) -> SimTotals {
+        let cpu0 = thread_cpu_seconds();
         loop {
             let turn = Instant::now();
             // Commands: block briefly while paused (nothing else to do), poll while running.
@@ -429,6 +445,7 @@ impl Sim {
                         self.close_haptics();
                         self.totals.steps += self.driver.state().step;
                         self.totals.simulated_s += self.driver.state().time;
+                        self.totals.sim_cpu_s = cpu0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
                         return self.totals;
                     }
                     Command::Pause(p) => {

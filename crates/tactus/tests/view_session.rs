@@ -103,8 +103,20 @@ fn the_mouse_pseudo_device_drives_the_proxy_through_the_coupling() {
     assert!(fx_min < -0.01, "the felt force pulls back against the drag (min fx {fx_min})");
     assert!(s.history.iter().all(|w| w.force.is_finite() && w.force.length() <= 12.0 + 1e-3), "within the device's 12 N");
     assert!(s.haptic_ticks > 0);
+    let dt = s.dt;
     let t = h.stop();
     assert!(t.steps > 0 && t.haptic_ticks > 0, "{t:?}");
+    // The totals of the exit line: the simulated time is the steps' (no reset here), the steps took part
+    // of the running wall time, and the paced viewer never runs ahead of the wall clock.
+    assert!((t.simulated_s - t.steps as f64 * dt).abs() < 1e-6 * t.simulated_s, "{t:?}");
+    assert!(t.simulated_s > 1.3 && t.running_s > 0.0 && t.stepping_s > 0.0 && t.stepping_s <= t.running_s, "{t:?}");
+    assert!(t.real_time_factor() <= 1.0 + 0.01, "paced: {t:?}");
+    assert!(t.capacity() >= t.real_time_factor(), "{t:?}");
+    if cfg!(target_os = "linux") {
+        // The simulation thread's CPU time, counted in 10 ms ticks: at most its wall time.
+        let cpu = t.sim_cpu_s.expect("/proc/thread-self/stat");
+        assert!(cpu > 0.0 && cpu <= t.running_s + 0.02, "{t:?}");
+    }
 }
 
 #[test]

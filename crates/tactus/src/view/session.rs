@@ -513,10 +513,14 @@ impl Sim {
         if ahead > 1e-3 {
             std::thread::sleep(Duration::from_secs_f64(ahead));
         } else if ahead < -MAX_LAG {
-            self.reanchor();
+            // Only the clock: the rate window goes on (restarting it here, at every step of a simulation
+            // slower than real time, kept the panel's steps/s and real-time factor at 0).
+            self.anchor_wall = Instant::now();
+            self.anchor_sim = self.driver.state().time;
         }
     }
 
+    /// Restarts the real-time clock and the rate window (after a pause or a reset).
     fn reanchor(&mut self) {
         self.anchor_wall = Instant::now();
         self.anchor_sim = self.driver.state().time;

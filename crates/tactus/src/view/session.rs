@@ -171,6 +171,39 @@ pub struct SimTotals {
     pub steps: u64,
     pub haptic_ticks: u64,
     pub resets: u64,
+    /// Simulated seconds advanced (over every reset).
+    pub simulated_s: f64,
+    /// Wall seconds the simulation was running (not paused, not stopped by an error).
+    pub running_s: f64,
+    /// Wall seconds of those spent in the steps themselves (the rest: pacing sleeps, publishing).
+    pub stepping_s: f64,
+    /// CPU seconds the simulation thread used (Linux, from /proc/thread-self/stat; `None` elsewhere). With
+    /// a pool of one thread (a device or the mouse on 2 cores) that is all of the steps' work, so
+    /// `simulated_s / sim_cpu_s` is the speed one free core would give, whatever else loads the machine.
+    pub sim_cpu_s: Option<f64>,
+}
+
+/// CPU time (user + system) of the calling thread, s: fields 14 and 15 of /proc/thread-self/stat, in
+/// USER_HZ (100 per second on Linux, whatever the kernel's tick).
+fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: count from the last ')'.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (utime, stime): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    Some((utime + stime) / 100.0)
+}
+
+impl SimTotals {
+    /// Simulated over running wall time: 1 when the viewer keeps real time (it never runs ahead).
+    pub fn real_time_factor(&self) -> f64 {
+        if self.running_s > 0.0 { self.simulated_s / self.running_s } else { 0.0 }
+    }
+
+    /// Simulated time over the wall time of the steps alone: how fast the simulation could run unpaced.
+    pub fn capacity(&self) -> f64 {
+        if self.stepping_s > 0.0 { self.simulated_s / self.stepping_s } else { 0.0 }
+    }
 }
 
 impl SimHandle {
@@ -391,7 +424,9 @@ impl Sim {
     }
 
     fn run(&mut self, rx: Receiver<Command>) -> SimTotals {
+        let cpu0 = thread_cpu_seconds();
         loop {
+            let turn = Instant::now();
             // Commands: block briefly while paused (nothing else to do), poll while running.
             let mut step_once = false;
             let first = if self.paused || self.error.is_some() {
@@ -409,6 +444,8 @@ impl Sim {
                     Command::Quit => {
                         self.close_haptics();
                         self.totals.steps += self.driver.state().step;
+                        self.totals.simulated_s += self.driver.state().time;
+                        self.totals.sim_cpu_s = cpu0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
                         return self.totals;
                     }
                     Command::Pause(p) => {
@@ -429,7 +466,9 @@ impl Sim {
             }
             let running = !self.paused && self.error.is_none();
             if running || (step_once && self.error.is_none()) {
+                let t = Instant::now();
                 self.advance();
+                self.totals.stepping_s += t.elapsed().as_secs_f64();
                 if running {
                     self.pace();
                 }
@@ -438,6 +477,9 @@ impl Sim {
             let due = step_once || self.last_publish.elapsed() >= PUBLISH_EVERY;
             if due {
                 self.publish(false);
+            }
+            if running {
+                self.totals.running_s += turn.elapsed().as_secs_f64();
             }
         }
     }
@@ -471,10 +513,14 @@ impl Sim {
         if ahead > 1e-3 {
             std::thread::sleep(Duration::from_secs_f64(ahead));
         } else if ahead < -MAX_LAG {
-            self.reanchor();
+            // Only the clock: the rate window goes on (restarting it here, at every step of a simulation
+            // slower than real time, kept the panel's steps/s and real-time factor at 0).
+            self.anchor_wall = Instant::now();
+            self.anchor_sim = self.driver.state().time;
         }
     }
 
+    /// Restarts the real-time clock and the rate window (after a pause or a reset).
     fn reanchor(&mut self) {
         self.anchor_wall = Instant::now();
         self.anchor_sim = self.driver.state().time;
@@ -500,6 +546,7 @@ impl Sim {
     fn reset(&mut self) {
         self.close_haptics();
         self.totals.steps += self.driver.state().step;
+        self.totals.simulated_s += self.driver.state().time;
         self.totals.resets += 1;
         match make_driver(&self.scene, &self.proxy_driver) {
             Ok(d) => self.driver = d,

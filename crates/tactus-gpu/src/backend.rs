@@ -111,6 +111,8 @@ pub struct ParticleBuffers<'a> {
     pub velocity: &'a wgpu::Buffer,
     /// (number density δ, density ρ, pressure P, volume V) per particle.
     pub density: &'a wgpu::Buffer,
+    /// The corotation R of each particle as a quaternion (x, y, z, w); identity for fluid particles.
+    pub rotation: &'a wgpu::Buffer,
     pub count: usize,
 }
 
@@ -349,7 +351,13 @@ impl GpuBackend {
     /// particle. Rigid particles are placed in f32 on the device (within round-off of the host's f64
     /// placement after `sync()`).
     pub fn particle_buffers(&self) -> ParticleBuffers<'_> {
-        ParticleBuffers { position: &self.bufs.pos, velocity: &self.bufs.vel, density: &self.bufs.fluid, count: self.c.n }
+        ParticleBuffers {
+            position: &self.bufs.pos,
+            velocity: &self.bufs.vel,
+            density: &self.bufs.fluid,
+            rotation: &self.bufs.rot,
+            count: self.c.n,
+        }
     }
 
     /// The adapter's name and backend.

@@ -57,6 +57,9 @@ pub struct Gpu {
     pub queue: wgpu::Queue,
     pub limits: wgpu::Limits,
     pub timestamps: bool,
+    /// Bytes read back from the device so far (every map of a staging buffer: the step's results,
+    /// `sync()`, the tests' reads, [`crate::DrawSource::read_range`]).
+    pub(crate) read_bytes: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 pub(crate) const PRELUDE: &str = include_str!("shaders/prelude.wgsl");
@@ -93,7 +96,14 @@ impl Gpu {
         }))
         .map_err(|e| GpuError::Device(e.to_string()))?;
         let info = adapter.get_info();
-        Ok(Gpu { adapter_name: format!("{} ({:?})", info.name, info.backend), device, queue, limits, timestamps })
+        Ok(Gpu {
+            adapter_name: format!("{} ({:?})", info.name, info.backend),
+            device,
+            queue,
+            limits,
+            timestamps,
+            read_bytes: Default::default(),
+        })
     }
 
     /// The compute pipelines of one WGSL source (with the prelude), one per entry point.
@@ -167,23 +177,12 @@ impl Gpu {
 
     /// Wait for the queue and read `bytes` of a mapped staging buffer into `out`.
     pub(crate) fn read_staging<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, out: &mut [T]) -> Result<(), GpuError> {
-        let bytes = std::mem::size_of_val(out) as u64;
-        if bytes == 0 {
-            return Ok(());
-        }
-        let slice = staging.slice(0..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Device(e.to_string()))?;
-        rx.recv().map_err(|e| GpuError::Device(e.to_string()))?.map_err(|e| GpuError::Device(e.to_string()))?;
-        {
-            let view = slice.get_mapped_range().map_err(|e| GpuError::Device(format!("{e:?}")))?;
-            bytemuck::cast_slice_mut::<T, u8>(out).copy_from_slice(&view[..bytes as usize]);
-        }
-        staging.unmap();
-        Ok(())
+        read_mapped(&self.device, &self.read_bytes, staging, out)
+    }
+
+    /// Bytes read back from this device so far.
+    pub fn read_bytes(&self) -> u64 {
+        self.read_bytes.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Read `out.len()` elements of `buffer` (a copy through a fresh staging buffer; not for the step loop).
@@ -195,6 +194,33 @@ impl Gpu {
         self.queue.submit([enc.finish()]);
         self.read_staging(&staging, out)
     }
+}
+
+/// Wait for the queue, read `bytes` of a mapped staging buffer into `out`, and count them in `read_bytes`.
+pub(crate) fn read_mapped<T: bytemuck::Pod>(
+    device: &wgpu::Device,
+    read_bytes: &std::sync::atomic::AtomicU64,
+    staging: &wgpu::Buffer,
+    out: &mut [T],
+) -> Result<(), GpuError> {
+    let bytes = std::mem::size_of_val(out) as u64;
+    if bytes == 0 {
+        return Ok(());
+    }
+    read_bytes.fetch_add(bytes, std::sync::atomic::Ordering::Relaxed);
+    let slice = staging.slice(0..bytes);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Device(e.to_string()))?;
+    rx.recv().map_err(|e| GpuError::Device(e.to_string()))?.map_err(|e| GpuError::Device(e.to_string()))?;
+    {
+        let view = slice.get_mapped_range().map_err(|e| GpuError::Device(format!("{e:?}")))?;
+        bytemuck::cast_slice_mut::<T, u8>(out).copy_from_slice(&view[..bytes as usize]);
+    }
+    staging.unmap();
+    Ok(())
 }
 
 /// Workgroups for `n` threads of 256 as a 2-D grid (x at most `max_x`).

@@ -3,6 +3,7 @@
 //!
 //! - [`GpuBackend`]: built from the CPU build's `Model` and `State`, so both backends start from the
 //!   same particles.
+//! - [`DrawSource`]: the device and particle buffers for a renderer on the same device (no read-back).
 //! - [`adapters`]: the adapters wgpu finds (for `tactus devices`).
 //! - [`sort`]: the counting sort and its reduce-then-scan prefix sum (public for their tests).
 //! - [`bench`]: benchmark entry points (steps/s, ms per stage).
@@ -10,11 +11,13 @@
 pub(crate) mod backend;
 pub mod bench;
 mod gpu;
+mod interop;
 pub mod sort;
 mod upload;
 
 pub use backend::{GpuBackend, ParticleBuffers, PASSES};
 pub use gpu::{adapters, AdapterSummary, Gpu, GpuOptions};
+pub use interop::DrawSource;
 
 /// Why the GPU backend cannot run a world.
 #[derive(Clone, Debug, PartialEq)]

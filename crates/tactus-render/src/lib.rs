@@ -11,6 +11,9 @@
 //! reflection, Beer-Lambert absorption by thickness and refraction. Occlusion between media is a depth test
 //! against one shared depth buffer.
 //!
+//! Particles can also come from a buffer on the renderer's device ([`DeviceFrame`], [`Renderer::on_device`]):
+//! a GPU simulation's positions are then drawn where they are, with no read-back.
+//!
 //! [`Renderer::new_headless`] renders into an offscreen texture and reads it back as tightly packed RGBA8
 //! rows (top row first), ready for the `image` crate.
 
@@ -69,6 +72,28 @@ impl<'a> Frame<'a> {
     pub fn new(particles: RenderParticles<'a>, surfaces: &'a [SurfaceInstance<'a>]) -> Self {
         Self { particles, surfaces, edges: RenderParticles { positions: &[], body: &[] } }
     }
+}
+
+/// Particles whose positions live in a buffer on the renderer's device (for example a GPU simulation's,
+/// on the device the renderer was made on with [`Renderer::on_device`]): drawn with no copy through the
+/// host. `positions`: a `STORAGE` buffer of at least `body.len()` `vec4<f32>` (xyz; w ignored), particle
+/// `i` at element `i`, current when the frame is submitted (submissions on the queue run in order).
+/// `body`: the body index of each particle (host, usually constant: the renderer rebuilds what it derives
+/// from it only when it changes).
+#[derive(Clone, Copy, Debug)]
+pub struct DeviceParticles<'a> {
+    pub positions: &'a wgpu::Buffer,
+    pub body: &'a [u32],
+}
+
+/// [`Frame`] with the particles on the device. The surfaces and the torn edges are host data, as in
+/// [`Frame`]. The key light's shadow box spans the surfaces and the edges only (the host path also spans
+/// the particles, which it has on the host): particles outside the surfaces' box get no shadow.
+#[derive(Clone, Copy, Debug)]
+pub struct DeviceFrame<'a> {
+    pub particles: DeviceParticles<'a>,
+    pub surfaces: &'a [SurfaceInstance<'a>],
+    pub edges: RenderParticles<'a>,
 }
 
 /// How the camera-facing parts of container walls are drawn (the cut-away view into a tank).

@@ -7,11 +7,13 @@ use std::process::{Command, Stdio};
 
 use glam::Vec3;
 use tactus_core::{MatterState, Model, SceneDesc, State};
-use tactus_render::{BodyKind, BodyStyle, BodyTable, Camera, Frame, RenderParticles, Renderer, WallMode};
+use tactus_render::{
+    BodyKind, BodyStyle, BodyTable, Camera, DeviceFrame, DeviceParticles, Frame, RenderParticles, Renderer, WallMode,
+};
 
 use crate::driver::progress::Progress;
 use crate::driver::schedule::{step_count, Schedule, Spacing};
-use crate::driver::{make_backend, BackendChoice, Driver, DriverError, DriverOptions, Observer, Tick};
+use crate::driver::{make_backend_drawn, BackendChoice, Driver, DriverError, DriverOptions, Observer, Tick};
 use crate::surfaces::{rigid_poses, BodySurfaces};
 
 /// How bodies are drawn (`--particles`, `--walls`, `--scale`).
@@ -144,6 +146,18 @@ pub struct FrameRecorder {
     ffmpeg: bool,
     /// Without ffmpeg: the GIF preview, written frame by frame (nothing is held in memory).
     gif: Option<GifWriter>,
+    /// Frames drawn from a GPU backend's buffers ([`FrameRecorder::draw_from`]); None: from the synced host
+    /// state.
+    device: Option<DeviceDraw>,
+}
+
+/// What drawing from the GPU backend's buffers needs: the buffers, and host copies of the particles the
+/// skinned surfaces follow (read back per frame, those ranges only).
+struct DeviceDraw {
+    source: tactus_gpu::DrawSource,
+    ranges: Vec<std::ops::Range<usize>>,
+    positions: Vec<Vec3>,
+    rotations: Vec<glam::Quat>,
 }
 
 impl FrameRecorder {
@@ -191,7 +205,35 @@ impl FrameRecorder {
             render_seconds: 0.0,
             ffmpeg,
             gif,
+            device: None,
         })
+    }
+
+    /// Draws the frames from now on from the particle buffers of the GPU backend that `source` comes from,
+    /// on its device, with no read-back of the particle arrays: the renderer is made again on that device
+    /// (same size and settings). Only the skinned deformable surfaces need particle data on the host: the
+    /// positions and rotations of their bodies are read back per frame, nothing else. `state`: the backend's
+    /// current host state (its particle arrays start the host copies).
+    pub fn draw_from(&mut self, source: tactus_gpu::DrawSource, state: &State) -> Result<(), String> {
+        let (w, h) = self.renderer.size();
+        let settings = self.renderer.settings;
+        let format = self.renderer.output_format();
+        let mut renderer = Renderer::on_device(source.device.clone(), source.queue.clone(), w, h, format)
+            .map_err(|e| e.to_string())?;
+        renderer.settings = settings;
+        self.renderer = renderer;
+        self.device = Some(DeviceDraw {
+            ranges: if settings.show_particles { Vec::new() } else { self.surfaces.skinned_ranges().collect() },
+            positions: state.position.clone(),
+            rotations: state.rotation.clone(),
+            source,
+        });
+        Ok(())
+    }
+
+    /// Whether frames are drawn from a GPU backend's buffers ([`FrameRecorder::draw_from`]).
+    pub fn draws_from_device(&self) -> bool {
+        self.device.is_some()
     }
 
     pub fn renderer(&self) -> &Renderer {
@@ -205,8 +247,14 @@ impl FrameRecorder {
 
     /// Renders `state` as the next frame.
     pub fn capture(&mut self, model: &Model, state: &State) -> Result<(), String> {
+        let pixels = self.draw_host(model, state)?;
+        self.save(pixels)
+    }
+
+    /// The frame of `state` (its particle arrays current, e.g. after `sync()`) as RGBA8 rows.
+    pub fn draw_host(&mut self, model: &Model, state: &State) -> Result<Vec<u8>, String> {
         let particles = RenderParticles { positions: &state.position, body: model.particles().body };
-        let pixels = if self.renderer.settings.show_particles {
+        if self.renderer.settings.show_particles {
             self.renderer.render(&particles, &self.bodies, &self.camera)
         } else {
             self.surfaces.update(model.particles().rest_position, &state.position, &state.rotation);
@@ -215,7 +263,31 @@ impl FrameRecorder {
             let frame = Frame { particles, surfaces: &surfaces, edges: self.surfaces.edges() };
             self.renderer.render_frame(&frame, &self.bodies, &self.camera)
         }
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| e.to_string())
+    }
+
+    /// The frame drawn from the GPU backend's buffers ([`FrameRecorder::draw_from`]; else as
+    /// [`FrameRecorder::draw_host`]). `state`: the host state, whose rigid poses are current after every
+    /// step; its particle arrays are not read.
+    pub fn draw_device(&mut self, model: &Model, state: &State) -> Result<Vec<u8>, String> {
+        let Some(d) = &mut self.device else { return self.draw_host(model, state) };
+        let no_edges = RenderParticles { positions: &[], body: &[] };
+        if self.renderer.settings.show_particles {
+            let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
+            let frame = DeviceFrame { particles, surfaces: &[], edges: no_edges };
+            return self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string());
+        }
+        d.source.read_range(&d.ranges, &mut d.positions, &mut d.rotations).map_err(|e| e.to_string())?;
+        self.surfaces.update(model.particles().rest_position, &d.positions, &d.rotations);
+        let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
+        let poses = rigid_poses(state);
+        let surfaces = self.surfaces.instances(&poses);
+        let frame = DeviceFrame { particles, surfaces: &surfaces, edges: self.surfaces.edges() };
+        self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string())
+    }
+
+    /// Writes `pixels` (the renderer's size) as the next frame's PNG and the preview.
+    fn save(&mut self, pixels: Vec<u8>) -> Result<(), String> {
         let path = self.dir.join(format!("frame_{:05}.png", self.frames.len()));
         let (w, h) = self.renderer.size();
         let mut img = image::RgbaImage::from_raw(w, h, pixels).expect("renderer returns w*h*4 bytes");
@@ -261,8 +333,12 @@ impl Observer for FrameRecorder {
         let t = std::time::Instant::now();
         let mut result = Ok(());
         while result.is_ok() && self.schedule.take(tick.state().time, tick.dt()) {
-            tick.sync();
-            result = self.capture(tick.model(), tick.state());
+            result = if self.device.is_some() {
+                self.draw_device(tick.model(), tick.state()).and_then(|pixels| self.save(pixels))
+            } else {
+                tick.sync();
+                self.capture(tick.model(), tick.state())
+            };
         }
         self.render_seconds += t.elapsed().as_secs_f64();
         result
@@ -426,9 +502,15 @@ fn render_scene_here(
     let (model, state) = scene.build().map_err(|e| e.to_string())?;
     let steps = step_count(duration.unwrap_or(scene.desc.world.duration as f64), model.solver().dt)?;
     let mut recorder = FrameRecorder::new(&scene.desc, &model, &state, out, fps, size, camera, style)?;
-    let adapter = recorder.renderer().info().adapter_name.clone();
     let mut progress = Progress::new(steps, model.solver().dt as f64, true);
-    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::until(steps));
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::chosen())?;
+    // On the GPU the frames are drawn from the backend's buffers, unless TACTUS_RENDER_SYNC=1 asks for the
+    // read-back path (for comparison: docs/gpu.md).
+    if let Some(source) = source.filter(|_| std::env::var_os("TACTUS_RENDER_SYNC").is_none_or(|v| v != "1")) {
+        recorder.draw_from(source, backend.state())?;
+    }
+    let adapter = recorder.renderer().info().adapter_name.clone();
+    let mut driver = Driver::new(backend, DriverOptions::until(steps));
     let mut outcome = driver.start(&mut [&mut recorder]).map_err(DriverError::Output);
     if outcome.is_ok() {
         outcome = driver.run(&mut [&mut recorder, &mut progress]).map(|_| ());

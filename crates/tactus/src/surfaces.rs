@@ -133,6 +133,15 @@ impl BodySurfaces {
             .collect()
     }
 
+    /// The particle index ranges the skinned surfaces follow (one per deformable body with a surface):
+    /// all that [`BodySurfaces::update`] reads of its `positions` and `rotations`.
+    pub fn skinned_ranges(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        self.items.iter().filter_map(|item| match &item.motion {
+            Motion::Skinned { first, count, .. } => Some(*first..*first + *count),
+            _ => None,
+        })
+    }
+
     /// Whether any body is a container wall (a static shell).
     pub fn has_walls(&self) -> bool {
         self.items.iter().any(|i| i.wall)

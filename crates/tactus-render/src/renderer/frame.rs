@@ -3,14 +3,22 @@
 
 use glam::{Vec3, Vec4};
 
-use super::{check_camera, srgb_to_linear, to_byte, Globals, Instance, MeshVertex, Renderer, SHADOW_SIZE};
-use crate::{BodyKind, BodyTable, Camera, Frame, RenderError, RenderOutput, RenderParticles, WallMode};
+use super::{check_camera, srgb_to_linear, to_byte, Globals, Instance, MeshVertex, Renderer, Source, SHADOW_SIZE};
+use crate::{BodyKind, BodyTable, Camera, RenderError, RenderOutput, RenderParticles, SurfaceInstance, WallMode};
+
 
 impl Renderer {
     /// Validates the input, sorts particles by kind into instance buffers, puts the surfaces in world space
     /// into one vertex and index buffer, and writes the uniforms.
-    pub(super) fn prepare(&mut self, frame: &Frame, bodies: &BodyTable, camera: &Camera) -> Result<(), RenderError> {
-        let particles = &frame.particles;
+    /// Particles on the device ([`Source::Device`]) are gathered by a compute pass instead
+    /// ([`super::device`]); only the torn edges go through the host instance buffers.
+    pub(super) fn prepare(&mut self, source: Source, bodies: &BodyTable, camera: &Camera) -> Result<(), RenderError> {
+        let no_particles = RenderParticles { positions: &[], body: &[] };
+        let (particles, surfaces, edges) = match source {
+            Source::Host(f) => (f.particles, f.surfaces, f.edges),
+            Source::Device(f) => (no_particles, f.surfaces, f.edges),
+        };
+        let particles = &particles;
         if particles.positions.len() != particles.body.len() {
             return Err(RenderError::InvalidInput(format!(
                 "{} positions but {} body indices",
@@ -29,25 +37,40 @@ impl Renderer {
             let c = srgb_to_linear(s.color);
             [to_byte(c[0]), to_byte(c[1]), to_byte(c[2]), 255]
         }));
-        let surfaced = self.prepare_surfaces(frame, bodies, &colors);
-        let surfaced = surfaced.and_then(|()| self.sort_particles(particles, &frame.edges, bodies, &colors));
+        let surfaced = self.prepare_surfaces(surfaces, bodies, &colors);
+        let surfaced = surfaced.and_then(|()| self.sort_particles(particles, &edges, bodies, &colors));
+        let surfaced = surfaced.and_then(|()| match source {
+            Source::Host(_) => {
+                self.device_splats.clear();
+                Ok(())
+            }
+            // (Bodies are marked as surfaced only when surfaces are drawn, not with `show_particles`.)
+            Source::Device(f) => {
+                self.device_splats.prepare(&self.device, &self.queue, &f.particles, bodies, &colors, &self.scratch_surfaced)
+            }
+        });
         self.scratch_colors = colors;
         surfaced?;
-        let light = self.light_viewproj(particles);
+        // The shadow box over the host's points: the particles on the host, or only the torn edges when the
+        // particles are on the device.
+        let light = match source {
+            Source::Host(_) => self.light_viewproj(particles),
+            Source::Device(_) => self.light_viewproj(&edges),
+        };
         self.write_globals(camera, radius, light);
         Ok(())
     }
 
     /// The surfaces of the frame in world space, with their body colours (alpha 0 marks walls); marks the
     /// bodies that have one. Nothing when the settings ask for particles.
-    pub(super) fn prepare_surfaces(&mut self, frame: &Frame, bodies: &BodyTable, colors: &[[u8; 4]]) -> Result<(), RenderError> {
+    pub(super) fn prepare_surfaces(&mut self, surfaces: &[SurfaceInstance], bodies: &BodyTable, colors: &[[u8; 4]]) -> Result<(), RenderError> {
         self.scratch_vertices.clear();
         self.scratch_indices.clear();
         self.scratch_surfaced.clear();
         self.scratch_surfaced.resize(bodies.bodies.len(), false);
         self.overlay_walls = false;
         if !self.settings.show_particles {
-            for (k, s) in frame.surfaces.iter().enumerate() {
+            for (k, s) in surfaces.iter().enumerate() {
                 let color = *colors.get(s.body as usize).ok_or_else(|| {
                     RenderError::InvalidInput(format!(
                         "surface {k} belongs to body {}, but the body table has {} entries",

@@ -24,6 +24,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
+mod device;
 mod frame;
 mod passes;
 mod pipelines;
@@ -33,7 +34,15 @@ use pipelines::Pipelines;
 use targets::{texture, Targets};
 
 use crate::readback::Readback;
-use crate::{BodyTable, Camera, Frame, RenderError, RenderParticles, RenderSettings};
+use crate::{BodyTable, Camera, DeviceFrame, Frame, RenderError, RenderParticles, RenderSettings};
+use device::DeviceSplats;
+
+/// Where a frame's particles are: host slices, or a buffer on the device.
+#[derive(Clone, Copy)]
+pub(super) enum Source<'a> {
+    Host(&'a Frame<'a>),
+    Device(&'a DeviceFrame<'a>),
+}
 
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const HDR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
@@ -181,6 +190,8 @@ pub struct Renderer {
     opaque: InstanceBuffer,
     deformable: InstanceBuffer,
     fluid: InstanceBuffer,
+    /// Particles drawn from a device buffer (empty ranges for host frames).
+    device_splats: DeviceSplats,
     targets: Targets,
     readback: Readback,
     scratch: [Vec<Instance>; 3],
@@ -224,12 +235,37 @@ impl Renderer {
         Self::from_device(&adapter, device, queue, width, height, OUTPUT_FORMAT)
     }
 
+    /// [`Renderer::from_device`] without the adapter (its description comes from the device): for a device
+    /// another part of the program opened, such as a GPU simulation's, whose buffers the renderer then draws
+    /// from ([`Renderer::render_device`]).
+    pub fn on_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        width: u32,
+        height: u32,
+        output_format: wgpu::TextureFormat,
+    ) -> Result<Self, RenderError> {
+        let info = device.adapter_info();
+        Self::with_info(info, device, queue, width, height, output_format)
+    }
+
     /// A renderer on a device the caller made (e.g. one that can present to a window surface), whose final
     /// pass writes `output_format`: one of `Rgba8UnormSrgb`, `Bgra8UnormSrgb`, `Rgba8Unorm`, `Bgra8Unorm`
     /// (the non-sRGB ones get the sRGB encoding in the shader). Draw into a view of that format with
     /// [`Renderer::render_into`]; [`Renderer::render`] still reads frames back as RGBA.
     pub fn from_device(
         adapter: &wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        width: u32,
+        height: u32,
+        output_format: wgpu::TextureFormat,
+    ) -> Result<Self, RenderError> {
+        Self::with_info(adapter.get_info(), device, queue, width, height, output_format)
+    }
+
+    fn with_info(
+        adapter_info: wgpu::AdapterInfo,
         device: wgpu::Device,
         queue: wgpu::Queue,
         width: u32,
@@ -243,7 +279,6 @@ impl Renderer {
             )));
         }
         check_size(width, height, device.limits().max_texture_dimension_2d)?;
-        let adapter_info = adapter.get_info();
         let info = RendererInfo {
             adapter_name: adapter_info.name.clone(),
             backend: format!("{:?}", adapter_info.backend),
@@ -313,6 +348,7 @@ impl Renderer {
             opaque: InstanceBuffer::new(&device, "opaque instances"),
             deformable: InstanceBuffer::new(&device, "deformable instances"),
             fluid: InstanceBuffer::new(&device, "fluid instances"),
+            device_splats: DeviceSplats::new(&device),
             mesh_vertices: GrowBuffer::new(&device, "surface vertices"),
             mesh_indices: GrowBuffer::with_usage(&device, "surface indices", wgpu::BufferUsages::INDEX),
             device,
@@ -373,8 +409,18 @@ impl Renderer {
     /// Draws one frame of particles and surfaces and returns it as `width * height * 4` RGBA8 bytes (sRGB),
     /// rows top to bottom.
     pub fn render_frame(&mut self, frame: &Frame, bodies: &BodyTable, camera: &Camera) -> Result<Vec<u8>, RenderError> {
+        self.render_source(Source::Host(frame), bodies, camera)
+    }
+
+    /// [`Renderer::render_frame`] with the particles in a buffer on this renderer's device: nothing of
+    /// them passes through the host.
+    pub fn render_device(&mut self, frame: &DeviceFrame, bodies: &BodyTable, camera: &Camera) -> Result<Vec<u8>, RenderError> {
+        self.render_source(Source::Device(frame), bodies, camera)
+    }
+
+    fn render_source(&mut self, source: Source, bodies: &BodyTable, camera: &Camera) -> Result<Vec<u8>, RenderError> {
         self.region = (self.width, self.height);
-        self.prepare(frame, bodies, camera)?;
+        self.prepare(source, bodies, camera)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         self.encode_passes(&mut encoder, &self.targets.output);
@@ -410,9 +456,32 @@ impl Renderer {
         bodies: &BodyTable,
         camera: &Camera,
     ) -> Result<(), RenderError> {
+        self.render_source_into(target, region, Source::Host(frame), bodies, camera)
+    }
+
+    /// [`Renderer::render_frame_into`] with the particles in a buffer on this renderer's device.
+    pub fn render_device_into(
+        &mut self,
+        target: &wgpu::TextureView,
+        region: (u32, u32),
+        frame: &DeviceFrame,
+        bodies: &BodyTable,
+        camera: &Camera,
+    ) -> Result<(), RenderError> {
+        self.render_source_into(target, region, Source::Device(frame), bodies, camera)
+    }
+
+    fn render_source_into(
+        &mut self,
+        target: &wgpu::TextureView,
+        region: (u32, u32),
+        source: Source,
+        bodies: &BodyTable,
+        camera: &Camera,
+    ) -> Result<(), RenderError> {
         check_size(region.0, region.1, self.device.limits().max_texture_dimension_2d)?;
         self.region = region;
-        self.prepare(frame, bodies, camera)?;
+        self.prepare(source, bodies, camera)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         self.encode_passes(&mut encoder, target);

@@ -8,6 +8,8 @@ use crate::SurfaceFilter;
 
 impl Renderer {
     pub(super) fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, output: &wgpu::TextureView) {
+        // Particles on the device into the instance layout, before any pass draws them.
+        self.device_splats.encode(encoder);
         let t = &self.targets;
         let p = &self.pipelines;
         let bg = srgb_to_linear(self.settings.background);
@@ -59,12 +61,12 @@ impl Renderer {
                 ),
                 ..Default::default()
             });
-            self.draw_splats(&mut pass, &p.opaque, &self.opaque);
+            self.draw_splats(&mut pass, &p.opaque, 0);
             self.draw_surfaces(&mut pass, &p.mesh);
         }
 
         // 2-3. Deformable: front depth against the opaque depth, smoothing, opaque shading.
-        if self.deformable.len > 0 {
+        if self.splat_count(1) > 0 {
             {
                 let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("deformable surface"),
@@ -72,7 +74,7 @@ impl Renderer {
                     depth_stencil_attachment: depth(&t.scene_depth, load_depth),
                     ..Default::default()
                 });
-                self.draw_splats(&mut pass, &p.surface, &self.deformable);
+                self.draw_splats(&mut pass, &p.surface, 1);
             }
             self.smooth(encoder, &t.deformable);
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -99,7 +101,7 @@ impl Renderer {
         }
 
         // 4. Fluid front depth, tested against a copy of the opaque (and deformable) depth.
-        if self.fluid.len > 0 {
+        if self.splat_count(2) > 0 {
             let size = wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 };
             encoder.copy_texture_to_texture(whole(&t.scene_depth_tex), whole(&t.fluid_depth_tex), size);
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -110,7 +112,7 @@ impl Renderer {
                 depth_stencil_attachment: depth(&t.fluid_depth, load_depth),
                 ..Default::default()
             });
-            self.draw_splats(&mut pass, &p.surface, &self.fluid);
+            self.draw_splats(&mut pass, &p.surface, 2);
         } else {
             // No fluid: the composite must find no fluid surface (not last frame's).
             let _clear = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -119,7 +121,7 @@ impl Renderer {
                 ..Default::default()
             });
         }
-        if self.fluid.len > 0 {
+        if self.splat_count(2) > 0 {
             // 5. Thickness.
             {
                 let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -128,7 +130,7 @@ impl Renderer {
                     ..Default::default()
                 });
                 pass.set_bind_group(1, &t.thickness_bind, &[]);
-                self.draw_splats(&mut pass, &p.thickness, &self.fluid);
+                self.draw_splats(&mut pass, &p.thickness, 2);
             }
             // 5b. Thickness blurred over about a particle, so single particles' chords do not show as discs.
             for (source, target) in [(&t.thickness_blur_h, &t.thickness_tmp), (&t.thickness_blur_v, &t.thickness)] {
@@ -168,14 +170,34 @@ impl Renderer {
         pass.draw_indexed(0..self.mesh_indices.len, 0, 0..1);
     }
 
-    pub(super) fn draw_splats(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, instances: &InstanceBuffer) {
-        if instances.len == 0 {
+    /// The host instances of `kind` (0 opaque, 1 deformable, 2 fluid).
+    fn host_splats(&self, kind: usize) -> &InstanceBuffer {
+        [&self.opaque, &self.deformable, &self.fluid][kind]
+    }
+
+    /// Splats of `kind` this frame: gathered on the device and from the host.
+    pub(super) fn splat_count(&self, kind: usize) -> u32 {
+        self.device_splats.ranges[kind].len() as u32 + self.host_splats(kind).len
+    }
+
+    /// The splats of `kind`: those gathered on the device (particles of a [`crate::DeviceFrame`]), then the
+    /// host's (particles of a [`crate::Frame`], or the torn edges of a device frame).
+    pub(super) fn draw_splats(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, kind: usize) {
+        if self.splat_count(kind) == 0 {
             return;
         }
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &self.splat_bind, &[]);
-        pass.set_vertex_buffer(0, instances.buffer.slice(..));
-        pass.draw(0..4, 0..instances.len);
+        let device = self.device_splats.ranges[kind].clone();
+        if !device.is_empty() {
+            pass.set_vertex_buffer(0, self.device_splats.instances.buffer.slice(..));
+            pass.draw(0..4, device);
+        }
+        let host = self.host_splats(kind);
+        if host.len > 0 {
+            pass.set_vertex_buffer(0, host.buffer.slice(..));
+            pass.draw(0..4, 0..host.len);
+        }
     }
 
     /// The surface filter: `settings.filter_iterations` times a horizontal and a vertical pass, raw -> smooth.

@@ -23,8 +23,9 @@ fn vs_splat(@builtin(vertex_index) vi: u32, inst: Instance) -> SplatOut {
     var out: SplatOut;
     out.center_view = c;
     out.color = inst.color.rgb;
-    if (d <= r * 1.001 || -c.z < g.proj_params.z) {
-        // Eye inside the sphere or the sphere behind the near plane: drop it.
+    if (d <= r * 1.001 || -c.z < g.proj_params.z || inst.color.a < 0.5) {
+        // Eye inside the sphere, the sphere behind the near plane, or a particle the device gather marked
+        // as not finite (alpha 0): drop it.
         out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
         out.quad_view = c;
         return out;

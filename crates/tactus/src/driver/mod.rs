@@ -21,7 +21,7 @@ pub mod probes;
 pub mod progress;
 pub mod schedule;
 
-pub use backend::{make_backend, BackendChoice};
+pub use backend::{make_backend, make_backend_drawn, BackendChoice};
 pub use observer::{from_fn, EachStep, Observer, Tick};
 
 use tactus_core::{Backend, Inputs, Model, Stage, State, StepError};

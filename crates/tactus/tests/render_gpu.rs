@@ -1,0 +1,191 @@
+//! `tactus render --backend gpu` draws from the GPU backend's particle buffers (issue 14 §2): the frame
+//! drawn from the device equals the frame of the synced host state of the same step, and drawing reads
+//! back no particle arrays (only the skinned jelly's own positions and rotations). On lavapipe in CI; skipped
+//! only where wgpu finds no adapter at all.
+
+mod common;
+use common::temp_dir;
+
+use tactus::driver::{make_backend_drawn, BackendChoice, Driver, DriverOptions, Observer, Tick};
+use tactus::render_cmd::{FrameRecorder, RenderStyle};
+
+/// A small tank (walls above everything in it, so the key light's shadow box is the tank's on both paths)
+/// with moving water, a jelly on it and a rigid box above.
+const SCENE: &str = r#"
+[world]
+spacing = 0.02
+duration = 1.0
+domain = { min = [-1.0, -0.5, -1.0], max = [1.0, 1.5, 1.0] }
+
+[[body]]
+name = "tank"
+state = "static"
+shape = { type = "box", size = [0.36, 0.3, 0.24] }
+shell = 0.04
+open_top = true
+position = [0.0, 0.11, 0.0]
+material = { density = 1000.0 }
+
+[[body]]
+name = "water"
+state = "fluid"
+shape = { type = "box", size = [0.2, 0.08, 0.12] }
+position = [0.0, 0.04, 0.0]
+velocity = [0.6, 0.0, 0.0]
+color = [0.2, 0.4, 0.9]
+material = { density = 1000.0, viscosity = 0.05 }
+
+[[body]]
+name = "jelly"
+state = "deformable"
+shape = { type = "box", size = [0.08, 0.08, 0.08] }
+position = [-0.04, 0.12, 0.0]
+color = [0.9, 0.3, 0.3]
+material = { density = 1000.0, viscosity = 1.0, young_modulus = 2.0e4, poisson_ratio = 0.3 }
+
+[[body]]
+name = "box"
+state = "rigid"
+shape = { type = "box", size = [0.06, 0.06, 0.06] }
+position = [0.06, 0.2, 0.0]
+velocity = [0.0, -0.5, 0.0]
+color = [0.9, 0.75, 0.2]
+material = { density = 500.0 }
+"#;
+
+const SIZE: (u32, u32) = (128, 96);
+
+fn scene(dir: &std::path::Path) -> tactus_scene::Scene {
+    let path = dir.join("tank.toml");
+    std::fs::write(&path, SCENE).unwrap();
+    tactus_scene::load(&path).unwrap()
+}
+
+fn has_adapter() -> bool {
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return false;
+    }
+    true
+}
+
+/// Largest per-channel difference of two RGBA8 images, and how many pixels differ at all.
+fn difference(a: &[u8], b: &[u8]) -> (u8, usize) {
+    assert_eq!(a.len(), b.len());
+    let max = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap_or(0);
+    let pixels = a.chunks(4).zip(b.chunks(4)).filter(|(x, y)| x != y).count();
+    (max, pixels)
+}
+
+#[test]
+fn a_frame_drawn_from_the_gpu_buffers_equals_the_frame_of_the_synced_state() {
+    if !has_adapter() {
+        return;
+    }
+    let dir = temp_dir("render-gpu-equal");
+    let scene = scene(&dir);
+    let (model, state) = scene.build().unwrap();
+    let mut recorder =
+        FrameRecorder::new(&scene.desc, &model, &state, &dir.join("out"), 30.0, SIZE, None, &RenderStyle::default()).unwrap();
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu).unwrap();
+    recorder.draw_from(source.expect("a GPU backend gives a draw source"), backend.state()).unwrap();
+    let mut driver = Driver::new(backend, DriverOptions::until(40));
+    driver.start(&mut []).unwrap();
+
+    let mut frames = Vec::new();
+    for steps in [0, 40] {
+        while driver.state().step < steps {
+            driver.advance(&mut []).unwrap();
+        }
+        let b = driver.backend_mut();
+        let device = recorder.draw_device(b.model(), b.state()).unwrap();
+        b.sync();
+        let host = recorder.draw_host(b.model(), b.state()).unwrap();
+        let (max, pixels) = difference(&device, &host);
+        println!("step {steps}: device and synced host frames differ by at most {max}/255 in {pixels} pixels");
+        // The same positions in the same order, the same rigid poses: the same image but for round-off.
+        assert!(max <= 2, "step {steps}: device frame differs from the host frame by {max}/255 ({pixels} pixels)");
+        frames.push(device);
+    }
+    // The water has moved (0.6 m/s for 40 steps): the device frames follow the buffers, they are not stale.
+    let (_, moved) = difference(&frames[0], &frames[1]);
+    assert!(moved > 50, "the frames after 40 steps should differ from the first, {moved} pixels do");
+    // The water is drawn: blue pixels where it is.
+    let blue = frames[1].chunks(4).filter(|p| p[2] as i32 > p[0] as i32 + 40).count();
+    assert!(blue > 100, "only {blue} water-blue pixels");
+}
+
+/// Renders a frame every step from the device, counting nothing else.
+struct EveryStep<'a>(&'a mut FrameRecorder, usize);
+
+impl Observer for EveryStep<'_> {
+    fn observe(&mut self, tick: &mut Tick<'_>) -> Result<(), String> {
+        if self.0.draws_from_device() {
+            self.0.draw_device(tick.model(), tick.state())?;
+        } else {
+            tick.sync();
+            self.0.draw_host(tick.model(), tick.state())?;
+        }
+        self.1 += 1;
+        Ok(())
+    }
+}
+
+/// Bytes read back from the device by `steps` steps and a frame at each of them (none: no frames).
+fn read_back(scene: &tactus_scene::Scene, steps: u64, frames: Option<bool>) -> (u64, usize, usize) {
+    let (model, state) = scene.build().unwrap();
+    let jelly = model.bodies().iter().find(|b| b.name == "jelly").unwrap().particles.len();
+    let mut recorder = FrameRecorder::new(
+        &scene.desc,
+        &model,
+        &state,
+        &std::env::temp_dir().join(format!("tactus-render-gpu-{}", std::process::id())),
+        30.0,
+        SIZE,
+        None,
+        &RenderStyle::default(),
+    )
+    .unwrap();
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu).unwrap();
+    let source = source.unwrap();
+    let counter = source.clone();
+    if frames == Some(true) {
+        recorder.draw_from(source, backend.state()).unwrap();
+    }
+    let mut driver = Driver::new(backend, DriverOptions::until(steps));
+    let mut observer = EveryStep(&mut recorder, 0);
+    let before = counter.read_bytes();
+    let mut observers: Vec<&mut dyn Observer> = if frames.is_some() { vec![&mut observer] } else { vec![] };
+    driver.start(&mut observers).unwrap();
+    driver.run(&mut observers).unwrap();
+    drop(observers);
+    assert_eq!(driver.state().step, steps);
+    (counter.read_bytes() - before, observer.1, 32 * jelly)
+}
+
+#[test]
+fn frames_drawn_from_the_gpu_read_back_no_particle_arrays() {
+    if !has_adapter() {
+        return;
+    }
+    let dir = temp_dir("render-gpu-readback");
+    let scene = scene(&dir);
+    let (model, _) = scene.build().unwrap();
+    let n = model.particles().body.len() as u64;
+    let steps = 10;
+    let (stepping, _, _) = read_back(&scene, steps, None);
+    let (device, frames, jelly_bytes) = read_back(&scene, steps, Some(true));
+    let (synced, synced_frames, _) = read_back(&scene, steps, Some(false));
+    println!(
+        "{n} particles, {steps} steps: read back {stepping} B stepping alone, {device} B with {frames} frames from \
+         the device, {synced} B with {synced_frames} frames through sync()"
+    );
+    assert_eq!(frames as u64, steps + 1);
+    // Drawing from the device adds exactly the jelly's positions and rotations per frame (its skinned
+    // surface), nothing of the other particles.
+    assert_eq!(device - stepping, frames as u64 * jelly_bytes as u64, "bytes read back for the frames");
+    assert!((jelly_bytes as u64) < 16 * n / 10, "the jelly is a small part of the scene");
+    // Through sync() every frame reads every particle array back (positions alone are 16 n bytes).
+    // (The frame at t = 0 needs none: the host state is the initial one.)
+    assert!(synced - stepping >= (synced_frames as u64 - 1) * 16 * n, "sync path read back {} B", synced - stepping);
+}

@@ -202,11 +202,18 @@ impl GpuBackend {
 
     pub fn with_options(model: Model, state: State, options: &GpuOptions) -> Result<Self, GpuError> {
         upload::check_supported(&model, &state)?;
+        let gpu = Gpu::new(options)?;
+        Self::on_gpu(model, state, gpu, options)
+    }
+
+    /// On a device the caller opened ([`Gpu::shared`]: the viewer's window device, shared with its
+    /// renderer). `options.cap_limits` and `timestamps` are not applied (the device is already open).
+    pub fn on_gpu(model: Model, state: State, gpu: Gpu, options: &GpuOptions) -> Result<Self, GpuError> {
+        upload::check_supported(&model, &state)?;
         let mut c = upload::constants(&model);
         if options.hashed_grid {
             c.params.allow_dense = 0;
         }
-        let gpu = Gpu::new(options)?;
         check_limits(&c, &gpu.limits, options.neighbor_lists)?;
         let pipes = Pipelines::new(&gpu);
         let n = c.n as u64;

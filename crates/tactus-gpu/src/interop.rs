@@ -14,10 +14,27 @@ use std::sync::Arc;
 use glam::{Quat, Vec3};
 
 use crate::gpu::read_mapped;
-use crate::{GpuBackend, GpuError};
+use crate::{Gpu, GpuBackend, GpuError};
 
-/// The backend's device and particle buffers, for drawing.
-#[derive(Clone)]
+impl Gpu {
+    /// A device another part of the program opened (the viewer's, which presents to its window), for
+    /// [`GpuBackend::on_gpu`]: the backend and a renderer then share it. Its limits are the device's own
+    /// (open it with the adapter's limits: the defaults may be too small for a scene); no timestamps.
+    pub fn shared(device: wgpu::Device, queue: wgpu::Queue) -> Gpu {
+        let info = device.adapter_info();
+        Gpu {
+            adapter_name: format!("{} ({:?})", info.name, info.backend),
+            limits: device.limits(),
+            device,
+            queue,
+            timestamps: false,
+            read_bytes: Default::default(),
+        }
+    }
+}
+
+/// The backend's device and particle buffers, for drawing. A clone shares the device, the buffers and
+/// the read-back count, not the staging of [`DrawSource::read_range`].
 pub struct DrawSource {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -32,7 +49,33 @@ pub struct DrawSource {
     scratch: Vec<[f32; 4]>,
 }
 
+impl Clone for DrawSource {
+    fn clone(&self) -> Self {
+        Self {
+            device: self.device.clone(),
+            queue: self.queue.clone(),
+            position: self.position.clone(),
+            rotation: self.rotation.clone(),
+            count: self.count,
+            read_bytes: self.read_bytes.clone(),
+            staging: None,
+            scratch: Vec::new(),
+        }
+    }
+}
+
+impl std::fmt::Debug for DrawSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "DrawSource {{ {} particles, {} B read back }}", self.count, self.read_bytes())
+    }
+}
+
 impl DrawSource {
+    /// Whether `other` draws from the same position buffer (the same backend).
+    pub fn same_buffers(&self, other: &DrawSource) -> bool {
+        self.position == other.position
+    }
+
     pub fn new(backend: &GpuBackend) -> Self {
         let gpu = backend.gpu();
         let b = backend.particle_buffers();

@@ -503,7 +503,7 @@ fn render_scene_here(
     let steps = step_count(duration.unwrap_or(scene.desc.world.duration as f64), model.solver().dt)?;
     let mut recorder = FrameRecorder::new(&scene.desc, &model, &state, out, fps, size, camera, style)?;
     let mut progress = Progress::new(steps, model.solver().dt as f64, true);
-    let (backend, source) = make_backend_drawn(model, state, BackendChoice::chosen())?;
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::chosen(), None)?;
     // On the GPU the frames are drawn from the backend's buffers, unless TACTUS_RENDER_SYNC=1 asks for the
     // read-back path (for comparison: docs/gpu.md).
     if let Some(source) = source.filter(|_| std::env::var_os("TACTUS_RENDER_SYNC").is_none_or(|v| v != "1")) {

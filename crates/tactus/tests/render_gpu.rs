@@ -11,47 +11,7 @@ use tactus::render_cmd::{FrameRecorder, RenderStyle};
 
 /// A small tank (walls above everything in it, so the key light's shadow box is the tank's on both paths)
 /// with moving water, a jelly on it and a rigid box above.
-const SCENE: &str = r#"
-[world]
-spacing = 0.02
-duration = 1.0
-domain = { min = [-1.0, -0.5, -1.0], max = [1.0, 1.5, 1.0] }
-
-[[body]]
-name = "tank"
-state = "static"
-shape = { type = "box", size = [0.36, 0.3, 0.24] }
-shell = 0.04
-open_top = true
-position = [0.0, 0.11, 0.0]
-material = { density = 1000.0 }
-
-[[body]]
-name = "water"
-state = "fluid"
-shape = { type = "box", size = [0.2, 0.08, 0.12] }
-position = [0.0, 0.04, 0.0]
-velocity = [0.6, 0.0, 0.0]
-color = [0.2, 0.4, 0.9]
-material = { density = 1000.0, viscosity = 0.05 }
-
-[[body]]
-name = "jelly"
-state = "deformable"
-shape = { type = "box", size = [0.08, 0.08, 0.08] }
-position = [-0.04, 0.12, 0.0]
-color = [0.9, 0.3, 0.3]
-material = { density = 1000.0, viscosity = 1.0, young_modulus = 2.0e4, poisson_ratio = 0.3 }
-
-[[body]]
-name = "box"
-state = "rigid"
-shape = { type = "box", size = [0.06, 0.06, 0.06] }
-position = [0.06, 0.2, 0.0]
-velocity = [0.0, -0.5, 0.0]
-color = [0.9, 0.75, 0.2]
-material = { density = 500.0 }
-"#;
+const SCENE: &str = include_str!("fixtures/gpu_tank.toml");
 
 const SIZE: (u32, u32) = (128, 96);
 
@@ -87,7 +47,7 @@ fn a_frame_drawn_from_the_gpu_buffers_equals_the_frame_of_the_synced_state() {
     let (model, state) = scene.build().unwrap();
     let mut recorder =
         FrameRecorder::new(&scene.desc, &model, &state, &dir.join("out"), 30.0, SIZE, None, &RenderStyle::default()).unwrap();
-    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu).unwrap();
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu, None).unwrap();
     recorder.draw_from(source.expect("a GPU backend gives a draw source"), backend.state()).unwrap();
     let mut driver = Driver::new(backend, DriverOptions::until(40));
     driver.start(&mut []).unwrap();
@@ -146,7 +106,7 @@ fn read_back(scene: &tactus_scene::Scene, steps: u64, frames: Option<bool>) -> (
         &RenderStyle::default(),
     )
     .unwrap();
-    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu).unwrap();
+    let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu, None).unwrap();
     let source = source.unwrap();
     let counter = source.clone();
     if frames == Some(true) {
@@ -188,4 +148,57 @@ fn frames_drawn_from_the_gpu_read_back_no_particle_arrays() {
     // Through sync() every frame reads every particle array back (positions alone are 16 n bytes).
     // (The frame at t = 0 needs none: the host state is the initial one.)
     assert!(synced - stepping >= (synced_frames as u64 - 1) * 16 * n, "sync path read back {} B", synced - stepping);
+}
+
+/// The viewer's simulation thread on the window's device (`tactus view --backend gpu`): it publishes the
+/// backend's buffers instead of the particle arrays and reads back none of them while running; a reset
+/// publishes the new backend's buffers.
+#[cfg(feature = "viewer")]
+#[test]
+fn the_viewer_session_on_the_gpu_publishes_buffers_not_particle_arrays() {
+    use tactus::view::session::{spawn_on, Command, ProxyDriver};
+    use tactus_render::wgpu;
+    if !has_adapter() {
+        return;
+    }
+    // (This test binary runs only GPU tests: the process-wide choice is the GPU for all of them.)
+    BackendChoice::Gpu.choose();
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&Default::default())).unwrap();
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        required_limits: adapter.limits(),
+        ..Default::default()
+    }))
+    .unwrap();
+    let dir = temp_dir("render-gpu-session");
+    let h = spawn_on(scene(&dir), ProxyDriver::None, None, true, Some((device.clone(), queue))).unwrap();
+    let snapshot = || h.snapshot.lock().unwrap().clone();
+    let wait_for = |what: &str, f: &dyn Fn(&tactus::view::session::Snapshot) -> bool| {
+        let start = std::time::Instant::now();
+        loop {
+            let s = snapshot();
+            if f(&s) {
+                return s;
+            }
+            assert!(start.elapsed().as_secs() < 30, "waited 30 s for {what}");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    };
+    let s0 = snapshot();
+    let draw = s0.draw.clone().expect("the GPU session publishes its buffers");
+    assert!(s0.positions.is_empty() && s0.rotations.is_empty(), "no particle arrays are copied");
+    assert_eq!(draw.count, s0.counts.iter().sum::<usize>());
+    let (read0, n) = (draw.read_bytes(), draw.count as u64);
+    h.send(Command::Pause(false));
+    let s1 = wait_for("20 steps", &|s| s.step >= 20);
+    h.send(Command::Pause(true));
+    let read = draw.read_bytes() - read0;
+    // Each step reads back its body sums and flags (under 200 B here); never a particle array (16 n B).
+    println!("{} steps read back {read} B ({n} particles)", s1.step);
+    assert!(read < 16 * n, "{read} B read back in {} steps: a particle array came back", s1.step);
+    h.send(Command::Reset);
+    let r = wait_for("the reset", &|s| s.generation == 1);
+    let after = r.draw.expect("buffers after the reset");
+    assert!(!after.same_buffers(&draw), "a reset publishes the new backend's buffers");
+    drop(h);
 }

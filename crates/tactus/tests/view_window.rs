@@ -229,3 +229,48 @@ fn the_viewer_says_why_without_a_display() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("cannot open a window") && err.contains("tactus render"), "{err}");
 }
+
+/// The viewer's screenshot of `scene`, paused at t = 0, on `backend`; and its summary line.
+fn paused_screenshot(x: &Xvfb, scene: &std::path::Path, backend: &str, (w, h): (u32, u32)) -> (image::RgbaImage, String) {
+    let dir = temp_dir(&format!("view-{backend}"));
+    let shot = dir.join("shot.png");
+    let out = tactus()
+        .args(["view", scene.to_str().unwrap(), "--size", &format!("{w}x{h}"), "--paused", "--exit-after", "4"])
+        .args(["--backend", backend, "--screenshot"])
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env("XDG_RUNTIME_DIR", &dir)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "tactus view --backend {backend} failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let img = image::open(&shot).expect("the screenshot is a PNG").to_rgba8();
+    (img, stdout)
+}
+
+#[test]
+fn the_gpu_viewer_draws_the_scene_from_the_backend_buffers_as_the_cpu_viewer_does() {
+    // The GPU backend runs on the window's device and the window draws its buffers (docs/gpu.md): at
+    // t = 0 both backends hold the same particles, so the scene part of the window is the same picture.
+    let x = Xvfb::start();
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/gpu_tank.toml");
+    let size = (640, 360);
+    let (gpu, line) = paused_screenshot(&x, &scene, "gpu", size);
+    let (cpu, _) = paused_screenshot(&x, &scene, "cpu", size);
+    assert!(line.contains(" frames"), "{line}");
+    // The scene is the left 340 pixels (the panel, 300 wide, is on the right; its text differs: frame times).
+    let (mut differ, mut max, mut blue) = (0, 0, 0);
+    for y in 0..size.1 {
+        for x in 0..330 {
+            let (a, b) = (gpu.get_pixel(x, y).0, cpu.get_pixel(x, y).0);
+            let d = (0..3).map(|i| a[i].abs_diff(b[i])).max().unwrap();
+            max = max.max(d);
+            differ += (d > 0) as u32;
+            blue += (a[2] as i32 > a[0] as i32 + 40) as u32;
+        }
+    }
+    eprintln!("scene part: {differ} pixels differ, by at most {max}/255; {blue} water-blue pixels");
+    assert!(blue > 500, "the water is drawn from the GPU buffers: only {blue} water-blue pixels");
+    assert!(max <= 2, "the GPU viewer's scene differs from the CPU viewer's by {max}/255 in {differ} pixels");
+}

@@ -36,24 +36,34 @@ static CHOSEN: AtomicU8 = AtomicU8::new(BackendChoice::Cpu as u8);
 
 /// The one place a backend is made: the world of `model` and `state`, stepped by `choice`.
 pub fn make_backend(model: Model, state: State, choice: BackendChoice) -> Result<Box<dyn Backend>, String> {
-    make_backend_drawn(model, state, choice).map(|(backend, _)| backend)
+    make_backend_drawn(model, state, choice, None).map(|(backend, _)| backend)
 }
 
 /// [`make_backend`], and for a backend on a GPU what a renderer on its device draws the particles from
-/// without a read-back (`tactus render --backend gpu`; docs/gpu.md). None on the CPU.
+/// without a read-back (docs/gpu.md). None on the CPU. `device`: a GPU backend runs on this device (the
+/// viewer's window device, opened with the adapter's limits) instead of opening its own.
 pub fn make_backend_drawn(
     model: Model,
     state: State,
     choice: BackendChoice,
+    device: Option<(tactus_render::wgpu::Device, tactus_render::wgpu::Queue)>,
 ) -> Result<(Box<dyn Backend>, Option<tactus_gpu::DrawSource>), String> {
     match choice {
         BackendChoice::Cpu => Ok((Box::new(CpuBackend::new(model, state)), None)),
-        BackendChoice::Gpu => match tactus_gpu::GpuBackend::new(model, state) {
-            Ok(b) => {
-                let source = tactus_gpu::DrawSource::new(&b);
-                Ok((Box::new(b), Some(source)))
+        BackendChoice::Gpu => {
+            let made = match device {
+                Some((device, queue)) => {
+                    tactus_gpu::GpuBackend::on_gpu(model, state, tactus_gpu::Gpu::shared(device, queue), &Default::default())
+                }
+                None => tactus_gpu::GpuBackend::new(model, state),
+            };
+            match made {
+                Ok(b) => {
+                    let source = tactus_gpu::DrawSource::new(&b);
+                    Ok((Box::new(b), Some(source)))
+                }
+                Err(e) => Err(format!("--backend gpu: {e}")),
             }
-            Err(e) => Err(format!("--backend gpu: {e}")),
-        },
+        }
     }
 }

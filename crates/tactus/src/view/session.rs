@@ -16,7 +16,7 @@ use glam::Vec3;
 use tactus_core::MatterState;
 use tactus_haptics::{DeviceSpec, PointerTarget, Pose, Wrench};
 
-use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Observer, Status, Tick};
+use crate::driver::{make_backend_drawn, BackendChoice, Driver, DriverOptions, Observer, Status, Tick};
 
 /// What the window asks of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -129,7 +129,11 @@ pub struct Snapshot {
     pub generation: u64,
     /// Incremented at every publication.
     pub serial: u64,
+    /// Empty when the window draws from the GPU backend's buffers ([`Snapshot::draw`]).
     pub positions: Vec<Vec3>,
+    /// With `tactus view --backend gpu`: the backend's device buffers, on the window's device, which the
+    /// window draws the particles from (the particle arrays are then not copied, nor read back).
+    pub draw: Option<tactus_gpu::DrawSource>,
     /// Per particle: the corotation R_i (identity but for deformable particles), for skinned surfaces.
     pub rotations: Vec<glam::Quat>,
     /// Per rigid body: centre of mass and orientation, for the surfaces of rigid bodies.
@@ -210,6 +214,21 @@ const MAX_LAG: f64 = 0.05;
 /// Starts the simulation thread for `scene`, paused or running. The world is built (and the haptic
 /// session opened) before this returns, so a bad scene or device is reported here.
 pub fn spawn(scene: tactus_scene::Scene, driver: ProxyDriver, proxy: Option<String>, start_paused: bool) -> Result<SimHandle, String> {
+    spawn_on(scene, driver, proxy, start_paused, None)
+}
+
+/// The GPU device the window draws with, for a GPU backend to run on (the window then draws the particles
+/// from the backend's buffers: [`Snapshot::draw`]).
+pub type SharedDevice = (tactus_render::wgpu::Device, tactus_render::wgpu::Queue);
+
+/// [`spawn`]; with `--backend gpu` and `device`, the backend runs on that device (the window's).
+pub fn spawn_on(
+    scene: tactus_scene::Scene,
+    driver: ProxyDriver,
+    proxy: Option<String>,
+    start_paused: bool,
+    device: Option<SharedDevice>,
+) -> Result<SimHandle, String> {
     let (tx, rx) = channel();
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let shared = snapshot.clone();
@@ -230,7 +249,7 @@ pub fn spawn(scene: tactus_scene::Scene, driver: ProxyDriver, proxy: Option<Stri
                 }
             };
             pool.install(|| {
-                let mut sim = match Sim::new(scene, driver, proxy, start_paused, shared) {
+                let mut sim = match Sim::new(scene, driver, proxy, start_paused, shared, device) {
                     Ok(s) => s,
                     Err(e) => {
                         let _ = ready_tx.send(Err(e));
@@ -290,6 +309,10 @@ struct Sim {
     proxy_name: Option<String>,
     /// The world, its backend and the haptic session.
     driver: Driver,
+    /// The window's device, which a GPU backend runs on (None: its own, or the CPU).
+    device: Option<SharedDevice>,
+    /// The GPU backend's buffers, which the window draws from (published instead of the particle arrays).
+    draw: Option<tactus_gpu::DrawSource>,
     shared: Arc<Mutex<Snapshot>>,
     paused: bool,
     error: Option<String>,
@@ -311,21 +334,38 @@ struct Sim {
 
 /// The viewer's driver: no end, its own real-time clock ([`Sim::pace`]), stopped by a signal only
 /// while a haptic device is in the loop.
-fn make_driver(scene: &tactus_scene::Scene, proxy_driver: &ProxyDriver) -> Result<Driver, String> {
+/// On the GPU backend with the window's `device`, also what the window draws the particles from.
+fn make_driver(
+    scene: &tactus_scene::Scene,
+    proxy_driver: &ProxyDriver,
+    device: &Option<SharedDevice>,
+) -> Result<(Driver, Option<tactus_gpu::DrawSource>), String> {
     let (model, state) = scene.build().map_err(|e| e.to_string())?;
     let watch_signals = !matches!(proxy_driver, ProxyDriver::None);
-    Ok(Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions { watch_signals, no_pacing: true, ..Default::default() }))
+    let (backend, draw) = make_backend_drawn(model, state, BackendChoice::chosen(), device.clone())?;
+    // Drawn from the device only when the window shares it (else the backend's device is another one).
+    let draw = draw.filter(|_| device.is_some());
+    Ok((Driver::new(backend, DriverOptions { watch_signals, no_pacing: true, ..Default::default() }), draw))
 }
 
 impl Sim {
-    fn new(scene: tactus_scene::Scene, proxy_driver: ProxyDriver, proxy_name: Option<String>, paused: bool, shared: Arc<Mutex<Snapshot>>) -> Result<Self, String> {
-        let driver = make_driver(&scene, &proxy_driver)?;
+    fn new(
+        scene: tactus_scene::Scene,
+        proxy_driver: ProxyDriver,
+        proxy_name: Option<String>,
+        paused: bool,
+        shared: Arc<Mutex<Snapshot>>,
+        device: Option<SharedDevice>,
+    ) -> Result<Self, String> {
+        let (driver, draw) = make_driver(&scene, &proxy_driver, &device)?;
         let now = Instant::now();
         let mut sim = Sim {
             scene,
             proxy_driver,
             proxy_name,
             driver,
+            device,
+            draw,
             shared,
             paused,
             error: None,
@@ -501,8 +541,11 @@ impl Sim {
         self.close_haptics();
         self.totals.steps += self.driver.state().step;
         self.totals.resets += 1;
-        match make_driver(&self.scene, &self.proxy_driver) {
-            Ok(d) => self.driver = d,
+        match make_driver(&self.scene, &self.proxy_driver, &self.device) {
+            Ok((d, draw)) => {
+                self.driver = d;
+                self.draw = draw;
+            }
             Err(e) => {
                 self.error = Some(e);
                 return;
@@ -554,16 +597,29 @@ impl Sim {
             }
         };
         self.serial += 1;
-        // The particle arrays are drawn: bring them up to date.
-        self.driver.sync();
+        // The particle arrays are drawn: bring them up to date, unless the window draws them from the GPU
+        // backend's buffers (then they are not copied at all).
+        if self.draw.is_none() {
+            self.driver.sync();
+        }
         let (model, state) = (self.driver.model(), self.driver.state());
         let s = &mut *guard;
         s.generation = self.generation;
         s.serial = self.serial;
         s.positions.clear();
-        s.positions.extend_from_slice(&state.position);
         s.rotations.clear();
-        s.rotations.extend_from_slice(&state.rotation);
+        match &self.draw {
+            Some(d) => {
+                if !s.draw.as_ref().is_some_and(|old| old.same_buffers(d)) {
+                    s.draw = Some(d.clone());
+                }
+            }
+            None => {
+                s.draw = None;
+                s.positions.extend_from_slice(&state.position);
+                s.rotations.extend_from_slice(&state.rotation);
+            }
+        }
         s.rigid_poses.clear();
         s.rigid_poses.extend(state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())));
         s.time = state.time;

@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use glam::DVec3;
 use tactus_haptics::{PointerTarget, Pose};
-use tactus_render::{wgpu, BodyTable, Camera, Frame, Orbit, Readback, RenderParticles, Renderer, WallMode};
+use tactus_render::{
+    wgpu, BodyTable, Camera, DeviceFrame, DeviceParticles, Frame, Orbit, Readback, RenderParticles, Renderer, WallMode,
+};
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
@@ -45,13 +47,22 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); is DISPLAY set? For output without a window use `tactus render`")
     })?;
-    let sim = session::spawn(scene.clone(), driver, opts.proxy.clone(), opts.paused)?;
+    // With --backend gpu the device is opened first, and the backend runs on it: the window draws the
+    // particles from the backend's buffers (docs/gpu.md).
+    let shared = match crate::driver::BackendChoice::chosen() {
+        crate::driver::BackendChoice::Gpu => Some(SharedGpu::open()?),
+        crate::driver::BackendChoice::Cpu => None,
+    };
+    let device = shared.as_ref().map(|g| (g.device.clone(), g.queue.clone()));
+    let sim = session::spawn_on(scene.clone(), driver, opts.proxy.clone(), opts.paused, device)?;
     let title = format!("tactus view: {}", scene.path.display());
     let mut app = App {
         opts: opts.clone(),
         title,
         gfx: None,
         sim: Some(sim),
+        shared,
+        device_draw: None,
         bodies,
         surfaces,
         rest_position: model.particles().rest_position.to_vec(),
@@ -113,11 +124,50 @@ struct MouseState {
     modifiers: ModifiersState,
 }
 
+/// The device of `tactus view --backend gpu`, opened before the window (with the adapter's own limits, as
+/// the GPU backend needs) and shared by the backend and the window's renderer.
+struct SharedGpu {
+    instance: wgpu::Instance,
+    adapter: wgpu::Adapter,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+}
+
+impl SharedGpu {
+    fn open() -> Result<Self, String> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            ..Default::default()
+        }))
+        .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("tactus-view (gpu backend)"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| format!("could not open the GPU device: {e}"))?;
+        Ok(Self { instance, adapter, device, queue })
+    }
+}
+
+/// Drawing from the GPU backend's buffers: its draw source and host copies of the particles the skinned
+/// surfaces follow (read back per frame, those ranges only).
+struct DeviceDraw {
+    source: tactus_gpu::DrawSource,
+    ranges: Vec<std::ops::Range<usize>>,
+    positions: Vec<glam::Vec3>,
+    rotations: Vec<glam::Quat>,
+}
+
 struct App {
     opts: ViewOptions,
     title: String,
     gfx: Option<Gfx>,
     sim: Option<SimHandle>,
+    /// With --backend gpu: the device the backend runs on, which the window draws with.
+    shared: Option<SharedGpu>,
+    device_draw: Option<DeviceDraw>,
     bodies: BodyTable,
     /// The bodies' surfaces (rigid, static, skinned deformable) and the rest positions they are bound to.
     surfaces: crate::surfaces::BodySurfaces,
@@ -186,20 +236,35 @@ impl App {
             .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.size.0, self.opts.size.1))
             .with_title(self.title.clone());
         let window = Arc::new(el.create_window(attributes).map_err(|e| format!("cannot create the window: {e}"))?);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let surface = instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            compatible_surface: Some(&surface),
-            ..Default::default()
-        }))
-        .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("tactus-view"),
-            required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))
-        .map_err(|e| format!("could not open the GPU device: {e}"))?;
+        let (surface, adapter, device, queue) = match &self.shared {
+            // The GPU backend's device: the window must be able to present from its adapter.
+            Some(g) => {
+                let surface =
+                    g.instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
+                if !g.adapter.is_surface_supported(&surface) {
+                    return Err("--backend gpu: the GPU adapter cannot present to this window".into());
+                }
+                (surface, g.adapter.clone(), g.device.clone(), g.queue.clone())
+            }
+            None => {
+                let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+                let surface =
+                    instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
+                let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::HighPerformance,
+                    compatible_surface: Some(&surface),
+                    ..Default::default()
+                }))
+                .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
+                let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                    label: Some("tactus-view"),
+                    required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
+                    ..Default::default()
+                }))
+                .map_err(|e| format!("could not open the GPU device: {e}"))?;
+                (surface, adapter, device, queue)
+            }
+        };
         let caps = surface.get_capabilities(&adapter);
         use wgpu::TextureFormat as F;
         let format = caps
@@ -358,7 +423,42 @@ impl App {
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
         let particles = RenderParticles { positions: &self.snapshot.positions, body: &self.particle_body };
         let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
-        if particles.positions.len() == particles.body.len() {
+        // With --backend gpu: the particles from the backend's buffers (a new backend after a reset).
+        match &self.snapshot.draw {
+            Some(source) if !self.device_draw.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
+                self.device_draw = Some(DeviceDraw {
+                    source: source.clone(),
+                    ranges: self.surfaces.skinned_ranges().collect(),
+                    positions: vec![glam::Vec3::ZERO; source.count],
+                    rotations: vec![glam::Quat::IDENTITY; source.count],
+                });
+            }
+            Some(_) => {}
+            None => self.device_draw = None,
+        }
+        if let Some(d) = &mut self.device_draw {
+            g.renderer.settings.show_particles = self.show_particles;
+            g.renderer.settings.walls = self.walls;
+            let mut drawn = Ok(());
+            if !self.show_particles {
+                drawn = d.source.read_range(&d.ranges, &mut d.positions, &mut d.rotations).map_err(|e| e.to_string());
+                self.surfaces.update(&self.rest_position, &d.positions, &d.rotations);
+            }
+            let surfaces = self.surfaces.instances(&self.snapshot.rigid_poses);
+            let scene = DeviceFrame {
+                particles: DeviceParticles { positions: &d.source.position, body: &self.particle_body },
+                surfaces: &surfaces,
+                edges: self.surfaces.edges(),
+            };
+            let drawn = drawn.and_then(|()| {
+                g.renderer.render_device_into(&view, region, &scene, &self.bodies, &camera).map_err(|e| e.to_string())
+            });
+            if let Err(e) = drawn {
+                self.error = Some(format!("rendering: {e}"));
+                el.exit();
+                return;
+            }
+        } else if particles.positions.len() == particles.body.len() {
             g.renderer.settings.show_particles = self.show_particles;
             g.renderer.settings.walls = self.walls;
             if !self.show_particles && self.snapshot.rotations.len() == self.snapshot.positions.len() {

@@ -4,7 +4,7 @@
 //! only where wgpu finds no adapter at all.
 
 mod common;
-use common::temp_dir;
+use common::{tactus, temp_dir};
 
 use tactus::driver::{make_backend_drawn, BackendChoice, Driver, DriverOptions, Observer, Tick};
 use tactus::render_cmd::{FrameRecorder, RenderStyle};
@@ -201,4 +201,35 @@ fn the_viewer_session_on_the_gpu_publishes_buffers_not_particle_arrays() {
     let after = r.draw.expect("buffers after the reset");
     assert!(!after.same_buffers(&draw), "a reset publishes the new backend's buffers");
     drop(h);
+}
+
+/// `tactus render --backend gpu` end to end: the frames come from the device path (and equal those of the
+/// read-back path, `TACTUS_RENDER_SYNC=1`, at the same steps).
+#[test]
+fn tactus_render_backend_gpu_writes_the_frames_of_the_read_back_path() {
+    if !has_adapter() {
+        return;
+    }
+    let dir = temp_dir("render-gpu-command");
+    let path = dir.join("tank.toml");
+    std::fs::write(&path, SCENE).unwrap();
+    let mut frames = Vec::new();
+    for (name, sync) in [("device", "0"), ("sync", "1")] {
+        let out = dir.join(name);
+        let run = tactus()
+            .args(["render", path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args(["--duration", "0.02", "--fps", "100", "--size", "96x64", "--backend", "gpu"])
+            .env("TACTUS_RENDER_SYNC", sync)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let read = |k: usize| image::open(out.join(format!("frame_{k:05}.png"))).unwrap().to_rgba8().into_raw();
+        frames.push([read(0), read(2)]);
+    }
+    for k in 0..2 {
+        let (max, pixels) = difference(&frames[0][k], &frames[1][k]);
+        assert!(max <= 2, "frame {k}: the device path differs from the read-back path by {max}/255 in {pixels} pixels");
+    }
+    let blue = frames[0][1].chunks(4).filter(|p| p[2] as i32 > p[0] as i32 + 40).count();
+    assert!(blue > 50, "the water is drawn: {blue} water-blue pixels");
 }

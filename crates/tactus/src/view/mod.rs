@@ -14,6 +14,8 @@ pub mod gesture;
 pub mod panel;
 pub mod session;
 #[cfg(feature = "viewer")]
+mod shared_gpu;
+#[cfg(feature = "viewer")]
 pub mod window;
 
 use std::path::PathBuf;

@@ -20,6 +20,7 @@ use winit::window::{Window, WindowId};
 use super::gesture;
 use super::panel::{self, Panel, PanelAction};
 use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
+use super::shared_gpu::{DeviceDraw, SharedGpu};
 use super::{ViewOptions, ViewReport};
 
 /// Opens the window on `scene` and runs until it is closed (or `exit_after` passes).
@@ -122,42 +123,6 @@ struct MouseState {
     right: bool,
     middle: bool,
     modifiers: ModifiersState,
-}
-
-/// The device of `tactus view --backend gpu`, opened before the window (with the adapter's own limits, as
-/// the GPU backend needs) and shared by the backend and the window's renderer.
-struct SharedGpu {
-    instance: wgpu::Instance,
-    adapter: wgpu::Adapter,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-}
-
-impl SharedGpu {
-    fn open() -> Result<Self, String> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..Default::default()
-        }))
-        .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("tactus-view (gpu backend)"),
-            required_limits: adapter.limits(),
-            ..Default::default()
-        }))
-        .map_err(|e| format!("could not open the GPU device: {e}"))?;
-        Ok(Self { instance, adapter, device, queue })
-    }
-}
-
-/// Drawing from the GPU backend's buffers: its draw source and host copies of the particles the skinned
-/// surfaces follow (read back per frame, those ranges only).
-struct DeviceDraw {
-    source: tactus_gpu::DrawSource,
-    ranges: Vec<std::ops::Range<usize>>,
-    positions: Vec<glam::Vec3>,
-    rotations: Vec<glam::Quat>,
 }
 
 struct App {
@@ -424,18 +389,7 @@ impl App {
         let particles = RenderParticles { positions: &self.snapshot.positions, body: &self.particle_body };
         let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
         // With --backend gpu: the particles from the backend's buffers (a new backend after a reset).
-        match &self.snapshot.draw {
-            Some(source) if !self.device_draw.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
-                self.device_draw = Some(DeviceDraw {
-                    source: source.clone(),
-                    ranges: self.surfaces.skinned_ranges().collect(),
-                    positions: vec![glam::Vec3::ZERO; source.count],
-                    rotations: vec![glam::Quat::IDENTITY; source.count],
-                });
-            }
-            Some(_) => {}
-            None => self.device_draw = None,
-        }
+        DeviceDraw::follow(&mut self.device_draw, &self.snapshot.draw, &self.surfaces);
         if let Some(d) = &mut self.device_draw {
             g.renderer.settings.show_particles = self.show_particles;
             g.renderer.settings.walls = self.walls;

@@ -14,7 +14,7 @@ use tactus_render::{
 use crate::driver::progress::Progress;
 use crate::driver::schedule::{step_count, Schedule, Spacing};
 use crate::driver::{make_backend_drawn, BackendChoice, Driver, DriverError, DriverOptions, Observer, Tick};
-use crate::surfaces::{rigid_poses, BodySurfaces};
+use crate::surfaces::{rigid_poses, BodySurfaces, DeviceDraw};
 
 /// How bodies are drawn (`--particles`, `--walls`, `--scale`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -151,14 +151,6 @@ pub struct FrameRecorder {
     device: Option<DeviceDraw>,
 }
 
-/// What drawing from the GPU backend's buffers needs: the buffers, and host copies of the particles the
-/// skinned surfaces follow (read back per frame, those ranges only).
-struct DeviceDraw {
-    source: tactus_gpu::DrawSource,
-    ranges: Vec<std::ops::Range<usize>>,
-    positions: Vec<Vec3>,
-    rotations: Vec<glam::Quat>,
-}
 
 impl FrameRecorder {
     /// `camera`: `None` frames all particles of `state` (seen from the front, right and above, raised as far
@@ -212,9 +204,8 @@ impl FrameRecorder {
     /// Draws the frames from now on from the particle buffers of the GPU backend that `source` comes from,
     /// on its device, with no read-back of the particle arrays: the renderer is made again on that device
     /// (same size and settings). Only the skinned deformable surfaces need particle data on the host: the
-    /// positions and rotations of their bodies are read back per frame, nothing else. `state`: the backend's
-    /// current host state (its particle arrays start the host copies).
-    pub fn draw_from(&mut self, source: tactus_gpu::DrawSource, state: &State) -> Result<(), String> {
+    /// positions and rotations of their bodies are read back per frame, nothing else.
+    pub fn draw_from(&mut self, source: tactus_gpu::DrawSource) -> Result<(), String> {
         let (w, h) = self.renderer.size();
         let settings = self.renderer.settings;
         let format = self.renderer.output_format();
@@ -222,12 +213,7 @@ impl FrameRecorder {
             .map_err(|e| e.to_string())?;
         renderer.settings = settings;
         self.renderer = renderer;
-        self.device = Some(DeviceDraw {
-            ranges: if settings.show_particles { Vec::new() } else { self.surfaces.skinned_ranges().collect() },
-            positions: state.position.clone(),
-            rotations: state.rotation.clone(),
-            source,
-        });
+        self.device = Some(DeviceDraw::new(source, &self.surfaces, !settings.show_particles));
         Ok(())
     }
 
@@ -277,8 +263,7 @@ impl FrameRecorder {
             let frame = DeviceFrame { particles, surfaces: &[], edges: no_edges };
             return self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string());
         }
-        d.source.read_range(&d.ranges, &mut d.positions, &mut d.rotations).map_err(|e| e.to_string())?;
-        self.surfaces.update(model.particles().rest_position, &d.positions, &d.rotations);
+        d.update_skins(&mut self.surfaces, model.particles().rest_position)?;
         let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
         let poses = rigid_poses(state);
         let surfaces = self.surfaces.instances(&poses);
@@ -507,7 +492,7 @@ fn render_scene_here(
     // On the GPU the frames are drawn from the backend's buffers, unless TACTUS_RENDER_SYNC=1 asks for the
     // read-back path (for comparison: docs/gpu.md).
     if let Some(source) = source.filter(|_| std::env::var_os("TACTUS_RENDER_SYNC").is_none_or(|v| v != "1")) {
-        recorder.draw_from(source, backend.state())?;
+        recorder.draw_from(source)?;
     }
     let adapter = recorder.renderer().info().adapter_name.clone();
     let mut driver = Driver::new(backend, DriverOptions::until(steps));

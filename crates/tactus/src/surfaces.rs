@@ -148,6 +148,48 @@ impl BodySurfaces {
     }
 }
 
+/// Drawing the particles from a GPU backend's buffers (`tactus render` and `tactus view` with
+/// `--backend gpu`): the draw source, and host copies of the particles the skinned surfaces follow, which
+/// are all that is read back per frame (docs/gpu.md).
+pub struct DeviceDraw {
+    pub source: tactus_gpu::DrawSource,
+    ranges: Vec<std::ops::Range<usize>>,
+    positions: Vec<Vec3>,
+    rotations: Vec<Quat>,
+}
+
+impl DeviceDraw {
+    /// For the skinned surfaces of `surfaces`; `skinned`: false when particles are drawn instead.
+    pub fn new(source: tactus_gpu::DrawSource, surfaces: &BodySurfaces, skinned: bool) -> Self {
+        Self {
+            ranges: if skinned { surfaces.skinned_ranges().collect() } else { Vec::new() },
+            positions: vec![Vec3::ZERO; source.count],
+            rotations: vec![Quat::IDENTITY; source.count],
+            source,
+        }
+    }
+
+    /// Follows a published draw source: a new one (a new backend after a reset) starts afresh; none (the
+    /// CPU) drops it.
+    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>, surfaces: &BodySurfaces) {
+        match published {
+            Some(source) if !current.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
+                *current = Some(DeviceDraw::new(source.clone(), surfaces, true));
+            }
+            Some(_) => {}
+            None => *current = None,
+        }
+    }
+
+    /// Reads back the skinned bodies' positions and rotations and moves their surfaces with them.
+    /// `rest`: the model's rest positions.
+    pub fn update_skins(&mut self, surfaces: &mut BodySurfaces, rest: &[Vec3]) -> Result<(), String> {
+        self.source.read_range(&self.ranges, &mut self.positions, &mut self.rotations).map_err(|e| e.to_string())?;
+        surfaces.update(rest, &self.positions, &self.rotations);
+        Ok(())
+    }
+}
+
 /// Centre of mass and orientation of each rigid body of `state`, in single precision.
 pub fn rigid_poses(state: &State) -> Vec<(Vec3, Quat)> {
     state.rigids.iter().map(|r| (r.position.as_vec3(), r.orientation.as_quat().normalize())).collect()

@@ -48,7 +48,7 @@ fn a_frame_drawn_from_the_gpu_buffers_equals_the_frame_of_the_synced_state() {
     let mut recorder =
         FrameRecorder::new(&scene.desc, &model, &state, &dir.join("out"), 30.0, SIZE, None, &RenderStyle::default()).unwrap();
     let (backend, source) = make_backend_drawn(model, state, BackendChoice::Gpu, None).unwrap();
-    recorder.draw_from(source.expect("a GPU backend gives a draw source"), backend.state()).unwrap();
+    recorder.draw_from(source.expect("a GPU backend gives a draw source")).unwrap();
     let mut driver = Driver::new(backend, DriverOptions::until(40));
     driver.start(&mut []).unwrap();
 
@@ -110,7 +110,7 @@ fn read_back(scene: &tactus_scene::Scene, steps: u64, frames: Option<bool>) -> (
     let source = source.unwrap();
     let counter = source.clone();
     if frames == Some(true) {
-        recorder.draw_from(source, backend.state()).unwrap();
+        recorder.draw_from(source).unwrap();
     }
     let mut driver = Driver::new(backend, DriverOptions::until(steps));
     let mut observer = EveryStep(&mut recorder, 0);

@@ -29,35 +29,3 @@ impl SharedGpu {
         Ok(Self { instance, adapter, device, queue })
     }
 }
-
-/// Drawing from the GPU backend's buffers: its draw source and host copies of the particles the skinned
-/// surfaces follow (read back per frame, those ranges only).
-pub(super) struct DeviceDraw {
-    pub(super) source: tactus_gpu::DrawSource,
-    pub(super) ranges: Vec<std::ops::Range<usize>>,
-    pub(super) positions: Vec<glam::Vec3>,
-    pub(super) rotations: Vec<glam::Quat>,
-}
-
-impl DeviceDraw {
-    /// Follows the snapshot's draw source: a new one (a new backend after a reset) gets fresh host copies
-    /// of the skinned particles; none (the CPU) drops it.
-    pub(super) fn follow(
-        current: &mut Option<DeviceDraw>,
-        published: &Option<tactus_gpu::DrawSource>,
-        surfaces: &crate::surfaces::BodySurfaces,
-    ) {
-        match published {
-            Some(source) if !current.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
-                *current = Some(DeviceDraw {
-                    source: source.clone(),
-                    ranges: surfaces.skinned_ranges().collect(),
-                    positions: vec![glam::Vec3::ZERO; source.count],
-                    rotations: vec![glam::Quat::IDENTITY; source.count],
-                });
-            }
-            Some(_) => {}
-            None => *current = None,
-        }
-    }
-}

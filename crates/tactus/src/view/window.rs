@@ -20,7 +20,8 @@ use winit::window::{Window, WindowId};
 use super::gesture;
 use super::panel::{self, Panel, PanelAction};
 use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
-use super::shared_gpu::{DeviceDraw, SharedGpu};
+use super::shared_gpu::SharedGpu;
+use crate::surfaces::DeviceDraw;
 use super::{ViewOptions, ViewReport};
 
 /// Opens the window on `scene` and runs until it is closed (or `exit_after` passes).
@@ -395,8 +396,7 @@ impl App {
             g.renderer.settings.walls = self.walls;
             let mut drawn = Ok(());
             if !self.show_particles {
-                drawn = d.source.read_range(&d.ranges, &mut d.positions, &mut d.rotations).map_err(|e| e.to_string());
-                self.surfaces.update(&self.rest_position, &d.positions, &d.rotations);
+                drawn = d.update_skins(&mut self.surfaces, &self.rest_position);
             }
             let surfaces = self.surfaces.instances(&self.snapshot.rigid_poses);
             let scene = DeviceFrame {

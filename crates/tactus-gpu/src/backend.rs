@@ -111,6 +111,8 @@ pub struct ParticleBuffers<'a> {
     pub velocity: &'a wgpu::Buffer,
     /// (number density δ, density ρ, pressure P, volume V) per particle.
     pub density: &'a wgpu::Buffer,
+    /// The corotation R of each particle as a quaternion (x, y, z, w); identity for fluid particles.
+    pub rotation: &'a wgpu::Buffer,
     pub count: usize,
 }
 
@@ -200,11 +202,18 @@ impl GpuBackend {
 
     pub fn with_options(model: Model, state: State, options: &GpuOptions) -> Result<Self, GpuError> {
         upload::check_supported(&model, &state)?;
+        let gpu = Gpu::new(options)?;
+        Self::on_gpu(model, state, gpu, options)
+    }
+
+    /// On a device the caller opened ([`Gpu::shared`]: the viewer's window device, shared with its
+    /// renderer). `options.cap_limits` and `timestamps` are not applied (the device is already open).
+    pub fn on_gpu(model: Model, state: State, gpu: Gpu, options: &GpuOptions) -> Result<Self, GpuError> {
+        upload::check_supported(&model, &state)?;
         let mut c = upload::constants(&model);
         if options.hashed_grid {
             c.params.allow_dense = 0;
         }
-        let gpu = Gpu::new(options)?;
         check_limits(&c, &gpu.limits, options.neighbor_lists)?;
         let pipes = Pipelines::new(&gpu);
         let n = c.n as u64;
@@ -349,7 +358,13 @@ impl GpuBackend {
     /// particle. Rigid particles are placed in f32 on the device (within round-off of the host's f64
     /// placement after `sync()`).
     pub fn particle_buffers(&self) -> ParticleBuffers<'_> {
-        ParticleBuffers { position: &self.bufs.pos, velocity: &self.bufs.vel, density: &self.bufs.fluid, count: self.c.n }
+        ParticleBuffers {
+            position: &self.bufs.pos,
+            velocity: &self.bufs.vel,
+            density: &self.bufs.fluid,
+            rotation: &self.bufs.rot,
+            count: self.c.n,
+        }
     }
 
     /// The adapter's name and backend.

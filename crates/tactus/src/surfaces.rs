@@ -133,9 +133,60 @@ impl BodySurfaces {
             .collect()
     }
 
+    /// The particle index ranges the skinned surfaces follow (one per deformable body with a surface):
+    /// all that [`BodySurfaces::update`] reads of its `positions` and `rotations`.
+    pub fn skinned_ranges(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        self.items.iter().filter_map(|item| match &item.motion {
+            Motion::Skinned { first, count, .. } => Some(*first..*first + *count),
+            _ => None,
+        })
+    }
+
     /// Whether any body is a container wall (a static shell).
     pub fn has_walls(&self) -> bool {
         self.items.iter().any(|i| i.wall)
+    }
+}
+
+/// Drawing the particles from a GPU backend's buffers (`tactus render` and `tactus view` with
+/// `--backend gpu`): the draw source, and host copies of the particles the skinned surfaces follow, which
+/// are all that is read back per frame (docs/gpu.md).
+pub struct DeviceDraw {
+    pub source: tactus_gpu::DrawSource,
+    ranges: Vec<std::ops::Range<usize>>,
+    positions: Vec<Vec3>,
+    rotations: Vec<Quat>,
+}
+
+impl DeviceDraw {
+    /// For the skinned surfaces of `surfaces`; `skinned`: false when particles are drawn instead.
+    pub fn new(source: tactus_gpu::DrawSource, surfaces: &BodySurfaces, skinned: bool) -> Self {
+        Self {
+            ranges: if skinned { surfaces.skinned_ranges().collect() } else { Vec::new() },
+            positions: vec![Vec3::ZERO; source.count],
+            rotations: vec![Quat::IDENTITY; source.count],
+            source,
+        }
+    }
+
+    /// Follows a published draw source: a new one (a new backend after a reset) starts afresh; none (the
+    /// CPU) drops it.
+    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>, surfaces: &BodySurfaces) {
+        match published {
+            Some(source) if !current.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
+                *current = Some(DeviceDraw::new(source.clone(), surfaces, true));
+            }
+            Some(_) => {}
+            None => *current = None,
+        }
+    }
+
+    /// Reads back the skinned bodies' positions and rotations and moves their surfaces with them.
+    /// `rest`: the model's rest positions.
+    pub fn update_skins(&mut self, surfaces: &mut BodySurfaces, rest: &[Vec3]) -> Result<(), String> {
+        self.source.read_range(&self.ranges, &mut self.positions, &mut self.rotations).map_err(|e| e.to_string())?;
+        surfaces.update(rest, &self.positions, &self.rotations);
+        Ok(())
     }
 }
 

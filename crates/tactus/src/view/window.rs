@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use glam::DVec3;
 use tactus_haptics::{PointerTarget, Pose};
-use tactus_render::{wgpu, BodyTable, Camera, Frame, Orbit, Readback, RenderParticles, Renderer, WallMode};
+use tactus_render::{
+    wgpu, BodyTable, Camera, DeviceFrame, DeviceParticles, Frame, Orbit, Readback, RenderParticles, Renderer, WallMode,
+};
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
@@ -18,6 +20,8 @@ use winit::window::{Window, WindowId};
 use super::gesture;
 use super::panel::{self, Panel, PanelAction};
 use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
+use super::shared_gpu::SharedGpu;
+use crate::surfaces::DeviceDraw;
 use super::{ViewOptions, ViewReport};
 
 /// Opens the window on `scene` and runs until it is closed (or `exit_after` passes).
@@ -45,13 +49,22 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
     let event_loop = EventLoop::new().map_err(|e| {
         format!("cannot open a window ({e}); is DISPLAY set? For output without a window use `tactus render`")
     })?;
-    let sim = session::spawn(scene.clone(), driver, opts.proxy.clone(), opts.paused)?;
+    // With --backend gpu the device is opened first, and the backend runs on it: the window draws the
+    // particles from the backend's buffers (docs/gpu.md).
+    let shared = match crate::driver::BackendChoice::chosen() {
+        crate::driver::BackendChoice::Gpu => Some(SharedGpu::open()?),
+        crate::driver::BackendChoice::Cpu => None,
+    };
+    let device = shared.as_ref().map(|g| (g.device.clone(), g.queue.clone()));
+    let sim = session::spawn_on(scene.clone(), driver, opts.proxy.clone(), opts.paused, device)?;
     let title = format!("tactus view: {}", scene.path.display());
     let mut app = App {
         opts: opts.clone(),
         title,
         gfx: None,
         sim: Some(sim),
+        shared,
+        device_draw: None,
         bodies,
         surfaces,
         rest_position: model.particles().rest_position.to_vec(),
@@ -118,6 +131,9 @@ struct App {
     title: String,
     gfx: Option<Gfx>,
     sim: Option<SimHandle>,
+    /// With --backend gpu: the device the backend runs on, which the window draws with.
+    shared: Option<SharedGpu>,
+    device_draw: Option<DeviceDraw>,
     bodies: BodyTable,
     /// The bodies' surfaces (rigid, static, skinned deformable) and the rest positions they are bound to.
     surfaces: crate::surfaces::BodySurfaces,
@@ -186,20 +202,35 @@ impl App {
             .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.size.0, self.opts.size.1))
             .with_title(self.title.clone());
         let window = Arc::new(el.create_window(attributes).map_err(|e| format!("cannot create the window: {e}"))?);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let surface = instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            compatible_surface: Some(&surface),
-            ..Default::default()
-        }))
-        .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("tactus-view"),
-            required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))
-        .map_err(|e| format!("could not open the GPU device: {e}"))?;
+        let (surface, adapter, device, queue) = match &self.shared {
+            // The GPU backend's device: the window must be able to present from its adapter.
+            Some(g) => {
+                let surface =
+                    g.instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
+                if !g.adapter.is_surface_supported(&surface) {
+                    return Err("--backend gpu: the GPU adapter cannot present to this window".into());
+                }
+                (surface, g.adapter.clone(), g.device.clone(), g.queue.clone())
+            }
+            None => {
+                let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+                let surface =
+                    instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
+                let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::HighPerformance,
+                    compatible_surface: Some(&surface),
+                    ..Default::default()
+                }))
+                .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
+                let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                    label: Some("tactus-view"),
+                    required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
+                    ..Default::default()
+                }))
+                .map_err(|e| format!("could not open the GPU device: {e}"))?;
+                (surface, adapter, device, queue)
+            }
+        };
         let caps = surface.get_capabilities(&adapter);
         use wgpu::TextureFormat as F;
         let format = caps
@@ -358,7 +389,30 @@ impl App {
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
         let particles = RenderParticles { positions: &self.snapshot.positions, body: &self.particle_body };
         let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
-        if particles.positions.len() == particles.body.len() {
+        // With --backend gpu: the particles from the backend's buffers (a new backend after a reset).
+        DeviceDraw::follow(&mut self.device_draw, &self.snapshot.draw, &self.surfaces);
+        if let Some(d) = &mut self.device_draw {
+            g.renderer.settings.show_particles = self.show_particles;
+            g.renderer.settings.walls = self.walls;
+            let mut drawn = Ok(());
+            if !self.show_particles {
+                drawn = d.update_skins(&mut self.surfaces, &self.rest_position);
+            }
+            let surfaces = self.surfaces.instances(&self.snapshot.rigid_poses);
+            let scene = DeviceFrame {
+                particles: DeviceParticles { positions: &d.source.position, body: &self.particle_body },
+                surfaces: &surfaces,
+                edges: self.surfaces.edges(),
+            };
+            let drawn = drawn.and_then(|()| {
+                g.renderer.render_device_into(&view, region, &scene, &self.bodies, &camera).map_err(|e| e.to_string())
+            });
+            if let Err(e) = drawn {
+                self.error = Some(format!("rendering: {e}"));
+                el.exit();
+                return;
+            }
+        } else if particles.positions.len() == particles.body.len() {
             g.renderer.settings.show_particles = self.show_particles;
             g.renderer.settings.walls = self.walls;
             if !self.show_particles && self.snapshot.rotations.len() == self.snapshot.positions.len() {

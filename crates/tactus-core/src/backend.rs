@@ -33,6 +33,46 @@ pub trait Backend: Send {
     /// The host state for editing between steps (the viewer's reset); a device backend uploads it again
     /// before its next step. Call [`Backend::sync`] first to edit current particle data.
     fn state_mut(&mut self) -> &mut State;
+
+    /// The pipelined path of a real-time loop (the driver's `DriverOptions::pipeline`): `steps` steps with `inputs` (held over them), returning once they are
+    /// submitted, without waiting for their results. Afterwards [`Backend::state`] may lag behind the
+    /// submitted steps by [`Backend::in_flight`] steps: it is then the whole state of an earlier step
+    /// (time, step, rigids and body wrenches consistent with each other), never a mix.
+    /// [`Backend::settle`] (and `step`, `sync`, `state_mut`, `compute_forces`) waits for the steps in
+    /// flight, after which the contract of `step` holds again. The default steps synchronously.
+    fn submit(&mut self, inputs: &Inputs, steps: u32) -> Result<(), StepError> {
+        for _ in 0..steps {
+            self.step(inputs, &mut |_| {})?;
+        }
+        Ok(())
+    }
+    /// Steps submitted whose results are not in [`Backend::state`] yet (0 on the CPU).
+    fn in_flight(&self) -> u64 {
+        0
+    }
+    /// Waits for the steps in flight; returns the error of one that failed (divergence).
+    fn settle(&mut self) -> Result<(), StepError> {
+        Ok(())
+    }
+    /// The most steps one [`Backend::submit`] usefully takes (1: nothing is gained by batching).
+    fn max_steps_per_submission(&self) -> u32 {
+        1
+    }
+    /// Wall time from a submission to the host having its result, over the run so far (None where
+    /// the step is synchronous).
+    fn readback_latency(&self) -> Option<ReadbackLatency> {
+        None
+    }
+}
+
+/// What [`Backend::readback_latency`] measured: submissions taken back, steps per submission, and the
+/// wall time from each submission to the host having its result.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReadbackLatency {
+    pub submissions: u64,
+    pub steps: u64,
+    pub mean_ms: f64,
+    pub max_ms: f64,
 }
 
 /// The CPU step of this crate ([`step_observed`]), parallel with rayon.

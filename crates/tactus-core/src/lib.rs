@@ -20,7 +20,7 @@ mod solver;
 mod state;
 pub mod step;
 
-pub use backend::{Backend, CpuBackend};
+pub use backend::{Backend, CpuBackend, ReadbackLatency};
 pub use build::{build, build_with};
 pub use checks::Limits;
 pub use desc::*;

@@ -6,9 +6,10 @@
 
 use glam::DVec3;
 use tactus_core::step::{check_divergence, Inputs, Stage, StepError};
-use tactus_core::{Backend, Model, State};
+use tactus_core::{Backend, Model, ReadbackLatency, State};
 
 use crate::gpu::{groups, Gpu, GpuOptions};
+use crate::ring::{self, Ring, Taken};
 use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
 use crate::upload::{self, Constants};
 use crate::GpuError;
@@ -24,6 +25,9 @@ const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
 /// before the first list (sph.wgsl `LIST_CAPACITY`, `LIST_HEADER`).
 const LIST_CAPACITY: u64 = 96;
 const LIST_HEADER: u64 = 4;
+
+/// The most steps one submission encodes ([`Backend::submit`]; the driver's pacing picks how many).
+pub const MAX_STEPS_PER_SUBMISSION: u32 = 8;
 
 /// The passes of a step, for the timestamps (ms per stage).
 pub const PASSES: [&str; 7] = ["kick_drift", "neighbors", "elastic", "density", "forces", "sums", "integrate"];
@@ -71,8 +75,11 @@ struct Buffers {
     /// Stored neighbour lists (GpuOptions::neighbor_lists only).
     lists: wgpu::Buffer,
     sort: SortBuffers,
-    /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
-    step_staging: wgpu::Buffer,
+    /// The rigid poses of each step of one submission, copied into `poses` before its step.
+    pose_steps: wgpu::Buffer,
+    /// The flag's reset value (u32::MAX), copied into `flag` at the start of a submission.
+    flag_reset: wgpu::Buffer,
+    /// Read-back of the particle arrays (sync); the step's small result goes through the ring.
     sync_staging: wgpu::Buffer,
 }
 
@@ -127,7 +134,9 @@ pub struct GpuBackend {
     /// Rigid poses for the device, and the reference centres of the body sums (f64 on the host, and
     /// as uploaded).
     poses: Vec<[[f32; 4]; 4]>,
-    refs: Vec<DVec3>,
+    /// One set of reference centres per ring slot (the sums of a submission in flight are finished
+    /// about the centres it was given).
+    refs: Vec<Vec<DVec3>>,
     refs32: Vec<[f32; 4]>,
     /// Scratch of the body sums and of the read-back (kept: no allocation per step).
     sums: Vec<(DVec3, DVec3, DVec3)>,
@@ -135,6 +144,17 @@ pub struct GpuBackend {
     centroids: Vec<DVec3>,
     partials: Vec<[f32; 4]>,
     forces_ready: bool,
+    /// The read-backs of the step results (partials, flag, lists' count) in flight.
+    ring: Ring,
+    /// The poses of every step of a submission (host side of `pose_steps`).
+    pose_steps: Vec<[[f32; 4]; 4]>,
+    /// The external wrenches of the submission in flight (its last half kick needs them; capacity kept).
+    pending_inputs: Inputs,
+    /// A step in flight was flagged (divergence): reported when the steps in flight are settled.
+    suspect: bool,
+    /// Set while encoding the steps of a submission before its last (they write no timestamps).
+    untimed: std::cell::Cell<bool>,
+    latency: ReadbackLatency,
     /// The host particle arrays are older than the device's.
     host_stale: bool,
     /// The host state was edited: upload it before the next step.
@@ -143,6 +163,10 @@ pub struct GpuBackend {
     model_pending: bool,
     /// A device failure outside a step (`compute_forces`), reported by the next step.
     failure: Option<GpuError>,
+    /// A divergence found while settling for a read-back (`sync`), reported by the next step.
+    failure_step: Option<StepError>,
+    /// Steps submitted whose results are not in the host state yet.
+    in_flight_steps: u64,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -245,7 +269,8 @@ impl GpuBackend {
             touching: gpu.storage_zeroed("touching", 4 * c.bodies.len() as u64),
             lists: gpu.storage_zeroed("lists", if options.neighbor_lists { 4 * (LIST_HEADER + (LIST_CAPACITY + 1) * n) } else { 64 }),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
-            step_staging: gpu.staging(chunk_bytes + 32),
+            pose_steps: gpu.storage_zeroed("pose_steps", 64 * c.rigid_count as u64 * MAX_STEPS_PER_SUBMISSION as u64),
+            flag_reset: gpu.storage("flag_reset", &[u32::MAX; 4]),
             sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
         };
         let b = &bufs;
@@ -314,13 +339,20 @@ impl GpuBackend {
         let forces_ready = upload::forces_present(&state);
         // The chunk partials, the flag, and the neighbour lists' largest count.
         let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2];
+        let ring = Ring::new(&gpu, chunk_bytes + 32);
         Ok(GpuBackend {
+            ring,
+            pose_steps: vec![[[0.0; 4]; 4]; c.rigid_count * MAX_STEPS_PER_SUBMISSION as usize],
+            pending_inputs: Inputs { wrenches: Vec::with_capacity(4) },
+            suspect: false,
+            untimed: std::cell::Cell::new(false),
+            latency: ReadbackLatency::default(),
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
             centroids: refs.clone(),
             refs32: vec![[0.0; 4]; refs.len()],
             sums: vec![(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO); refs.len()],
             readback: Vec::new(),
-            refs,
+            refs: vec![refs; ring::DEPTH],
             partials,
             model,
             state,
@@ -335,6 +367,8 @@ impl GpuBackend {
             upload_pending: false,
             model_pending: false,
             failure: None,
+            failure_step: None,
+            in_flight_steps: 0,
         })
     }
 
@@ -370,6 +404,9 @@ impl GpuBackend {
     /// Neighbours within h that some pass uses, per particle (index order), at the device's current
     /// positions (for the tests against the CPU's lists).
     pub fn neighbor_counts(&mut self) -> Result<Vec<u32>, GpuError> {
+        if let Err(e) = self.settle_all()? {
+            self.failure_step = Some(e);
+        }
         self.upload_if_pending();
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.encode_grid(&mut enc);
@@ -416,7 +453,8 @@ impl GpuBackend {
     }
 
     fn pass<'e>(&self, enc: &'e mut wgpu::CommandEncoder, k: usize) -> wgpu::ComputePass<'e> {
-        let timestamp_writes = self.timestamps.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+        let timed = if self.untimed.get() { None } else { self.timestamps.as_ref() };
+        let timestamp_writes = timed.map(|t| wgpu::ComputePassTimestampWrites {
             query_set: &t.set,
             beginning_of_pass_write_index: Some(2 * k as u32),
             end_of_pass_write_index: Some(2 * k as u32 + 1),
@@ -504,6 +542,7 @@ impl GpuBackend {
     /// The reference centres of the body sums: a rigid body's centre of mass, another body's last
     /// centroid.
     fn write_refs(&mut self) {
+        let slot = self.ring.next_slot();
         for (b, body) in self.c.bodies.iter().enumerate() {
             let r = match body.rigid {
                 Some(k) => upload::rigid_centre(&self.state, k),
@@ -511,39 +550,53 @@ impl GpuBackend {
             };
             // The device subtracts the f32 centre; the host finishes about the exact one.
             let r32 = r.as_vec3();
-            self.refs[b] = r32.as_dvec3();
+            self.refs[slot][b] = r32.as_dvec3();
             self.refs32[b] = [r32.x, r32.y, r32.z, 0.0];
         }
         self.gpu.queue.write_buffer(&self.bufs.centres, 0, bytemuck::cast_slice(&self.refs32));
     }
 
-    /// Submit `enc` with the read-back of the partials and the flag, wait, and finish the body sums.
-    /// Returns the flag (u32::MAX: no particle flagged).
-    fn submit_and_sum(&mut self, mut enc: wgpu::CommandEncoder) -> Result<u32, GpuError> {
+    /// Copy the step's small result (partials, flag, lists' count) into the ring's next slot, submit
+    /// `enc`, and hand the slot to the ring (mapped when the device is done). The result belongs to the
+    /// state after `steps` more steps than the host's.
+    fn submit_into_ring(&mut self, mut enc: wgpu::CommandEncoder, steps: u32) {
         let chunk_bytes = 48 * self.c.chunks.len() as u64;
+        let staging = self.ring.next_buffer();
         if chunk_bytes > 0 {
-            enc.copy_buffer_to_buffer(&self.bufs.partials, 0, &self.bufs.step_staging, 0, chunk_bytes);
+            enc.copy_buffer_to_buffer(&self.bufs.partials, 0, staging, 0, chunk_bytes);
         }
-        enc.copy_buffer_to_buffer(&self.bufs.flag, 0, &self.bufs.step_staging, chunk_bytes, 16);
-        enc.copy_buffer_to_buffer(&self.bufs.lists, 0, &self.bufs.step_staging, chunk_bytes + 16, 16);
+        enc.copy_buffer_to_buffer(&self.bufs.flag, 0, staging, chunk_bytes, 16);
+        enc.copy_buffer_to_buffer(&self.bufs.lists, 0, staging, chunk_bytes + 16, 16);
         if let Some(t) = &self.timestamps {
             let count = 2 * PASSES.len() as u32;
             enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
             enc.copy_buffer_to_buffer(&t.resolve, 0, &t.staging, 0, 8 * count as u64);
         }
-        self.gpu.queue.submit([enc.finish()]);
+        let index = self.gpu.queue.submit([enc.finish()]);
+        self.in_flight_steps += steps as u64;
+        self.ring.submitted(index, self.state.step + self.in_flight_steps, chunk_bytes + 32);
+    }
+
+    /// Take the oldest result of the ring (waiting for it with `block`; None when it is not ready),
+    /// finish its body sums in f64, and bring the host state to its step: the rigid bodies' last half
+    /// kick with the submission's inputs, the clock. Returns whether the step is suspect (a flagged
+    /// particle or a rigid body out of bounds: the caller runs the CPU's divergence check).
+    fn take_result(&mut self, block: bool) -> Result<Option<bool>, GpuError> {
         let mut partials = std::mem::take(&mut self.partials);
-        let r = self.gpu.read_staging(&self.bufs.step_staging, &mut partials);
+        let r = if block { self.ring.wait(&self.gpu, &mut partials).map(Some) } else { self.ring.try_take(&self.gpu, &mut partials) };
         self.partials = partials;
-        r?;
+        let Some(Taken { slot, step, latency_s }) = r? else {
+            return Ok(None);
+        };
+        let steps = step - self.state.step;
+        self.in_flight_steps -= steps;
         if let Some(t) = &mut self.timestamps {
             let mut ticks = [0u64; 2 * PASSES.len()];
             self.gpu.read_staging(&t.staging, &mut ticks)?;
-            t.last_ms = PASSES
-                .iter()
-                .enumerate()
-                .map(|(k, name)| (*name, ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * t.period_ns as f64 * 1e-6))
-                .collect();
+            t.last_ms.clear();
+            t.last_ms.extend(
+                PASSES.iter().enumerate().map(|(k, name)| (*name, ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * t.period_ns as f64 * 1e-6)),
+            );
         }
         let flag = self.partials[3 * self.c.chunks.len()][0].to_bits();
         let most = self.partials[3 * self.c.chunks.len() + 1][0].to_bits() as u64;
@@ -556,12 +609,44 @@ impl GpuBackend {
             });
         }
         let partials = &self.partials[..3 * self.c.chunks.len()];
-        upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs, &mut self.centroids, &mut self.sums);
-        Ok(flag)
+        upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs[slot], &mut self.centroids, &mut self.sums);
+        self.host_stale = true;
+        if steps == 0 {
+            // Forces only (evaluate_forces): no kick, no clock.
+            return Ok(Some(false));
+        }
+        let half_dt = 0.5 * self.model.solver().dt;
+        upload::rigid_kick(&self.model, &mut self.state, &self.pending_inputs, half_dt);
+        for _ in 0..steps {
+            upload::advance_clock(&self.model, &mut self.state);
+        }
+        let l = &mut self.latency;
+        let ms = latency_s * 1e3;
+        l.mean_ms = (l.mean_ms * l.submissions as f64 + ms) / (l.submissions + 1) as f64;
+        l.max_ms = l.max_ms.max(ms);
+        l.submissions += 1;
+        l.steps += steps;
+        Ok(Some(flag != u32::MAX || upload::rigid_suspect(&self.model, &self.c, &self.state)))
     }
 
-    /// Forces at the current positions (the CPU step does this before its first step).
+    /// Wait for every submission in flight; then, if one was suspect, the CPU's check on the read-back
+    /// state (the same error, body, step and particle as the CPU).
+    fn settle_all(&mut self) -> Result<Result<(), StepError>, GpuError> {
+        while self.ring.in_flight() > 0 {
+            let suspect = self.take_result(true)?.unwrap_or(false);
+            self.suspect |= suspect;
+        }
+        if std::mem::take(&mut self.suspect) {
+            self.read_particles()?;
+            return Ok(check_divergence(&self.model, &self.state));
+        }
+        Ok(Ok(()))
+    }
+
+    /// Forces at the current positions (the CPU step does this before its first step). Nothing may be in
+    /// flight (the callers settle first).
     fn evaluate_forces(&mut self) -> Result<(), GpuError> {
+        debug_assert_eq!(self.ring.in_flight(), 0);
         self.write_refs();
         // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0).
         self.write_diffusion_scale(0.0);
@@ -579,50 +664,91 @@ impl GpuBackend {
         {
             let _ = self.pass(&mut enc, 6);
         }
-        self.submit_and_sum(enc)?;
+        self.submit_into_ring(enc, 0);
+        self.take_result(true)?;
         self.forces_ready = true;
-        self.host_stale = true;
         Ok(())
     }
 
-    fn try_step(&mut self, inputs: &Inputs) -> Result<Result<(), StepError>, GpuError> {
+    /// Submit `steps` steps with `inputs` (at most [`MAX_STEPS_PER_SUBMISSION`]) in one command buffer,
+    /// without waiting for them. The host integrates the rigid bodies: the first step's poses use the
+    /// body wrench of the last step read back (exactly as the synchronous step); the later steps of the
+    /// submission hold that wrench (their own sums are not back), so with `steps` > 1 a rigid body feels
+    /// the fluid and solids with up to `steps` − 1 steps of delay. A scene with rigid bodies has one
+    /// submission in flight at a time (the next one's poses need this one's sums); one without may have
+    /// the whole ring in flight.
+    fn submit_steps(&mut self, inputs: &Inputs, steps: u32) -> Result<Result<(), StepError>, GpuError> {
+        let steps = steps.clamp(1, MAX_STEPS_PER_SUBMISSION);
+        let most_in_flight = if self.c.rigid_count > 0 || self.timestamps.is_some() { 1 } else { ring::DEPTH };
+        // Take what is back without waiting, then wait only for what must be back first.
+        while !self.suspect && self.ring.in_flight() > 0 {
+            match self.take_result(self.ring.in_flight() >= most_in_flight)? {
+                Some(s) => self.suspect |= s,
+                None => break,
+            }
+        }
+        if self.suspect {
+            return self.settle_all();
+        }
         self.upload_if_pending();
         if !self.forces_ready {
             self.evaluate_forces()?;
         }
         let half_dt = 0.5 * self.model.solver().dt;
-        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-        upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
-        if !self.poses.is_empty() {
-            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
+        let r = self.c.rigid_count;
+        for j in 0..steps as usize {
+            if j > 0 {
+                // The previous step's last half kick, with the held body wrench.
+                upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
+            }
+            upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
+            upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
+            self.pose_steps[j * r..(j + 1) * r].copy_from_slice(&self.poses);
+        }
+        if r > 0 {
+            self.gpu.queue.write_buffer(&self.bufs.pose_steps, 0, bytemuck::cast_slice(&self.pose_steps[..steps as usize * r]));
         }
         self.write_refs();
         self.write_diffusion_scale(self.c.diffusion_scale);
-        self.gpu.queue.write_buffer(&self.bufs.flag, 0, bytemuck::bytes_of(&u32::MAX));
+        self.pending_inputs.wrenches.clone_from(&inputs.wrenches);
         let n = self.c.n as u32;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = self.pass(&mut enc, 0);
-            self.dispatch(&mut pass, &self.pipes.kick_drift, &self.binds.kick_drift, n);
+        enc.copy_buffer_to_buffer(&self.bufs.flag_reset, 0, &self.bufs.flag, 0, 4);
+        for j in 0..steps as u64 {
+            // Only the last step of a submission writes the timestamps (each pass writes its own pair).
+            self.untimed.set(j + 1 < steps as u64);
+            if r > 0 {
+                let bytes = 64 * r as u64;
+                enc.copy_buffer_to_buffer(&self.bufs.pose_steps, j * bytes, &self.bufs.poses, 0, bytes);
+            }
+            {
+                let mut pass = self.pass(&mut enc, 0);
+                self.dispatch(&mut pass, &self.pipes.kick_drift, &self.binds.kick_drift, n);
+            }
+            self.encode_forces(&mut enc);
+            {
+                let mut pass = self.pass(&mut enc, 6);
+                self.dispatch(&mut pass, &self.pipes.kick_check, &self.binds.kick_check, n);
+            }
         }
-        self.encode_forces(&mut enc);
-        {
-            let mut pass = self.pass(&mut enc, 6);
-            self.dispatch(&mut pass, &self.pipes.kick_check, &self.binds.kick_check, n);
-        }
-        let flag = self.submit_and_sum(enc)?;
-        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-        upload::advance_clock(&self.model, &mut self.state);
-        self.host_stale = true;
-        if flag != u32::MAX || upload::rigid_suspect(&self.model, &self.c, &self.state) {
-            // The CPU's check on the read-back state: the same error, body, step and particle.
-            self.try_sync()?;
-            return Ok(check_divergence(&self.model, &self.state));
-        }
+        self.untimed.set(false);
+        self.submit_into_ring(enc, steps);
         Ok(Ok(()))
     }
 
+    /// The particle arrays of the device's current state into the host state (steps in flight are
+    /// settled first).
     fn try_sync(&mut self) -> Result<(), GpuError> {
+        if self.ring.in_flight() > 0 {
+            // A divergence found here is the next step's to report.
+            if let Err(e) = self.settle_all()? {
+                self.failure_step = Some(e);
+            }
+        }
+        self.read_particles()
+    }
+
+    fn read_particles(&mut self) -> Result<(), GpuError> {
         if !self.host_stale {
             return Ok(());
         }
@@ -685,6 +811,29 @@ impl Pipelines {
     }
 }
 
+impl GpuBackend {
+    fn step_sync(&mut self, inputs: &Inputs) -> Result<Result<(), StepError>, GpuError> {
+        if let Err(e) = self.settle_all()? {
+            return Ok(Err(e));
+        }
+        if let Err(e) = self.submit_steps(inputs, 1)? {
+            return Ok(Err(e));
+        }
+        self.settle_all()
+    }
+
+    /// A failure found outside a step (`compute_forces`, a read-back), for the next step to report.
+    fn take_failure(&mut self) -> Result<(), StepError> {
+        if let Some(e) = self.failure.take() {
+            return Err(device_failure(e));
+        }
+        match self.failure_step.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
 /// A device failure inside a step, as a step error (the seam has no variant of its own for it).
 fn device_failure(e: GpuError) -> StepError {
     StepError::BadInput(format!("{e}"))
@@ -705,8 +854,14 @@ impl Backend for GpuBackend {
     }
 
     fn compute_forces(&mut self) {
-        self.upload_if_pending();
-        if let Err(e) = self.evaluate_forces() {
+        let r = self.settle_all().and_then(|r| {
+            if let Err(e) = r {
+                self.failure_step = Some(e);
+            }
+            self.upload_if_pending();
+            self.evaluate_forces()
+        });
+        if let Err(e) = r {
             self.failure = Some(e);
         }
     }
@@ -716,14 +871,38 @@ impl Backend for GpuBackend {
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
         // Bad inputs are refused before anything runs, as on the CPU.
         upload::check_inputs(&self.model, inputs)?;
-        if let Some(e) = self.failure.take() {
-            return Err(device_failure(e));
-        }
-        let r = self.try_step(inputs).map_err(device_failure)?;
+        self.take_failure()?;
+        // Synchronous: the steps in flight, then this one, settled.
+        let r = self.step_sync(inputs).map_err(device_failure)?;
         for s in Stage::ALL {
             done(s);
         }
         r
+    }
+
+    /// `steps` steps in one submission, without waiting for them (see `submit_steps` for the rigid
+    /// bodies' held wrench within a submission of several steps).
+    fn submit(&mut self, inputs: &Inputs, steps: u32) -> Result<(), StepError> {
+        upload::check_inputs(&self.model, inputs)?;
+        self.take_failure()?;
+        self.submit_steps(inputs, steps).map_err(device_failure)?
+    }
+
+    fn in_flight(&self) -> u64 {
+        self.in_flight_steps
+    }
+
+    fn settle(&mut self) -> Result<(), StepError> {
+        self.take_failure()?;
+        self.settle_all().map_err(device_failure)?
+    }
+
+    fn max_steps_per_submission(&self) -> u32 {
+        MAX_STEPS_PER_SUBMISSION
+    }
+
+    fn readback_latency(&self) -> Option<ReadbackLatency> {
+        Some(self.latency)
     }
 
     fn state(&self) -> &State {

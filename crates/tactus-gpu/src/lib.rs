@@ -11,6 +11,7 @@ pub(crate) mod backend;
 pub mod bench;
 mod gpu;
 pub mod sort;
+mod ring;
 mod upload;
 
 pub use backend::{GpuBackend, ParticleBuffers, PASSES};

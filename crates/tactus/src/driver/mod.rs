@@ -42,6 +42,31 @@ pub struct DriverOptions {
     pub no_pacing: bool,
     /// Test hook (docs/reliability.md, `TACTUS_INJECT_FAULT=simulation-panic@N`): panic before step N.
     pub panic_before_step: Option<u64>,
+    /// Step through the backend's pipelined path ([`Backend::submit`]): the step returns once it is
+    /// submitted, the haptic session gets the proxy of the newest step back (`in_flight` steps old), and
+    /// observers see that state. None (the default): every step waits for its results.
+    pub pipeline: Option<Pipeline>,
+}
+
+/// How the pipelined path submits (docs/gpu.md, "Haptics with a GPU simulation").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pipeline {
+    /// The most steps per submission (also capped by the backend's `max_steps_per_submission`).
+    pub max_steps: u32,
+    /// The pacing decides the steps per submission ([`schedule::steps_per_submission`]) in a real-time
+    /// haptic session; otherwise (and with `false`) every submission takes `max_steps`.
+    pub adaptive: bool,
+}
+
+/// The age of the proxy state the haptic loop was given, over the pipelined steps so far: how many
+/// steps were in flight (submitted, not back) at each publication.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReadbackAge {
+    pub publications: u64,
+    pub mean_steps: f64,
+    pub max_steps: u64,
+    /// Steps per submission, mean over the submissions.
+    pub mean_steps_per_submission: f64,
 }
 
 impl DriverOptions {
@@ -90,13 +115,17 @@ pub struct Driver {
     inputs: Inputs,
     haptics: Option<HapticSession>,
     options: DriverOptions,
+    /// Steps per submission in the pipelined path (the pacing adapts it).
+    steps_per_submission: u32,
+    age: ReadbackAge,
 }
 
 impl Driver {
     pub fn new(backend: Box<dyn Backend>, options: DriverOptions) -> Self {
         let mut inputs = Inputs::default();
         inputs.wrenches.reserve(1);
-        Driver { backend, inputs, haptics: None, options }
+        let steps_per_submission = options.pipeline.map_or(1, |p| if p.adaptive { 1 } else { p.max_steps.max(1) });
+        Driver { backend, inputs, haptics: None, options, steps_per_submission, age: ReadbackAge::default() }
     }
 
     pub fn model(&self) -> &Model {
@@ -125,6 +154,17 @@ impl Driver {
 
     pub fn options(&self) -> &DriverOptions {
         &self.options
+    }
+
+    /// The age of the proxy states published so far in the pipelined path (all zero otherwise).
+    pub fn readback_age(&self) -> ReadbackAge {
+        self.age
+    }
+
+    /// Waits for the steps in flight (pipelined path): afterwards the state is that of every step
+    /// submitted. [`Driver::run`] does this when it stops.
+    pub fn settle(&mut self) -> Result<(), DriverError> {
+        self.backend.settle().map_err(DriverError::Step)
     }
 
     /// From now on every step applies `session`'s coupling wrench and publishes the proxy to it.
@@ -201,6 +241,9 @@ impl Driver {
         if let Some(h) = &mut self.haptics {
             self.inputs.wrenches.push(h.wrench(self.backend.state()));
         }
+        if self.options.pipeline.is_some() {
+            return self.advance_pipelined(observers, done);
+        }
         self.backend.step(&self.inputs, done).map_err(DriverError::Step)?;
         if let Some(h) = &mut self.haptics {
             h.publish(self.backend.state());
@@ -212,13 +255,58 @@ impl Driver {
         Ok(self.status())
     }
 
+    /// The pipelined step: submit k steps (the inputs held over them) without waiting, publish the
+    /// newest state back to the haptic session, pace to the submitted steps' time (the device works
+    /// meanwhile), observers. At the end step, or when interrupted, the steps in flight are settled
+    /// first, so the last state observed is the end step's.
+    fn advance_pipelined(&mut self, observers: &mut [&mut dyn Observer], done: &mut dyn FnMut(Stage)) -> Result<Status, DriverError> {
+        let cap = self.options.pipeline.map_or(1, |p| p.max_steps).min(self.backend.max_steps_per_submission()).max(1);
+        let submitted = self.state().step + self.backend.in_flight();
+        let left = self.options.end_step.map_or(u64::MAX, |end| end.saturating_sub(submitted)).max(1);
+        let k = self.steps_per_submission.clamp(1, cap).min(left.min(u32::MAX as u64) as u32);
+        self.backend.submit(&self.inputs, k).map_err(DriverError::Step)?;
+        let submitted = submitted + k as u64;
+        let ending = self.options.end_step.is_some_and(|end| submitted >= end) || (self.options.watch_signals && signals::interrupted());
+        if ending {
+            self.backend.settle().map_err(DriverError::Step)?;
+        }
+        for s in Stage::ALL {
+            done(s);
+        }
+        let in_flight = self.backend.in_flight();
+        let a = &mut self.age;
+        a.mean_steps = (a.mean_steps * a.publications as f64 + in_flight as f64) / (a.publications + 1) as f64;
+        a.mean_steps_per_submission = (a.mean_steps_per_submission * a.publications as f64 + k as f64) / (a.publications + 1) as f64;
+        a.max_steps = a.max_steps.max(in_flight);
+        a.publications += 1;
+        if let Some(h) = &mut self.haptics {
+            let state = self.backend.state();
+            h.publish(state);
+            let dt = self.backend.model().solver().dt as f64;
+            // The simulated time of the steps submitted: the device works while the loop waits for it.
+            let submitted_time = state.time + in_flight as f64 * dt;
+            let realtime = h.scheduling().is_some();
+            if realtime && !self.options.no_pacing && !signals::interrupted() {
+                let ahead = submitted_time - h.clock(state);
+                if self.options.pipeline.is_some_and(|p| p.adaptive) {
+                    self.steps_per_submission = schedule::steps_per_submission(k, ahead, dt, cap);
+                }
+                h.pace(submitted_time);
+            }
+        }
+        self.notify(observers, true).map_err(DriverError::Output)?;
+        Ok(self.status())
+    }
+
     /// Steps until a stop condition holds (none may hold at the start: then no step is taken) and
-    /// returns it; a failed step or observer ends the loop with its error.
+    /// returns it; a failed step or observer ends the loop with its error. Steps in flight (pipelined
+    /// path) are settled before it returns.
     pub fn run(&mut self, observers: &mut [&mut dyn Observer]) -> Result<Status, DriverError> {
         let mut status = self.status();
         while status == Status::Running {
             status = self.advance(observers)?;
         }
+        self.settle()?;
         Ok(status)
     }
 }

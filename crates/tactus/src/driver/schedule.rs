@@ -10,6 +10,22 @@ pub fn step_count(duration: f64, dt: f32) -> Result<u64, String> {
     Ok((duration / dt as f64).round() as u64)
 }
 
+/// Steps per submission of the pipelined driver (docs/gpu.md, "Haptics with a GPU simulation"), from
+/// the last submission's `k` steps and how far the loop was `ahead` of real time once they were
+/// submitted (the submitted steps' simulated time minus the wall clock, s): while the device stays ahead
+/// by more than half the submission, batch twice as many steps (fewer submissions and read-backs, each
+/// proxy state k steps older); when the loop falls behind real time, halve them. Between 1 and `max`.
+pub fn steps_per_submission(k: u32, ahead: f64, dt: f64, max: u32) -> u32 {
+    let k = k.clamp(1, max.max(1));
+    if ahead > 0.5 * k as f64 * dt {
+        (2 * k).min(max.max(1))
+    } else if ahead < 0.0 {
+        (k / 2).max(1)
+    } else {
+        k
+    }
+}
+
 /// How far apart the outputs of a [`Schedule`] are, as the user gave it (so that output k's time is the
 /// correctly rounded value of what was asked).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,6 +91,20 @@ impl Schedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ahead of real time by more than half a submission: twice the steps (up to the cap); behind:
+    /// half (down to 1); in between: unchanged.
+    #[test]
+    fn steps_per_submission_follow_the_lead_over_real_time() {
+        let dt = 1e-3;
+        assert_eq!(steps_per_submission(1, 0.8e-3, dt, 4), 2);
+        assert_eq!(steps_per_submission(2, 1.5e-3, dt, 4), 4);
+        assert_eq!(steps_per_submission(4, 3.9e-3, dt, 4), 4, "capped");
+        assert_eq!(steps_per_submission(4, 1.0e-3, dt, 4), 4, "ahead by a quarter: kept");
+        assert_eq!(steps_per_submission(4, -0.1e-3, dt, 4), 2);
+        assert_eq!(steps_per_submission(1, -5e-3, dt, 4), 1);
+        assert_eq!(steps_per_submission(8, 1.0, dt, 1), 1, "a backend without batching");
+    }
 
     #[test]
     fn steps_round_to_the_nearest_and_bad_durations_are_refused() {

@@ -897,8 +897,15 @@ impl Backend for GpuBackend {
         self.settle_all().map_err(device_failure)?
     }
 
+    /// One with rigid bodies: within a submission of several steps they hold the last body wrench read
+    /// back, a delay in a stiff coupling that puts energy in (docs/gpu.md); without, the steps of a
+    /// submission are the synchronous ones.
     fn max_steps_per_submission(&self) -> u32 {
-        MAX_STEPS_PER_SUBMISSION
+        if self.c.rigid_count > 0 {
+            1
+        } else {
+            MAX_STEPS_PER_SUBMISSION
+        }
     }
 
     fn readback_latency(&self) -> Option<ReadbackLatency> {

@@ -14,7 +14,7 @@ pub mod sort;
 mod ring;
 mod upload;
 
-pub use backend::{GpuBackend, ParticleBuffers, PASSES};
+pub use backend::{GpuBackend, ParticleBuffers, MAX_STEPS_PER_SUBMISSION, PASSES};
 pub use gpu::{adapters, AdapterSummary, Gpu, GpuOptions};
 
 /// Why the GPU backend cannot run a world.

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # GPU benchmarks of tactus (issue 14), for a machine with a GPU (NVIDIA or any Vulkan one): builds, then
 # runs the fluid block at 100k and 1M particles, the deformable block at 100k, the haptic mixed case
-# growing ×1.5 from 20k particles until it falls below real time (dt = 1 ms), and the CPU fluid 100k for
-# the ratio. Writes one JSON file (default gpu-bench.json). At most 10 minutes: every part has a timeout,
+# through the pipelined path a haptic session uses (one step per submission, the host never waiting for
+# the step it just submitted; age of the proxy state and read-back latency recorded) growing ×1.5 from
+# 20k particles until it falls below real time (dt = 1 ms), the haptic case at 100k with 2 and 4 steps
+# per submission (information only: with a rigid proxy the driver keeps 1, docs/gpu.md), and the CPU
+# fluid 100k for the ratio. Writes one JSON file (default gpu-bench.json). At most 10 minutes: every part has a timeout,
 # and a part that runs out is recorded as an error, not lost.
 #
 #   tools/gpu-bench.sh [OUT.json]
@@ -38,9 +41,11 @@ run() {
 RUNS=$(
   {
     run 45 fluid $((100000 / S)) $((200 / D))
-    run 120 fluid $((1000000 / S)) $((100 / D))
+    run 110 fluid $((1000000 / S)) $((100 / D))
     run 45 deformable $((100000 / S)) $((200 / D))
-    run 120 grow $((20000 / S)) $((300 / D))
+    run 100 grow $((20000 / S)) $((300 / D))
+    run 15 haptic $((100000 / S)) $((200 / D)) pipelined 2
+    run 15 haptic $((100000 / S)) $((200 / D)) pipelined 4
     run 30 fluid $((100000 / S)) $((20 / D + 1)) cpu
   } | paste -sd, -
 )

@@ -3,11 +3,15 @@
 //! gpu_bench SCENE N STEPS [cpu|hashed]  SCENE: fluid, deformable or haptic; N: moving particles;
 //!                                   cpu: the CPU backend; hashed: the GPU with the hashed grid only;
 //!                                   lists: the GPU with stored neighbour lists
-//! gpu_bench grow N0 STEPS           the haptic case from N0 particles, ×1.5 until below real time
+//!                                   pipelined K: the GPU's pipelined path, K steps per submission
+//!                                   (age of the host state and read-back latency reported)
+//! gpu_bench grow N0 STEPS           the haptic case from N0 particles through the pipelined path (one
+//!                                   step per submission, as a haptic session with a rigid proxy runs),
+//!                                   ×1.5 until below real time
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu|hashed|lists] | gpu_bench grow N0 STEPS";
+    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu|hashed|lists|pipelined K] | gpu_bench grow N0 STEPS";
     if args.len() < 3 {
         eprintln!("{usage}");
         std::process::exit(2);
@@ -22,7 +26,7 @@ fn main() {
     if args[0] == "grow" {
         let mut n = n as f64;
         loop {
-            match tactus_gpu::bench::run_gpu("haptic", n as usize, steps) {
+            match tactus_gpu::bench::run_gpu_pipelined("haptic", n as usize, steps, 1) {
                 Ok(r) => {
                     println!("{}", r.to_json());
                     if r.real_time_factor < 1.0 {
@@ -43,6 +47,9 @@ fn main() {
     } else if args.get(3).map(String::as_str) == Some("hashed") {
         let options = tactus_gpu::GpuOptions { timestamps: true, hashed_grid: true, ..Default::default() };
         tactus_gpu::bench::run_gpu_with(&args[0], n, steps, &options)
+    } else if args.get(3).map(String::as_str) == Some("pipelined") {
+        let k: u32 = args.get(4).and_then(|k| k.parse().ok()).unwrap_or_else(|| panic!("{usage}"));
+        tactus_gpu::bench::run_gpu_pipelined(&args[0], n, steps, k)
     } else if args.get(3).map(String::as_str) == Some("lists") {
         let options = tactus_gpu::GpuOptions { timestamps: true, neighbor_lists: true, ..Default::default() };
         tactus_gpu::bench::run_gpu_with(&args[0], n, steps, &options)

@@ -31,15 +31,36 @@ pub struct BenchReport {
     pub real_time_factor: f64,
     /// GPU ms per pass and step (mean over the steps), empty without timestamp queries.
     pub stage_ms: Vec<(String, f64)>,
+    /// The pipelined path ([`run_gpu_pipelined`]): steps per submission, and the age of the host state
+    /// after each submission (steps in flight: what a haptic loop would be given), mean and largest,
+    /// and the read-back latency (submission to result on the host), mean and largest ms.
+    pub pipelined: Option<Pipelined>,
+}
+
+/// What [`run_gpu_pipelined`] adds to a [`BenchReport`].
+#[derive(Clone, Copy, Debug)]
+pub struct Pipelined {
+    pub steps_per_submission: u32,
+    pub age_steps_mean: f64,
+    pub age_steps_max: u64,
+    pub latency_ms_mean: f64,
+    pub latency_ms_max: f64,
 }
 
 impl BenchReport {
     /// One JSON object.
     pub fn to_json(&self) -> String {
         let stages: Vec<String> = self.stage_ms.iter().map(|(k, v)| format!("\"{k}\": {v:.4}")).collect();
+        let pipelined = match &self.pipelined {
+            Some(p) => format!(
+                ", \"steps_per_submission\": {}, \"age_steps_mean\": {:.3}, \"age_steps_max\": {}, \"readback_latency_ms_mean\": {:.3}, \"readback_latency_ms_max\": {:.3}",
+                p.steps_per_submission, p.age_steps_mean, p.age_steps_max, p.latency_ms_mean, p.latency_ms_max
+            ),
+            None => String::new(),
+        };
         format!(
             "{{\"scene\": \"{}\", \"backend\": \"{}\", \"particles\": {}, \"moving\": {}, \"steps\": {}, \"dt\": {:e}, \
-             \"steps_per_s\": {:.2}, \"mpps\": {:.3}, \"real_time_factor\": {:.3}, \"stage_ms\": {{{}}}}}",
+             \"steps_per_s\": {:.2}, \"mpps\": {:.3}, \"real_time_factor\": {:.3}, \"stage_ms\": {{{}}}{}}}",
             self.scene,
             self.backend.replace('"', "'"),
             self.particles,
@@ -49,7 +70,8 @@ impl BenchReport {
             self.steps_per_s,
             self.mpps,
             self.real_time_factor,
-            stages.join(", ")
+            stages.join(", "),
+            pipelined
         )
     }
 }
@@ -161,6 +183,7 @@ fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64
         mpps: moving as f64 * steps_per_s / 1e6,
         real_time_factor: steps_per_s * model.solver().dt as f64,
         stage_ms,
+        pipelined: None,
     }
 }
 
@@ -202,6 +225,46 @@ pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) ->
         _ => "",
     };
     Ok(report(name, format!("{}{grid}", gpu.name()), &model, steps, seconds, stage_ms))
+}
+
+/// Scene `name` through the pipelined path (`Backend::submit`), `k` steps per submission, as a real-time
+/// haptic loop drives it but without pacing (as fast as it goes): after each submission the age of the
+/// host state (steps in flight) is recorded. `k` above the backend's `max_steps_per_submission` (1 with
+/// rigid bodies, whose held wrench would put energy in) is used anyway here, for the measurement only.
+/// No timestamps (they would keep one submission in flight).
+pub fn run_gpu_pipelined(name: &str, n: usize, steps: usize, k: u32) -> Result<BenchReport, String> {
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let (model, state) = build(&desc).map_err(|e| e.to_string())?;
+    let inputs = inputs(&model);
+    let mut gpu = GpuBackend::new(model.clone(), state).map_err(|e| e.to_string())?;
+    for _ in 0..3 {
+        gpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
+    }
+    let k = k.clamp(1, crate::MAX_STEPS_PER_SUBMISSION);
+    let submissions = steps.div_ceil(k as usize).max(1);
+    let before = gpu.readback_latency().unwrap_or_default();
+    let (mut age_sum, mut age_max) = (0u64, 0u64);
+    let t0 = Instant::now();
+    for _ in 0..submissions {
+        gpu.submit(&inputs, k).map_err(|e| e.to_string())?;
+        age_sum += gpu.in_flight();
+        age_max = age_max.max(gpu.in_flight());
+    }
+    gpu.settle().map_err(|e| e.to_string())?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let l = gpu.readback_latency().unwrap_or_default();
+    let taken = (l.submissions - before.submissions).max(1) as f64;
+    // The mean over this run's submissions only (the warm-up ones were synchronous).
+    let latency_ms_mean = (l.mean_ms * l.submissions as f64 - before.mean_ms * before.submissions as f64) / taken;
+    let mut r = report(name, format!("{} (pipelined)", gpu.name()), &model, submissions * k as usize, seconds, Vec::new());
+    r.pipelined = Some(Pipelined {
+        steps_per_submission: k,
+        age_steps_mean: age_sum as f64 / submissions as f64,
+        age_steps_max: age_max,
+        latency_ms_mean,
+        latency_ms_max: l.max_ms,
+    });
+    Ok(r)
 }
 
 /// The same on the CPU backend (for the ratio).

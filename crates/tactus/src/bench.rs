@@ -10,7 +10,7 @@ use serde::Serialize;
 use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage, WorldDesc};
 
 use crate::alloc;
-use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions};
+use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Pipeline};
 
 pub const DEFAULT_COUNTS: [usize; 5] = [2_000, 5_000, 10_000, 20_000, 30_000];
 pub const BASE: f32 = 0.5;
@@ -37,6 +37,27 @@ pub struct CaseResult {
     pub timed_steps: u64,
     /// Neighbour list rebuilds per timed step (Verlet skin).
     pub rebuilds_per_step: f64,
+    /// The mixed case with `--backend gpu`: the same steps through the driver's pipelined path, as a
+    /// real-time haptic session takes them (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pipelined: Option<PipelinedResult>,
+}
+
+/// The pipelined path of the driver (`DriverOptions::pipeline`, docs/gpu.md "Haptics with a GPU
+/// simulation"), unpaced: steps/s, steps per submission (the backend caps them: 1 with a rigid probe),
+/// the age of the proxy state a haptic session would be given (steps in flight at each publication, and
+/// that in ms of simulated time), and the read-back latency (wall time from a submission to its result
+/// on the host).
+#[derive(Clone, Debug, Serialize)]
+pub struct PipelinedResult {
+    pub steps_per_second: f64,
+    pub steps_per_submission: f64,
+    pub age_steps_mean: f64,
+    pub age_steps_max: u64,
+    pub age_ms_mean: f64,
+    pub readback_latency_ms_mean: f64,
+    pub readback_latency_ms_max: f64,
+    pub timed_steps: u64,
 }
 
 /// A box-shaped body of full size `size`.
@@ -126,8 +147,48 @@ pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64
 }
 
 /// The mixed haptic case of about `particles` non-static particles (see [`mixed_scene`]).
+/// With `--backend gpu` it is also measured through the pipelined path ([`CaseResult::pipelined`]).
 pub fn run_mixed_case(particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
-    crate::run::in_pool(|| run_scene_case("mixed", || mixed_scene(particles, spacing), warmup, blocks, block_seconds))
+    crate::run::in_pool(|| {
+        let mut r = run_scene_case("mixed", || mixed_scene(particles, spacing), warmup, blocks, block_seconds)?;
+        if BackendChoice::chosen() == BackendChoice::Gpu {
+            r.pipelined = Some(run_pipelined(mixed_scene(particles, spacing), warmup, blocks as f64 * block_seconds)?);
+        }
+        Ok(r)
+    })
+}
+
+/// `desc` through the driver's pipelined path for at least `seconds` after `warmup` steps.
+fn run_pipelined(desc: SceneDesc, warmup: u64, seconds: f64) -> Result<PipelinedResult, String> {
+    let (model, state) = build(&desc).map_err(|e| e.to_string())?;
+    let dt = model.solver().dt as f64;
+    let pipeline = Pipeline { max_steps: 4, adaptive: false };
+    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions { pipeline: Some(pipeline), ..Default::default() });
+    for _ in 0..warmup {
+        driver.advance(&mut []).map_err(|e| e.to_string())?;
+    }
+    driver.settle().map_err(|e| e.to_string())?;
+    let before = (driver.readback_age(), driver.backend().readback_latency().unwrap_or_default(), driver.state().step);
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds || driver.state().step == before.2 {
+        driver.advance(&mut []).map_err(|e| e.to_string())?;
+    }
+    driver.settle().map_err(|e| e.to_string())?;
+    let wall = start.elapsed().as_secs_f64();
+    let (age, l, steps) = (driver.readback_age(), driver.backend().readback_latency().unwrap_or_default(), driver.state().step - before.2);
+    // Means over the timed part only.
+    let since = |mean: f64, n: u64, mean0: f64, n0: u64| (mean * n as f64 - mean0 * n0 as f64) / (n - n0).max(1) as f64;
+    let age_mean = since(age.mean_steps, age.publications, before.0.mean_steps, before.0.publications);
+    Ok(PipelinedResult {
+        steps_per_second: steps as f64 / wall,
+        steps_per_submission: since(age.mean_steps_per_submission, age.publications, before.0.mean_steps_per_submission, before.0.publications),
+        age_steps_mean: age_mean,
+        age_steps_max: age.max_steps,
+        age_ms_mean: age_mean * dt * 1e3,
+        readback_latency_ms_mean: since(l.mean_ms, l.submissions, before.1.mean_ms, before.1.submissions),
+        readback_latency_ms_max: l.max_ms,
+        timed_steps: steps,
+    })
 }
 
 fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
@@ -202,6 +263,7 @@ pub fn run_scene_case_with(
         threads: rayon::current_num_threads(),
         timed_steps,
         rebuilds_per_step: (state.neighbor_rebuilds - rebuilds_before) as f64 / timed_steps.max(1) as f64,
+        pipelined: None,
     })
 }
 
@@ -230,6 +292,14 @@ pub fn print_table(results: &[CaseResult]) {
             r.pairs_per_second,
             r.peak_bytes_per_particle
         );
+    }
+    for r in results {
+        if let Some(p) = &r.pipelined {
+            println!(
+                "{} {} pipelined: {:.1} steps/s, {:.2} steps per submission, proxy state {:.2} steps ({:.2} ms) old on average, at most {}; read-back latency {:.2} ms mean, {:.2} ms max",
+                r.medium, r.particles, p.steps_per_second, p.steps_per_submission, p.age_steps_mean, p.age_ms_mean, p.age_steps_max, p.readback_latency_ms_mean, p.readback_latency_ms_max
+            );
+        }
     }
     println!("threads: {}", results.first().map_or(0, |r| r.threads));
 }

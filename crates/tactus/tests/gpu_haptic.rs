@@ -1,10 +1,11 @@
 //! A short haptic session on the GPU backend through the driver's pipelined path (lavapipe in CI): the
 //! simulated user presses a rigid tool into water while the proxy state comes back one step late. Every
 //! wrench sent is finite and within the device's limits, the passivity observer stays non-negative, and
-//! the age of the proxy state the haptic loop was given is what the pipeline holds.
+//! the age of the proxy state the haptic loop was given is what the pipeline holds; observers see every step
+//! once.
 
 use glam::{DQuat, DVec3, Vec3};
-use tactus::driver::{make_backend, BackendChoice, Driver, DriverOptions, Pipeline, Status};
+use tactus::driver::{from_fn, make_backend, BackendChoice, Driver, DriverOptions, Pipeline, Status};
 use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, SceneDesc, Shape, WorldDesc};
 use tactus_haptics::sim::Keyframe;
 use tactus_haptics::{DeviceSpec, HapticConfig};
@@ -43,14 +44,19 @@ fn a_gpu_haptic_session_through_the_pipeline_stays_finite_limited_and_passive() 
     driver.start(&mut []).unwrap();
     let session = tactus_haptics::setup::open(driver.model(), driver.state(), Some(&config), &DeviceSpec::Sim { realtime: false }).unwrap();
     driver.attach_haptics(session);
-    assert_eq!(driver.run(&mut []).unwrap(), Status::Finished);
+    let mut seen = Vec::new();
+    let mut record = from_fn(|tick| {
+        seen.push(tick.state().step);
+        Ok(())
+    });
+    assert_eq!(driver.run(&mut [&mut record]).unwrap(), Status::Finished);
+    assert_eq!(seen, (1..=steps).collect::<Vec<_>>(), "observers see every step once, in order");
     assert_eq!((driver.state().step, driver.backend().in_flight()), (steps, 0), "the run settles at its end step");
     let age = driver.readback_age();
     // A rigid proxy: one step per submission (the backend caps the driver's 4), one step in flight at
-    // every publication but the last (settled).
+    // every publication (the end step's state, settled, is published besides).
     assert_eq!((age.publications, age.max_steps), (steps, 1), "{age:?}");
-    assert!((age.mean_steps_per_submission - 1.0).abs() < 1e-12, "{age:?}");
-    assert!((age.mean_steps - (steps - 1) as f64 / steps as f64).abs() < 1e-9, "{age:?}");
+    assert!((age.mean_steps_per_submission - 1.0).abs() < 1e-12 && (age.mean_steps - 1.0).abs() < 1e-12, "{age:?}");
     let pressed = driver.state().rigids[0].position.y;
     let report = driver.take_haptics().unwrap().finish();
     let st = &report.stats;

@@ -118,6 +118,8 @@ pub struct Driver {
     /// Steps per submission in the pipelined path (the pacing adapts it).
     steps_per_submission: u32,
     age: ReadbackAge,
+    /// The step of the state the observers saw last (the pipelined path calls them once per state).
+    last_observed: u64,
 }
 
 impl Driver {
@@ -125,7 +127,7 @@ impl Driver {
         let mut inputs = Inputs::default();
         inputs.wrenches.reserve(1);
         let steps_per_submission = options.pipeline.map_or(1, |p| if p.adaptive { 1 } else { p.max_steps.max(1) });
-        Driver { backend, inputs, haptics: None, options, steps_per_submission, age: ReadbackAge::default() }
+        Driver { backend, inputs, haptics: None, options, steps_per_submission, age: ReadbackAge::default(), last_observed: u64::MAX }
     }
 
     pub fn model(&self) -> &Model {
@@ -200,6 +202,7 @@ impl Driver {
     }
 
     fn notify(&mut self, observers: &mut [&mut dyn Observer], stepped: bool) -> Result<(), String> {
+        self.last_observed = self.backend.state().step;
         let mut tick = Tick::new(&mut *self.backend, self.haptics.as_mut(), stepped);
         let mut result = Ok(());
         for o in observers.iter_mut() {
@@ -257,19 +260,15 @@ impl Driver {
 
     /// The pipelined step: submit k steps (the inputs held over them) without waiting, publish the
     /// newest state back to the haptic session, pace to the submitted steps' time (the device works
-    /// meanwhile), observers. At the end step, or when interrupted, the steps in flight are settled
-    /// first, so the last state observed is the end step's.
+    /// meanwhile), observers (once per state: not again when no step came back since). At the end step,
+    /// or when interrupted, the steps in flight are then settled, published and observed, so observers
+    /// see every step once with one step per submission, and the last state observed is the end step's.
     fn advance_pipelined(&mut self, observers: &mut [&mut dyn Observer], done: &mut dyn FnMut(Stage)) -> Result<Status, DriverError> {
         let cap = self.options.pipeline.map_or(1, |p| p.max_steps).min(self.backend.max_steps_per_submission()).max(1);
         let submitted = self.state().step + self.backend.in_flight();
         let left = self.options.end_step.map_or(u64::MAX, |end| end.saturating_sub(submitted)).max(1);
         let k = self.steps_per_submission.clamp(1, cap).min(left.min(u32::MAX as u64) as u32);
         self.backend.submit(&self.inputs, k).map_err(DriverError::Step)?;
-        let submitted = submitted + k as u64;
-        let ending = self.options.end_step.is_some_and(|end| submitted >= end) || (self.options.watch_signals && signals::interrupted());
-        if ending {
-            self.backend.settle().map_err(DriverError::Step)?;
-        }
         for s in Stage::ALL {
             done(s);
         }
@@ -294,7 +293,18 @@ impl Driver {
                 h.pace(submitted_time);
             }
         }
-        self.notify(observers, true).map_err(DriverError::Output)?;
+        if self.state().step != self.last_observed {
+            self.notify(observers, true).map_err(DriverError::Output)?;
+        }
+        let submitted = submitted + k as u64;
+        let ending = self.options.end_step.is_some_and(|end| submitted >= end) || (self.options.watch_signals && signals::interrupted());
+        if ending && self.backend.in_flight() > 0 {
+            self.backend.settle().map_err(DriverError::Step)?;
+            if let Some(h) = &mut self.haptics {
+                h.publish(self.backend.state());
+            }
+            self.notify(observers, true).map_err(DriverError::Output)?;
+        }
         Ok(self.status())
     }
 

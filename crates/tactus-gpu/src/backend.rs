@@ -20,6 +20,7 @@ const DIFFUSION_WGSL: &str = include_str!("shaders/diffusion.wgsl");
 const FRICTION_WGSL: &str = include_str!("shaders/friction.wgsl");
 const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
 const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
+const RIGID_WGSL: &str = include_str!("shaders/rigid.wgsl");
 
 /// Stored neighbour lists (GpuOptions::neighbor_lists): neighbours per particle at most, and the words
 /// before the first list (sph.wgsl `LIST_CAPACITY`, `LIST_HEADER`).
@@ -49,6 +50,7 @@ struct Pipelines {
     kick_drift: wgpu::ComputePipeline,
     kick_check: wgpu::ComputePipeline,
     body_sums: wgpu::ComputePipeline,
+    rigid_step: wgpu::ComputePipeline,
 }
 
 struct Buffers {
@@ -75,8 +77,10 @@ struct Buffers {
     /// Stored neighbour lists (GpuOptions::neighbor_lists only).
     lists: wgpu::Buffer,
     sort: SortBuffers,
-    /// The rigid poses of each step of one submission, copied into `poses` before its step.
-    pose_steps: wgpu::Buffer,
+    /// The rigid bodies on the device within a submission of several steps (rigid.wgsl): their
+    /// constants with the held wrench, and their state (position, orientation, momenta; f32).
+    rigid_const: wgpu::Buffer,
+    rigid_state: wgpu::Buffer,
     /// The flag's reset value (u32::MAX), copied into `flag` at the start of a submission.
     flag_reset: wgpu::Buffer,
     /// Read-back of the particle arrays (sync); the step's small result goes through the ring.
@@ -102,6 +106,7 @@ struct Binds {
     kick_drift: wgpu::BindGroup,
     kick_check: wgpu::BindGroup,
     body_sums: wgpu::BindGroup,
+    rigid_step: wgpu::BindGroup,
 }
 
 struct Timestamps {
@@ -146,8 +151,9 @@ pub struct GpuBackend {
     forces_ready: bool,
     /// The read-backs of the step results (partials, flag, lists' count) in flight.
     ring: Ring,
-    /// The poses of every step of a submission (host side of `pose_steps`).
-    pose_steps: Vec<[[f32; 4]; 4]>,
+    /// Host side of `rigid_const` and `rigid_state`.
+    rigid_const: Vec<[f32; 4]>,
+    rigid_state: Vec<[f32; 4]>,
     /// The external wrenches of the submission in flight (its last half kick needs them; capacity kept).
     pending_inputs: Inputs,
     /// A step in flight was flagged (divergence): reported when the steps in flight are settled.
@@ -269,7 +275,9 @@ impl GpuBackend {
             touching: gpu.storage_zeroed("touching", 4 * c.bodies.len() as u64),
             lists: gpu.storage_zeroed("lists", if options.neighbor_lists { 4 * (LIST_HEADER + (LIST_CAPACITY + 1) * n) } else { 64 }),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
-            pose_steps: gpu.storage_zeroed("pose_steps", 64 * c.rigid_count as u64 * MAX_STEPS_PER_SUBMISSION as u64),
+            // At least one element: a binding must hold one (never dispatched without rigid bodies).
+            rigid_const: gpu.storage_zeroed("rigid_const", 112 * c.rigid_count.max(1) as u64),
+            rigid_state: gpu.storage_zeroed("rigid_state", 64 * c.rigid_count as u64),
             flag_reset: gpu.storage("flag_reset", &[u32::MAX; 4]),
             sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
         };
@@ -319,6 +327,7 @@ impl GpuBackend {
             kick_drift: gpu.bind(&p.kick_drift, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (6, &roff), (7, &b.poses)]),
             kick_check: gpu.bind(&p.kick_check, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (8, &b.flag)]),
             body_sums: gpu.bind(&p.body_sums, &[(3, &b.pos), (5, &b.force), (9, &chunks), (10, &b.centres), (11, &b.partials)]),
+            rigid_step: gpu.bind(&p.rigid_step, &[(0, &params), (1, &b.rigid_const), (2, &b.rigid_state), (3, &b.partials), (4, &b.poses), (5, &b.centres)]),
         };
         let timestamps = gpu.timestamps.then(|| {
             let count = 2 * PASSES.len() as u32;
@@ -338,11 +347,13 @@ impl GpuBackend {
         let refs = upload::centroids(&c, &state);
         let forces_ready = upload::forces_present(&state);
         // The chunk partials, the flag, and the neighbour lists' largest count.
-        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2];
-        let ring = Ring::new(&gpu, chunk_bytes + 32);
+        // ... and the rigid bodies' device state after a submission of several steps.
+        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2 + 4 * c.rigid_count];
+        let ring = Ring::new(&gpu, chunk_bytes + 32 + 64 * c.rigid_count as u64);
         Ok(GpuBackend {
             ring,
-            pose_steps: vec![[[0.0; 4]; 4]; c.rigid_count * MAX_STEPS_PER_SUBMISSION as usize],
+            rigid_const: vec![[0.0; 4]; 7 * c.rigid_count],
+            rigid_state: vec![[0.0; 4]; 4 * c.rigid_count],
             pending_inputs: Inputs { wrenches: Vec::with_capacity(4) },
             suspect: false,
             untimed: std::cell::Cell::new(false),
@@ -567,6 +578,10 @@ impl GpuBackend {
         }
         enc.copy_buffer_to_buffer(&self.bufs.flag, 0, staging, chunk_bytes, 16);
         enc.copy_buffer_to_buffer(&self.bufs.lists, 0, staging, chunk_bytes + 16, 16);
+        let rigid_bytes = 64 * self.c.rigid_count as u64;
+        if rigid_bytes > 0 {
+            enc.copy_buffer_to_buffer(&self.bufs.rigid_state, 0, staging, chunk_bytes + 32, rigid_bytes);
+        }
         if let Some(t) = &self.timestamps {
             let count = 2 * PASSES.len() as u32;
             enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
@@ -574,7 +589,7 @@ impl GpuBackend {
         }
         let index = self.gpu.queue.submit([enc.finish()]);
         self.in_flight_steps += steps as u64;
-        self.ring.submitted(index, self.state.step + self.in_flight_steps, chunk_bytes + 32);
+        self.ring.submitted(index, self.state.step + self.in_flight_steps, chunk_bytes + 32 + rigid_bytes);
     }
 
     /// Take the oldest result of the ring (waiting for it with `block`; None when it is not ready),
@@ -607,6 +622,22 @@ impl GpuBackend {
                 needed: most,
                 largest_particles: 0,
             });
+        }
+        if steps > 1 {
+            // The device integrated the rigid bodies after the first step (rigid.wgsl): its state.
+            let at = 3 * self.c.chunks.len() + 2;
+            for (k, rb) in self.model.rigids().iter().enumerate() {
+                let d = |v: [f32; 4]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+                let v = &self.partials[at + 4 * k..at + 4 * k + 4];
+                let rs = &mut self.state.rigids[k];
+                rs.position = d(v[0]);
+                rs.orientation = glam::DQuat::from_xyzw(v[1][0] as f64, v[1][1] as f64, v[1][2] as f64, v[1][3] as f64).normalize();
+                rs.linear_momentum = d(v[2]);
+                rs.angular_momentum = d(v[3]);
+                tactus_core::backend::host::update_velocities(rb, rs);
+                // The last step's sums were taken about the centre the device wrote (this position).
+                self.refs[slot][rb.body] = d(v[0]);
+            }
         }
         let partials = &self.partials[..3 * self.c.chunks.len()];
         upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs[slot], &mut self.centroids, &mut self.sums);
@@ -670,6 +701,37 @@ impl GpuBackend {
         Ok(())
     }
 
+    /// The rigid bodies' constants (with gravity and the external wrench of `inputs`, held over the
+    /// submission) and their state after the first step's drift, for rigid.wgsl.
+    fn write_rigid_device_state(&mut self, inputs: &Inputs) {
+        let gravity = self.model.solver().gravity.as_dvec3();
+        let f = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+        for (k, rb) in self.model.rigids().iter().enumerate() {
+            // A body's chunks are consecutive (upload::constants).
+            let first = self.c.chunks.iter().position(|ch| ch[0] as usize == rb.body).unwrap_or(0);
+            let count = self.c.chunks.iter().filter(|ch| ch[0] as usize == rb.body).count();
+            let (fe, te) = inputs.wrenches.iter().filter(|w| w.body == rb.body).fold((DVec3::ZERO, DVec3::ZERO), |(a, b), w| (a + w.force, b + w.torque));
+            let ii = rb.inv_inertia;
+            let c = &mut self.rigid_const[7 * k..7 * k + 7];
+            c[0] = [f32::from_bits(rb.body as u32), f32::from_bits(first as u32), f32::from_bits(count as u32), 0.0];
+            c[1] = [rb.mass as f32, 0.0, 0.0, 0.0];
+            c[2] = f(ii.x_axis);
+            c[3] = f(ii.y_axis);
+            c[4] = f(ii.z_axis);
+            c[5] = f(gravity * rb.mass + fe);
+            c[6] = f(te);
+            let rs = &self.state.rigids[k];
+            let q = rs.orientation.as_quat();
+            let st = &mut self.rigid_state[4 * k..4 * k + 4];
+            st[0] = f(rs.position);
+            st[1] = [q.x, q.y, q.z, q.w];
+            st[2] = f(rs.linear_momentum);
+            st[3] = f(rs.angular_momentum);
+        }
+        self.gpu.queue.write_buffer(&self.bufs.rigid_const, 0, bytemuck::cast_slice(&self.rigid_const));
+        self.gpu.queue.write_buffer(&self.bufs.rigid_state, 0, bytemuck::cast_slice(&self.rigid_state));
+    }
+
     /// Submit `steps` steps with `inputs` (at most [`MAX_STEPS_PER_SUBMISSION`]) in one command buffer,
     /// without waiting for them. The host integrates the rigid bodies: the first step's poses use the
     /// body wrench of the last step read back (exactly as the synchronous step); the later steps of the
@@ -694,19 +756,16 @@ impl GpuBackend {
         if !self.forces_ready {
             self.evaluate_forces()?;
         }
+        // The first step's rigid kick and drift on the host (f64), as the synchronous step.
         let half_dt = 0.5 * self.model.solver().dt;
         let r = self.c.rigid_count;
-        for j in 0..steps as usize {
-            if j > 0 {
-                // The previous step's last half kick, with the held body wrench.
-                upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-            }
-            upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-            upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
-            self.pose_steps[j * r..(j + 1) * r].copy_from_slice(&self.poses);
-        }
+        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
+        upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
         if r > 0 {
-            self.gpu.queue.write_buffer(&self.bufs.pose_steps, 0, bytemuck::cast_slice(&self.pose_steps[..steps as usize * r]));
+            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
+        }
+        if r > 0 && steps > 1 {
+            self.write_rigid_device_state(inputs);
         }
         self.write_refs();
         self.write_diffusion_scale(self.c.diffusion_scale);
@@ -717,9 +776,12 @@ impl GpuBackend {
         for j in 0..steps as u64 {
             // Only the last step of a submission writes the timestamps (each pass writes its own pair).
             self.untimed.set(j + 1 < steps as u64);
-            if r > 0 {
-                let bytes = 64 * r as u64;
-                enc.copy_buffer_to_buffer(&self.bufs.pose_steps, j * bytes, &self.bufs.poses, 0, bytes);
+            if r > 0 && j > 0 {
+                // The previous step's last half kick, this one's first, and the drift, on the device.
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("rigid"), timestamp_writes: None });
+                pass.set_pipeline(&self.pipes.rigid_step);
+                pass.set_bind_group(0, &self.binds.rigid_step, &[]);
+                pass.dispatch_workgroups((r as u32).div_ceil(64), 1, 1);
             }
             {
                 let mut pass = self.pass(&mut enc, 0);
@@ -790,6 +852,7 @@ impl Pipelines {
         let mut dif = gpu.pipelines("diffusion", &format!("{DIFFUSION_WGSL}\n{RUNS_WGSL}"), &["diffusion_pack", "diffusion"]).into_iter();
         let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
         let mut int = gpu.pipelines("integrate", INTEGRATE_WGSL, &["kick_drift", "kick_check", "body_sums"]).into_iter();
+        let rigid_step = gpu.pipelines("rigid", RIGID_WGSL, &["rigid_step"]).pop().unwrap();
         Pipelines {
             grid: GridPipelines::new(gpu),
             density: sph.next().unwrap(),
@@ -807,6 +870,7 @@ impl Pipelines {
             kick_drift: int.next().unwrap(),
             kick_check: int.next().unwrap(),
             body_sums: int.next().unwrap(),
+            rigid_step,
         }
     }
 }
@@ -897,15 +961,8 @@ impl Backend for GpuBackend {
         self.settle_all().map_err(device_failure)?
     }
 
-    /// One with rigid bodies: within a submission of several steps they hold the last body wrench read
-    /// back, a delay in a stiff coupling that puts energy in (docs/gpu.md); without, the steps of a
-    /// submission are the synchronous ones.
     fn max_steps_per_submission(&self) -> u32 {
-        if self.c.rigid_count > 0 {
-            1
-        } else {
-            MAX_STEPS_PER_SUBMISSION
-        }
+        MAX_STEPS_PER_SUBMISSION
     }
 
     fn readback_latency(&self) -> Option<ReadbackLatency> {

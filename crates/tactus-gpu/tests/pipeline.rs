@@ -85,15 +85,13 @@ fn several_steps_per_submission_without_rigid_bodies_are_the_synchronous_traject
     }
 }
 
-/// Several steps per submission with a rigid body: each submission's first step uses the body wrench
-/// just read back (as the synchronous step), the later ones hold it. In free fall (the box above the
-/// water, its body wrench about zero) that is the synchronous trajectory within 1e-5 m over 24 steps
-/// (6 submissions of 4), with the host state exactly k steps behind while in flight. In contact the held
-/// wrench reaches the box up to k − 1 steps late, a delay in a stiff coupling, which puts energy in: the
-/// box dropped onto the water at 0.5 m/s bounces off faster than in the synchronous run. So the backend
-/// offers one step per submission when the scene has rigid bodies (the driver then never batches).
+/// Several steps per submission with a rigid body: the first step's rigid kick and drift are the host's
+/// (f64, as the synchronous step), the later ones run on the device (rigid.wgsl, f32) from each step's
+/// own body sums, so the box feels the water without delay. Against the synchronous run over 24 steps
+/// (6 submissions of 4), in free fall and dropped onto the water at 0.5 m/s (it bounces back): the
+/// same motion within f32 round-off; the host state is exactly k steps behind while in flight.
 #[test]
-fn several_steps_per_submission_hold_the_rigid_wrench_and_are_offered_only_without_rigid_bodies() {
+fn several_steps_per_submission_integrate_the_rigid_bodies_on_the_device() {
     if !has_adapter() {
         return;
     }
@@ -101,29 +99,30 @@ fn several_steps_per_submission_hold_the_rigid_wrench_and_are_offered_only_witho
     let run = |desc: &SceneDesc, k: u32| {
         let (model, state) = build(desc).unwrap();
         let mut gpu = GpuBackend::new(model, state).unwrap();
+        assert_eq!(gpu.max_steps_per_submission(), tactus_gpu::MAX_STEPS_PER_SUBMISSION);
         for s in 1..=(24 / k as u64) {
             gpu.submit(&inputs, k).unwrap();
             assert_eq!((gpu.in_flight(), gpu.state().step), (k as u64, k as u64 * (s - 1)), "submission {s}");
         }
         gpu.settle().unwrap();
         assert_eq!(gpu.state().step, 24);
-        (gpu.state().rigids[0], gpu.max_steps_per_submission())
+        (gpu.state().rigids[0], gpu.state().body_force[3], gpu.state().body_torque[3])
     };
     let free = sloshing_tank();
-    let ((sync, offered), (piped, _)) = (run(&free, 1), run(&free, 4));
-    let apart = (sync.position - piped.position).length();
+    let (sync, piped) = (run(&free, 1), run(&free, 4));
+    let apart = (sync.0.position - piped.0.position).length();
     println!("free fall: synchronous and 4 steps per submission {apart:.3e} m apart");
-    assert!(apart < 1e-5, "{apart} m apart");
-    assert_eq!(offered, 1, "a scene with a rigid body: one step per submission");
+    assert!(apart < 1e-6, "{apart} m apart");
     let mut contact = sloshing_tank();
     contact.bodies[3].position.y = 0.12;
     contact.bodies[3].velocity = glam::Vec3::new(0.0, -0.5, 0.0);
-    let ((sync, _), (piped, _)) = (run(&contact, 1), run(&contact, 4));
-    println!("dropped at 0.5 m/s: after 24 ms the box rises at {:.3} m/s (synchronous), {:.3} m/s (4 steps per submission)", sync.velocity.y, piped.velocity.y);
-    assert!(sync.velocity.y > 0.0, "the water stopped the box and pushes it back: {}", sync.velocity.y);
-    assert!(piped.velocity.y > 2.0 * sync.velocity.y, "the late contact force puts energy in");
-    let mut no_rigid = sloshing_tank();
-    no_rigid.bodies.pop();
-    let (model, state) = build(&no_rigid).unwrap();
-    assert_eq!(GpuBackend::new(model, state).unwrap().max_steps_per_submission(), tactus_gpu::MAX_STEPS_PER_SUBMISSION);
+    let (sync, piped) = (run(&contact, 1), run(&contact, 4));
+    let apart = (sync.0.position - piped.0.position).length();
+    println!(
+        "dropped at 0.5 m/s: after 24 ms the box rises at {:.5} m/s (synchronous), {:.5} m/s (4 steps per submission), {apart:.3e} m apart; body force {:.4} / {:.4} N, torque {:.3e} / {:.3e}",
+        sync.0.velocity.y, piped.0.velocity.y, sync.1.length(), piped.1.length(), sync.2.length(), piped.2.length()
+    );
+    assert!(sync.0.velocity.y > 0.0, "the water stopped the box and pushes it back: {}", sync.0.velocity.y);
+    assert!(apart < 1e-5, "{apart} m apart");
+    assert!((sync.0.velocity - piped.0.velocity).length() < 1e-3 * sync.0.velocity.length().max(0.01), "{} against {}", sync.0.velocity, piped.0.velocity);
 }

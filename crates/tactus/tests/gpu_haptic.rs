@@ -1,8 +1,8 @@
 //! A short haptic session on the GPU backend through the driver's pipelined path (lavapipe in CI): the
-//! simulated user presses a rigid tool into water while the proxy state comes back one step late. Every
-//! wrench sent is finite and within the device's limits, the passivity observer stays non-negative, and
-//! the age of the proxy state the haptic loop was given is what the pipeline holds; observers see every step
-//! once.
+//! simulated user presses a rigid tool into water, two steps per submission, the proxy state coming
+//! back two steps late. Every wrench sent is finite and within the device's limits, the passivity
+//! observer stays non-negative, the age of the proxy state the haptic loop was given is what the
+//! pipeline holds, and observers see each state back once.
 
 use glam::{DQuat, DVec3, Vec3};
 use tactus::driver::{from_fn, make_backend, BackendChoice, Driver, DriverOptions, Pipeline, Status};
@@ -39,7 +39,7 @@ fn a_gpu_haptic_session_through_the_pipeline_stays_finite_limited_and_passive() 
     ];
     config.workspace_offset = Some(DVec3::ZERO);
     let steps = 60;
-    let options = DriverOptions { end_step: Some(steps), pipeline: Some(Pipeline { max_steps: 4, adaptive: true }), ..Default::default() };
+    let options = DriverOptions { end_step: Some(steps), pipeline: Some(Pipeline { max_steps: 2, adaptive: false }), ..Default::default() };
     let mut driver = Driver::new(make_backend(model, state, BackendChoice::Gpu).unwrap(), options);
     driver.start(&mut []).unwrap();
     let session = tactus_haptics::setup::open(driver.model(), driver.state(), Some(&config), &DeviceSpec::Sim { realtime: false }).unwrap();
@@ -50,13 +50,15 @@ fn a_gpu_haptic_session_through_the_pipeline_stays_finite_limited_and_passive() 
         Ok(())
     });
     assert_eq!(driver.run(&mut [&mut record]).unwrap(), Status::Finished);
-    assert_eq!(seen, (1..=steps).collect::<Vec<_>>(), "observers see every step once, in order");
+    // Two steps per submission: the observers see every second step, each once, in order.
+    assert_eq!(seen, (1..=steps / 2).map(|s| 2 * s).collect::<Vec<_>>());
     assert_eq!((driver.state().step, driver.backend().in_flight()), (steps, 0), "the run settles at its end step");
     let age = driver.readback_age();
-    // A rigid proxy: one step per submission (the backend caps the driver's 4), one step in flight at
-    // every publication (the end step's state, settled, is published besides).
-    assert_eq!((age.publications, age.max_steps), (steps, 1), "{age:?}");
-    assert!((age.mean_steps_per_submission - 1.0).abs() < 1e-12 && (age.mean_steps - 1.0).abs() < 1e-12, "{age:?}");
+    // A rigid proxy: one submission in flight (the next one's first step needs its body wrench), so at
+    // every publication the proxy state is exactly 2 steps old (the end step's, settled, is published
+    // besides).
+    assert_eq!((age.publications, age.max_steps), (steps / 2, 2), "{age:?}");
+    assert!((age.mean_steps_per_submission - 2.0).abs() < 1e-12 && (age.mean_steps - 2.0).abs() < 1e-12, "{age:?}");
     let pressed = driver.state().rigids[0].position.y;
     let report = driver.take_haptics().unwrap().finish();
     let st = &report.stats;

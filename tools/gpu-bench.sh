@@ -4,7 +4,7 @@
 # through the pipelined path a haptic session uses (one step per submission, the host never waiting for
 # the step it just submitted; age of the proxy state and read-back latency recorded) growing ×1.5 from
 # 20k particles until it falls below real time (dt = 1 ms), the haptic case at 100k with 2 and 4 steps
-# per submission (information only: with a rigid proxy the driver keeps 1, docs/gpu.md), and the CPU
+# per submission (steps/s against the proxy state's age, docs/gpu.md), and the CPU
 # fluid 100k for the ratio. Writes one JSON file (default gpu-bench.json). At most 10 minutes: every part has a timeout,
 # and a part that runs out is recorded as an error, not lost.
 #

@@ -34,8 +34,9 @@ pub trait Backend: Send {
     /// before its next step. Call [`Backend::sync`] first to edit current particle data.
     fn state_mut(&mut self) -> &mut State;
 
-    /// The pipelined path of a real-time loop (the driver's `DriverOptions::pipeline`): `steps` steps with `inputs` (held over them), returning once they are
-    /// submitted, without waiting for their results. Afterwards [`Backend::state`] may lag behind the
+    /// The pipelined path of a real-time loop (the driver's `DriverOptions::pipeline`): `steps` steps
+    /// with `inputs` (held over them), returning once they are submitted, without waiting for their
+    /// results. Afterwards [`Backend::state`] may lag behind the
     /// submitted steps by [`Backend::in_flight`] steps: it is then the whole state of an earlier step
     /// (time, step, rigids and body wrenches consistent with each other), never a mix.
     /// [`Backend::settle`] (and `step`, `sync`, `state_mut`, `compute_forces`) waits for the steps in

@@ -229,9 +229,7 @@ pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) ->
 
 /// Scene `name` through the pipelined path (`Backend::submit`), `k` steps per submission, as a real-time
 /// haptic loop drives it but without pacing (as fast as it goes): after each submission the age of the
-/// host state (steps in flight) is recorded. `k` above the backend's `max_steps_per_submission` (1 with
-/// rigid bodies, whose held wrench would put energy in) is used anyway here, for the measurement only.
-/// No timestamps (they would keep one submission in flight).
+/// host state (steps in flight) is recorded. No timestamps (they would keep one submission in flight).
 pub fn run_gpu_pipelined(name: &str, n: usize, steps: usize, k: u32) -> Result<BenchReport, String> {
     let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;

@@ -44,7 +44,7 @@ pub struct CaseResult {
 }
 
 /// The pipelined path of the driver (`DriverOptions::pipeline`, docs/gpu.md "Haptics with a GPU
-/// simulation"), unpaced: steps/s, steps per submission (the backend caps them: 1 with a rigid probe),
+/// simulation"), unpaced, 4 steps per submission: steps/s, steps per submission,
 /// the age of the proxy state a haptic session would be given (steps in flight at each publication, and
 /// that in ms of simulated time), and the read-back latency (wall time from a submission to its result
 /// on the host).

@@ -5,13 +5,17 @@
 //! integrate on the host in f64 (a few bodies: simpler, and the haptic coupling reads them there).
 
 use glam::DVec3;
-use tactus_core::step::{check_divergence, Inputs, Stage, StepError};
-use tactus_core::{Backend, Model, State};
+use tactus_core::step::{Inputs, Stage, StepError};
+use tactus_core::{Backend, Model, ReadbackLatency, State};
 
 use crate::gpu::{groups, Gpu, GpuOptions};
+use crate::ring::{self, Ring};
 use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
 use crate::upload::{self, Constants};
 use crate::GpuError;
+
+#[path = "submission.rs"]
+mod submission;
 
 const RUNS_WGSL: &str = include_str!("shaders/runs.wgsl");
 const SPH_WGSL: &str = include_str!("shaders/sph.wgsl");
@@ -19,11 +23,15 @@ const DIFFUSION_WGSL: &str = include_str!("shaders/diffusion.wgsl");
 const FRICTION_WGSL: &str = include_str!("shaders/friction.wgsl");
 const ELASTIC_WGSL: &str = include_str!("shaders/elastic.wgsl");
 const INTEGRATE_WGSL: &str = include_str!("shaders/integrate.wgsl");
+const RIGID_WGSL: &str = include_str!("shaders/rigid.wgsl");
 
 /// Stored neighbour lists (GpuOptions::neighbor_lists): neighbours per particle at most, and the words
 /// before the first list (sph.wgsl `LIST_CAPACITY`, `LIST_HEADER`).
 const LIST_CAPACITY: u64 = 96;
 const LIST_HEADER: u64 = 4;
+
+/// The most steps one submission encodes ([`Backend::submit`]; the driver's pacing picks how many).
+pub const MAX_STEPS_PER_SUBMISSION: u32 = 8;
 
 /// The passes of a step, for the timestamps (ms per stage).
 pub const PASSES: [&str; 7] = ["kick_drift", "neighbors", "elastic", "density", "forces", "sums", "integrate"];
@@ -45,6 +53,7 @@ struct Pipelines {
     kick_drift: wgpu::ComputePipeline,
     kick_check: wgpu::ComputePipeline,
     body_sums: wgpu::ComputePipeline,
+    rigid_step: wgpu::ComputePipeline,
 }
 
 struct Buffers {
@@ -71,8 +80,13 @@ struct Buffers {
     /// Stored neighbour lists (GpuOptions::neighbor_lists only).
     lists: wgpu::Buffer,
     sort: SortBuffers,
-    /// Read-back of the partials and the flag (every step) and of the particle arrays (sync).
-    step_staging: wgpu::Buffer,
+    /// The rigid bodies on the device within a submission of several steps (rigid.wgsl): their
+    /// constants with the held wrench, and their state (position, orientation, momenta; f32).
+    rigid_const: wgpu::Buffer,
+    rigid_state: wgpu::Buffer,
+    /// The flag's reset value (u32::MAX), copied into `flag` at the start of a submission.
+    flag_reset: wgpu::Buffer,
+    /// Read-back of the particle arrays (sync); the step's small result goes through the ring.
     sync_staging: wgpu::Buffer,
 }
 
@@ -95,6 +109,7 @@ struct Binds {
     kick_drift: wgpu::BindGroup,
     kick_check: wgpu::BindGroup,
     body_sums: wgpu::BindGroup,
+    rigid_step: wgpu::BindGroup,
 }
 
 struct Timestamps {
@@ -129,7 +144,9 @@ pub struct GpuBackend {
     /// Rigid poses for the device, and the reference centres of the body sums (f64 on the host, and
     /// as uploaded).
     poses: Vec<[[f32; 4]; 4]>,
-    refs: Vec<DVec3>,
+    /// One set of reference centres per ring slot (the sums of a submission in flight are finished
+    /// about the centres it was given).
+    refs: Vec<Vec<DVec3>>,
     refs32: Vec<[f32; 4]>,
     /// Scratch of the body sums and of the read-back (kept: no allocation per step).
     sums: Vec<(DVec3, DVec3, DVec3)>,
@@ -137,6 +154,18 @@ pub struct GpuBackend {
     centroids: Vec<DVec3>,
     partials: Vec<[f32; 4]>,
     forces_ready: bool,
+    /// The read-backs of the step results (partials, flag, lists' count) in flight.
+    ring: Ring,
+    /// Host side of `rigid_const` and `rigid_state`.
+    rigid_const: Vec<[f32; 4]>,
+    rigid_state: Vec<[f32; 4]>,
+    /// The external wrenches of the submission in flight (its last half kick needs them; capacity kept).
+    pending_inputs: Inputs,
+    /// A step in flight was flagged (divergence): reported when the steps in flight are settled.
+    suspect: bool,
+    /// Set while encoding the steps of a submission before its last (they write no timestamps).
+    untimed: std::cell::Cell<bool>,
+    latency: ReadbackLatency,
     /// The host particle arrays are older than the device's.
     host_stale: bool,
     /// The host state was edited: upload it before the next step.
@@ -145,6 +174,10 @@ pub struct GpuBackend {
     model_pending: bool,
     /// A device failure outside a step (`compute_forces`), reported by the next step.
     failure: Option<GpuError>,
+    /// A divergence found while settling for a read-back (`sync`), reported by the next step.
+    failure_step: Option<StepError>,
+    /// Steps submitted whose results are not in the host state yet.
+    in_flight_steps: u64,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -254,7 +287,10 @@ impl GpuBackend {
             touching: gpu.storage_zeroed("touching", 4 * c.bodies.len() as u64),
             lists: gpu.storage_zeroed("lists", if options.neighbor_lists { 4 * (LIST_HEADER + (LIST_CAPACITY + 1) * n) } else { 64 }),
             sort: SortBuffers::new(&gpu, c.n as u32, c.params.table),
-            step_staging: gpu.staging(chunk_bytes + 32),
+            // At least one element: a binding must hold one (never dispatched without rigid bodies).
+            rigid_const: gpu.storage_zeroed("rigid_const", 112 * c.rigid_count.max(1) as u64),
+            rigid_state: gpu.storage_zeroed("rigid_state", 64 * c.rigid_count as u64),
+            flag_reset: gpu.storage("flag_reset", &[u32::MAX; 4]),
             sync_staging: gpu.staging(5 * 16 * n + 16 * n.div_ceil(4)),
         };
         let b = &bufs;
@@ -303,6 +339,7 @@ impl GpuBackend {
             kick_drift: gpu.bind(&p.kick_drift, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (6, &roff), (7, &b.poses)]),
             kick_check: gpu.bind(&p.kick_check, &[(0, &params), (1, &info), (2, &mat), (3, &b.pos), (4, &b.vel), (5, &b.force), (8, &b.flag)]),
             body_sums: gpu.bind(&p.body_sums, &[(3, &b.pos), (5, &b.force), (9, &chunks), (10, &b.centres), (11, &b.partials)]),
+            rigid_step: gpu.bind(&p.rigid_step, &[(0, &params), (1, &b.rigid_const), (2, &b.rigid_state), (3, &b.partials), (4, &b.poses), (5, &b.centres)]),
         };
         let timestamps = gpu.timestamps.then(|| {
             let count = 2 * PASSES.len() as u32;
@@ -322,14 +359,23 @@ impl GpuBackend {
         let refs = upload::centroids(&c, &state);
         let forces_ready = upload::forces_present(&state);
         // The chunk partials, the flag, and the neighbour lists' largest count.
-        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2];
+        // ... and the rigid bodies' device state after a submission of several steps.
+        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2 + 4 * c.rigid_count];
+        let ring = Ring::new(&gpu, chunk_bytes + 32 + 64 * c.rigid_count as u64);
         Ok(GpuBackend {
+            ring,
+            rigid_const: vec![[0.0; 4]; 7 * c.rigid_count],
+            rigid_state: vec![[0.0; 4]; 4 * c.rigid_count],
+            pending_inputs: Inputs { wrenches: Vec::with_capacity(4) },
+            suspect: false,
+            untimed: std::cell::Cell::new(false),
+            latency: ReadbackLatency::default(),
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
             centroids: refs.clone(),
             refs32: vec![[0.0; 4]; refs.len()],
             sums: vec![(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO); refs.len()],
             readback: Vec::new(),
-            refs,
+            refs: vec![refs; ring::DEPTH],
             partials,
             model,
             state,
@@ -344,6 +390,8 @@ impl GpuBackend {
             upload_pending: false,
             model_pending: false,
             failure: None,
+            failure_step: None,
+            in_flight_steps: 0,
         })
     }
 
@@ -385,6 +433,9 @@ impl GpuBackend {
     /// Neighbours within h that some pass uses, per particle (index order), at the device's current
     /// positions (for the tests against the CPU's lists).
     pub fn neighbor_counts(&mut self) -> Result<Vec<u32>, GpuError> {
+        if let Err(e) = self.settle_all()? {
+            self.failure_step = Some(e);
+        }
         self.upload_if_pending();
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.encode_grid(&mut enc);
@@ -431,7 +482,8 @@ impl GpuBackend {
     }
 
     fn pass<'e>(&self, enc: &'e mut wgpu::CommandEncoder, k: usize) -> wgpu::ComputePass<'e> {
-        let timestamp_writes = self.timestamps.as_ref().map(|t| wgpu::ComputePassTimestampWrites {
+        let timed = if self.untimed.get() { None } else { self.timestamps.as_ref() };
+        let timestamp_writes = timed.map(|t| wgpu::ComputePassTimestampWrites {
             query_set: &t.set,
             beginning_of_pass_write_index: Some(2 * k as u32),
             end_of_pass_write_index: Some(2 * k as u32 + 1),
@@ -519,6 +571,7 @@ impl GpuBackend {
     /// The reference centres of the body sums: a rigid body's centre of mass, another body's last
     /// centroid.
     fn write_refs(&mut self) {
+        let slot = self.ring.next_slot();
         for (b, body) in self.c.bodies.iter().enumerate() {
             let r = match body.rigid {
                 Some(k) => upload::rigid_centre(&self.state, k),
@@ -526,150 +579,12 @@ impl GpuBackend {
             };
             // The device subtracts the f32 centre; the host finishes about the exact one.
             let r32 = r.as_vec3();
-            self.refs[b] = r32.as_dvec3();
+            self.refs[slot][b] = r32.as_dvec3();
             self.refs32[b] = [r32.x, r32.y, r32.z, 0.0];
         }
         self.gpu.queue.write_buffer(&self.bufs.centres, 0, bytemuck::cast_slice(&self.refs32));
     }
 
-    /// Submit `enc` with the read-back of the partials and the flag, wait, and finish the body sums.
-    /// Returns the flag (u32::MAX: no particle flagged).
-    fn submit_and_sum(&mut self, mut enc: wgpu::CommandEncoder) -> Result<u32, GpuError> {
-        let chunk_bytes = 48 * self.c.chunks.len() as u64;
-        if chunk_bytes > 0 {
-            enc.copy_buffer_to_buffer(&self.bufs.partials, 0, &self.bufs.step_staging, 0, chunk_bytes);
-        }
-        enc.copy_buffer_to_buffer(&self.bufs.flag, 0, &self.bufs.step_staging, chunk_bytes, 16);
-        enc.copy_buffer_to_buffer(&self.bufs.lists, 0, &self.bufs.step_staging, chunk_bytes + 16, 16);
-        if let Some(t) = &self.timestamps {
-            let count = 2 * PASSES.len() as u32;
-            enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
-            enc.copy_buffer_to_buffer(&t.resolve, 0, &t.staging, 0, 8 * count as u64);
-        }
-        self.gpu.queue.submit([enc.finish()]);
-        let mut partials = std::mem::take(&mut self.partials);
-        let r = self.gpu.read_staging(&self.bufs.step_staging, &mut partials);
-        self.partials = partials;
-        r?;
-        if let Some(t) = &mut self.timestamps {
-            let mut ticks = [0u64; 2 * PASSES.len()];
-            self.gpu.read_staging(&t.staging, &mut ticks)?;
-            t.last_ms = PASSES
-                .iter()
-                .enumerate()
-                .map(|(k, name)| (*name, ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * t.period_ns as f64 * 1e-6))
-                .collect();
-        }
-        let flag = self.partials[3 * self.c.chunks.len()][0].to_bits();
-        let most = self.partials[3 * self.c.chunks.len() + 1][0].to_bits() as u64;
-        if self.binds.lists.is_some() && most > LIST_CAPACITY {
-            return Err(GpuError::Limit {
-                limit: "neighbour list capacity (GpuOptions::neighbor_lists)",
-                value: LIST_CAPACITY,
-                needed: most,
-                largest_particles: 0,
-            });
-        }
-        let partials = &self.partials[..3 * self.c.chunks.len()];
-        upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs, &mut self.centroids, &mut self.sums);
-        Ok(flag)
-    }
-
-    /// Forces at the current positions (the CPU step does this before its first step).
-    fn evaluate_forces(&mut self) -> Result<(), GpuError> {
-        self.write_refs();
-        // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0).
-        self.write_diffusion_scale(0.0);
-        // The current poses (friction turns rigid bodies' normals with them).
-        upload::rigid_poses(&self.state, &mut self.poses);
-        if !self.poses.is_empty() {
-            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
-        }
-        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        {
-            // No kick or drift: pass 0 is empty (keeps the timestamps' indices).
-            let _ = self.pass(&mut enc, 0);
-        }
-        self.encode_forces(&mut enc);
-        {
-            let _ = self.pass(&mut enc, 6);
-        }
-        self.submit_and_sum(enc)?;
-        self.forces_ready = true;
-        self.host_stale = true;
-        Ok(())
-    }
-
-    fn try_step(&mut self, inputs: &Inputs) -> Result<Result<(), StepError>, GpuError> {
-        self.upload_if_pending();
-        if !self.forces_ready {
-            self.evaluate_forces()?;
-        }
-        let half_dt = 0.5 * self.model.solver().dt;
-        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-        upload::rigid_drift(&self.model, &mut self.state, &mut self.poses);
-        if !self.poses.is_empty() {
-            self.gpu.queue.write_buffer(&self.bufs.poses, 0, bytemuck::cast_slice(&self.poses));
-        }
-        self.write_refs();
-        self.write_diffusion_scale(self.c.diffusion_scale);
-        self.gpu.queue.write_buffer(&self.bufs.flag, 0, bytemuck::bytes_of(&u32::MAX));
-        let n = self.c.n as u32;
-        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = self.pass(&mut enc, 0);
-            self.dispatch(&mut pass, &self.pipes.kick_drift, &self.binds.kick_drift, n);
-        }
-        self.encode_forces(&mut enc);
-        {
-            let mut pass = self.pass(&mut enc, 6);
-            self.dispatch(&mut pass, &self.pipes.kick_check, &self.binds.kick_check, n);
-        }
-        let flag = self.submit_and_sum(enc)?;
-        upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
-        upload::advance_clock(&self.model, &mut self.state);
-        self.host_stale = true;
-        if flag != u32::MAX || upload::rigid_suspect(&self.model, &self.c, &self.state) {
-            // The CPU's check on the read-back state: the same error, body, step and particle.
-            self.try_sync()?;
-            return Ok(check_divergence(&self.model, &self.state));
-        }
-        Ok(Ok(()))
-    }
-
-    fn try_sync(&mut self) -> Result<(), GpuError> {
-        if !self.host_stale {
-            return Ok(());
-        }
-        let n = self.c.n;
-        let bytes = 16 * n as u64;
-        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        for (k, b) in [&self.bufs.pos, &self.bufs.vel, &self.bufs.force, &self.bufs.fluid, &self.bufs.rot].into_iter().enumerate() {
-            enc.copy_buffer_to_buffer(b, 0, &self.bufs.sync_staging, k as u64 * bytes, bytes);
-        }
-        if self.c.diffusion {
-            enc.copy_buffer_to_buffer(&self.bufs.diffused, 0, &self.bufs.sync_staging, 5 * bytes, (4 * n as u64).next_multiple_of(4));
-        }
-        self.gpu.queue.submit([enc.finish()]);
-        // Kept between syncs (a frame read-back allocates once).
-        let mut all = std::mem::take(&mut self.readback);
-        all.resize(5 * n + n.div_ceil(4), [0.0; 4]);
-        let r = self.gpu.read_staging(&self.bufs.sync_staging, &mut all);
-        if r.is_err() {
-            self.readback = all;
-            return r;
-        }
-        let (pos, rest) = all.split_at(n);
-        let (vel, rest) = rest.split_at(n);
-        let (force, rest) = rest.split_at(n);
-        let (fluid, rest) = rest.split_at(n);
-        let (rot, diffused) = rest.split_at(n);
-        let diffused: &[f32] = bytemuck::cast_slice(diffused);
-        upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot, self.c.diffusion.then_some(&diffused[..n]));
-        self.readback = all;
-        self.host_stale = false;
-        Ok(())
-    }
 }
 
 impl Pipelines {
@@ -679,6 +594,7 @@ impl Pipelines {
         let mut dif = gpu.pipelines("diffusion", &format!("{DIFFUSION_WGSL}\n{RUNS_WGSL}"), &["diffusion_pack", "diffusion"]).into_iter();
         let mut el = gpu.pipelines("elastic", ELASTIC_WGSL, &["stress_pass", "elastic_force"]).into_iter();
         let mut int = gpu.pipelines("integrate", INTEGRATE_WGSL, &["kick_drift", "kick_check", "body_sums"]).into_iter();
+        let rigid_step = gpu.pipelines("rigid", RIGID_WGSL, &["rigid_step"]).pop().unwrap();
         Pipelines {
             grid: GridPipelines::new(gpu),
             density: sph.next().unwrap(),
@@ -696,6 +612,7 @@ impl Pipelines {
             kick_drift: int.next().unwrap(),
             kick_check: int.next().unwrap(),
             body_sums: int.next().unwrap(),
+            rigid_step,
         }
     }
 }
@@ -703,6 +620,13 @@ impl Pipelines {
 /// A device failure inside step `step` of the backend `backend`, as the step error for it.
 fn device_failure(backend: String, step: u64, e: GpuError) -> StepError {
     StepError::Backend { backend, step, message: e.to_string() }
+}
+
+impl GpuBackend {
+    /// A device failure inside the next step to complete (after the steps in flight), as its step error.
+    fn fail(&self, e: GpuError) -> StepError {
+        device_failure(self.name(), self.state.step + self.in_flight_steps + 1, e)
+    }
 }
 
 impl Backend for GpuBackend {
@@ -720,8 +644,14 @@ impl Backend for GpuBackend {
     }
 
     fn compute_forces(&mut self) {
-        self.upload_if_pending();
-        if let Err(e) = self.evaluate_forces() {
+        let r = self.settle_all().and_then(|r| {
+            if let Err(e) = r {
+                self.failure_step = Some(e);
+            }
+            self.upload_if_pending();
+            self.evaluate_forces()
+        });
+        if let Err(e) = r {
             self.failure = Some(e);
         }
     }
@@ -731,18 +661,38 @@ impl Backend for GpuBackend {
     fn step(&mut self, inputs: &Inputs, done: &mut dyn FnMut(Stage)) -> Result<(), StepError> {
         // Bad inputs are refused before anything runs, as on the CPU.
         upload::check_inputs(&self.model, inputs)?;
-        let step = self.state.step + 1;
-        if let Some(e) = self.failure.take() {
-            return Err(device_failure(self.name(), step, e));
-        }
-        let r = match self.try_step(inputs) {
-            Ok(r) => r,
-            Err(e) => return Err(device_failure(self.name(), step, e)),
-        };
+        self.take_failure()?;
+        // Synchronous: the steps in flight, then this one, settled.
+        let r = self.step_sync(inputs).map_err(|e| self.fail(e))?;
         for s in Stage::ALL {
             done(s);
         }
         r
+    }
+
+    /// `steps` steps in one submission, without waiting for them (see `submit_steps` for the rigid
+    /// bodies within a submission of several steps: on the device after the first).
+    fn submit(&mut self, inputs: &Inputs, steps: u32) -> Result<(), StepError> {
+        upload::check_inputs(&self.model, inputs)?;
+        self.take_failure()?;
+        self.submit_steps(inputs, steps).map_err(|e| self.fail(e))?
+    }
+
+    fn in_flight(&self) -> u64 {
+        self.in_flight_steps
+    }
+
+    fn settle(&mut self) -> Result<(), StepError> {
+        self.take_failure()?;
+        self.settle_all().map_err(|e| self.fail(e))?
+    }
+
+    fn max_steps_per_submission(&self) -> u32 {
+        MAX_STEPS_PER_SUBMISSION
+    }
+
+    fn readback_latency(&self) -> Option<ReadbackLatency> {
+        Some(self.latency)
     }
 
     fn state(&self) -> &State {

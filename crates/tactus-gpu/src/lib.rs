@@ -13,9 +13,10 @@ pub mod bench;
 mod gpu;
 mod interop;
 pub mod sort;
+mod ring;
 mod upload;
 
-pub use backend::{GpuBackend, ParticleBuffers, PASSES};
+pub use backend::{GpuBackend, ParticleBuffers, MAX_STEPS_PER_SUBMISSION, PASSES};
 pub use gpu::{adapters, AdapterSummary, Gpu, GpuOptions};
 pub use interop::DrawSource;
 

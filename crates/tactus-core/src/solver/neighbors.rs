@@ -73,11 +73,17 @@ struct GridFrame {
     dims: [i64; 3],
     hashed: bool,
     table: usize,
+    /// Cells by which the dense scan loosens its row bounds (see `CellTable::scan`): far more than the f32
+    /// rounding of cell coordinates (which grows with the grid's size) and of distances.
+    slack: f32,
 }
 
 /// Cells per search radius: a query scans (2 SUB + 1)³ cells of side radius/SUB, a volume of
 /// (2 + 1/SUB)³ radius³ (15.6 r³ for SUB = 2 against 27 r³ with cells of the radius: 42% fewer candidates).
 const SUB: i64 = 2;
+
+/// Cells of a query block along one axis.
+const ROW: usize = (2 * SUB + 1) as usize;
 
 impl GridFrame {
     #[inline(always)]
@@ -159,7 +165,8 @@ impl CellTable {
         // Hashed cells are anchored at the world origin: anchoring them at a far-away bounding box corner
         // would cost f32 precision in the cell coordinates of ordinary particles.
         let origin = if dense_ok { origin } else { Vec3::ZERO };
-        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table };
+        let slack = 1e-3 + 1e-6 * dims.iter().copied().max().unwrap_or(0) as f32;
+        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table, slack };
         let frame = self.frame;
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().zip(idx.par_iter()).for_each(|(k, &i)| *k = frame.key_of(positions[i as usize]));
@@ -231,26 +238,50 @@ impl CellTable {
             }
         } else {
             // Rows of the query block that exist in this table (a particle far from it scans nothing).
-            let (x0, x1) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
             let outside = |a: usize| c[a] + SUB < 0 || c[a] - SUB >= fr.dims[a];
-            if x0 > x1 || outside(1) || outside(2) {
+            if (c[0] + SUB).min(fr.dims[0] - 1) < (c[0] - SUB).max(0) || outside(1) || outside(2) {
                 return;
             }
-            for dz in -SUB..=SUB {
-                for dy in -SUB..=SUB {
-                    if c[1] + dy < 0 || c[1] + dy >= fr.dims[1] || c[2] + dz < 0 || c[2] + dz >= fr.dims[2] {
+            // Only the part of each row that the search sphere can reach: a row whose cells are all
+            // farther than the radius in y and z is skipped, the others are cut to the x-range of cells
+            // the sphere's chord reaches. The bounds are loosened by `GridFrame::slack` cells, so no candidate the
+            // distance test would keep is left out (cell coordinates and distances carry f32 rounding);
+            // what remains is a contiguous part of the same run, so the lists come out in the same
+            // order as from the whole block.
+            let l = (p - fr.origin) / fr.cell;
+            let rc2 = (fr.radius / fr.cell) * (fr.radius / fr.cell);
+            let gap = |a: usize, d: i64| -> f32 {
+                let cc = c[a] + d;
+                if cc < 0 || cc >= fr.dims[a] {
+                    return f32::INFINITY;
+                }
+                let g = if d < 0 { l[a] - (cc + 1) as f32 } else if d > 0 { cc as f32 - l[a] } else { 0.0 };
+                let g = (g - fr.slack).max(0.0);
+                g * g
+            };
+            let gy: [f32; ROW] = std::array::from_fn(|k| gap(1, k as i64 - SUB));
+            let gz: [f32; ROW] = std::array::from_fn(|k| gap(2, k as i64 - SUB));
+            let (xlo, xhi) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
+            for (dz, &ez) in (-SUB..=SUB).zip(&gz) {
+                for (dy, &ey) in (-SUB..=SUB).zip(&gy) {
+                    let left = rc2 - (ey + ez);
+                    if !(left > 0.0) {
+                        continue;
+                    }
+                    let w = left.sqrt() + fr.slack;
+                    let (x0, x1) = (((l.x - w).floor() as i64).max(xlo), ((l.x + w).floor() as i64).min(xhi));
+                    if x0 > x1 {
                         continue;
                     }
                     // The row of cells x0..=x1 is one contiguous run of the sorted array.
                     let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
-                    let k1 = fr.key([x1, c[1] + dy, c[2] + dz]);
+                    let k1 = k0 + (x1 - x0) as usize;
                     let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
                     if s == e || grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
-                    for idx in s..e {
-                        let j = self.sorted[idx];
-                        let keep = ((self.sorted_pos[idx] - p).length_squared() < r2) & (j as usize != i) & other(j);
+                    for (&j, &q) in self.sorted[s..e].iter().zip(&self.sorted_pos[s..e]) {
+                        let keep = ((q - p).length_squared() < r2) & (j as usize != i) & other(j);
                         f(j, keep);
                     }
                 }
@@ -401,6 +432,8 @@ impl NeighborGrid {
                         (*count, *upper, *shared) = (0, 0, 0);
                         return 0;
                     }
+                    // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
+                    let slots = &mut slots[..=cap];
                     scan_all(moving, fixed_table, p, i, gi, groups, &mut |j: u32, keep: bool| {
                         slots[total.min(cap)] = j;
                         total += keep as usize;

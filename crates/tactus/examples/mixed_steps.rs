@@ -1,0 +1,41 @@
+//! A fixed number of steps of `tactus bench --mixed`'s haptic scene, for deterministic A/B profiles:
+//! `RAYON_NUM_THREADS=1 valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*timed_steps*'
+//! target/release/examples/mixed_steps 3000 100 200`. Arguments: moving particles, warm-up steps,
+//! measured steps. Prints the rebuild count and an FNV-1a hash of the final positions and velocities, so
+//! two builds can be checked to step bit for bit alike.
+
+use tactus_core::{build, step, Inputs, Model, State};
+
+#[inline(never)]
+fn timed_steps(model: &Model, state: &mut State, n: u64) {
+    let inputs = Inputs::default();
+    for _ in 0..n {
+        step(model, state, &inputs).expect("the mixed scene steps");
+    }
+}
+
+fn main() {
+    let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("integer arguments")).collect();
+    let (particles, warmup, steps) = (args.first().copied().unwrap_or(3000), args.get(1).copied().unwrap_or(100), args.get(2).copied().unwrap_or(200));
+    let (model, mut state) = build(&tactus::bench::mixed_scene(particles as usize, 0.02)).expect("the mixed scene builds");
+    tactus::run::in_pool(|| {
+        warm_up(&model, &mut state, warmup);
+        let before = state.neighbor_rebuilds;
+        timed_steps(&model, &mut state, steps);
+        let mut h = 0xcbf29ce484222325u64;
+        for v in state.position.iter().chain(&state.velocity) {
+            for c in v.to_array() {
+                h = (h ^ c.to_bits() as u64).wrapping_mul(0x100000001b3);
+            }
+        }
+        println!("particles {} steps {} rebuilds {} hash {h:016x}", state.particle_count(), steps, state.neighbor_rebuilds - before);
+    });
+}
+
+#[inline(never)]
+fn warm_up(model: &Model, state: &mut State, n: u64) {
+    let inputs = Inputs::default();
+    for _ in 0..n {
+        step(model, state, &inputs).expect("the mixed scene steps");
+    }
+}

@@ -113,17 +113,15 @@ pub const REORDER_EVERY: u64 = 16;
 fn update_neighbors(model: &Model, state: &mut State) {
     let skin = SKIN * model.solver.kernel.h;
     let limit2 = 0.25 * skin * skin;
+    // Static particles never move: only the other bodies are tested.
     let moved = !state.grid_valid
-        || state
-            .position
-            .par_iter()
-            .zip(state.neighbor_anchor.par_iter())
-            .with_min_len(4096)
-            .any(|(x, a)| {
+        || moving_bodies(model).any(|r| {
+            state.position[r.clone()].par_iter().zip(state.neighbor_anchor[r].par_iter()).with_min_len(4096).any(|(x, a)| {
                 // A non-finite position counts as moved (the divergence check reports it).
                 let d2 = (*x - *a).length_squared();
                 d2 > limit2 || d2.is_nan()
-            });
+            })
+        });
     if moved {
         if state.neighbor_rebuilds % REORDER_EVERY == REORDER_EVERY - 1 {
             crate::solver::reorder::reorder_fluids(model, state, model.solver.kernel.h);
@@ -174,17 +172,27 @@ fn external_for(inputs: &Inputs, body: usize) -> (DVec3, DVec3) {
         .fold((DVec3::ZERO, DVec3::ZERO), |(f, t), w| (f + w.force, t + w.torque))
 }
 
+/// The particle ranges of the bodies that are not static.
+fn moving_bodies(model: &Model) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    model.bodies.iter().filter(|b| b.state != MatterState::Static).map(|b| b.particles.clone())
+}
+
+/// The particle ranges of the bodies whose particles move by their own velocities: fluid and deformable
+/// (the kicks and the drift touch only these; rigid particles follow their body, static ones stay).
+fn free_bodies(model: &Model) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    model.bodies.iter().filter(|b| matches!(b.state, MatterState::Fluid | MatterState::Deformable)).map(|b| b.particles.clone())
+}
+
 /// Half kick of everything with the current forces. The rigid particles' velocities are left for the
 /// caller: the drift after the first kick sets them anyway.
 fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
     let g = model.solver.gravity;
-    let (kind, mass, force) = (&model.particle_state, &model.mass, &state.force);
-    state.velocity.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
-        let s = kind[i];
-        if s == MatterState::Fluid || s == MatterState::Deformable {
-            *v += (force[i] / mass[i] + g) * half_dt;
-        }
-    });
+    for r in free_bodies(model) {
+        let (mass, force) = (&model.mass[r.clone()], &state.force[r.clone()]);
+        state.velocity[r].par_iter_mut().zip(mass.par_iter()).zip(force.par_iter()).with_min_len(1024).for_each(|((v, m), f)| {
+            *v += (*f / *m + g) * half_dt;
+        });
+    }
     let gravity = g.as_dvec3();
     for (k, rb) in model.rigids.iter().enumerate() {
         let (fe, te) = external_for(inputs, rb.body);
@@ -219,13 +227,9 @@ pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &m
     kick(model, state, inputs, 0.5 * dt);
     done(Stage::Kick);
     // Drift.
-    let kind = &model.particle_state;
-    state.position.par_iter_mut().zip(state.velocity.par_iter()).enumerate().with_min_len(1024).for_each(|(i, (x, v))| {
-        let s = kind[i];
-        if s == MatterState::Fluid || s == MatterState::Deformable {
-            *x += *v * dt;
-        }
-    });
+    for r in free_bodies(model) {
+        state.position[r.clone()].par_iter_mut().zip(state.velocity[r].par_iter()).with_min_len(1024).for_each(|(x, v)| *x += *v * dt);
+    }
     for (k, rb) in model.rigids.iter().enumerate() {
         rigid::drift(rb, &mut state.rigids[k], dt as f64);
         rigid::place_particles(model, rb, &state.rigids[k], &mut state.position, &mut state.velocity);

@@ -32,10 +32,12 @@ fn main() {
     });
 }
 
+/// A function of its own, not `timed_steps` (identical code would be folded into one, and collected).
 #[inline(never)]
 fn warm_up(model: &Model, state: &mut State, n: u64) {
     let inputs = Inputs::default();
     for _ in 0..n {
-        step(model, state, &inputs).expect("the mixed scene steps");
+        step(model, state, &inputs).expect("the mixed scene warms up");
     }
+    std::hint::black_box(&state.time);
 }

@@ -65,7 +65,11 @@ pub fn compute_forces(model: &Model, state: &mut State) {
     let st = &*state;
     force.par_chunks_mut(PAIR_BLOCK).enumerate().for_each(|(c, out)| {
         let start = c * PAIR_BLOCK;
-        if model.pair_block[start..start + out.len()].iter().enumerate().all(|(m, b)| b.0 as usize == start + m) {
+        let (kind, body) = (&model.particle_state[start..start + out.len()], &model.particle_body[start..start + out.len()]);
+        if kind.iter().zip(body).all(|(&s, &b)| s == STATIC && !model.static_force[b as usize]) {
+            // Static particles that no probe reads: no force (`force_on`), and no task per particle.
+            out.fill(Vec3::ZERO);
+        } else if model.pair_block[start..start + out.len()].iter().enumerate().all(|(m, b)| b.0 as usize == start + m) {
             // Particles that are blocks of their own (no fluid) share nothing: these go in parallel too
             // (a deformable particle's elastic force is costly).
             out.par_iter_mut().enumerate().with_min_len(128).for_each(|(m, o)| *o = force_on(model, st, start + m, start, &mut []));

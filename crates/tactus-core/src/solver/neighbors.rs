@@ -62,6 +62,9 @@ struct CellTable {
     sorted: Vec<u32>,
     sorted_pos: Vec<Vec3>,
     scatter: Vec<u32>,
+    /// Per cell of a dense table built with `reach`: whether any of its particles lies in the query
+    /// block around the cell (empty otherwise). A query from a cell without one finds nothing here.
+    reach: Vec<bool>,
 }
 
 /// Where the grid lies and how a cell maps to a key of the cell table.
@@ -143,7 +146,8 @@ const INITIAL_CAPACITY: usize = 56;
 
 impl CellTable {
     /// Sort the particles `idx` (indices into `positions`) by cell.
-    fn build(&mut self, positions: &[Vec3], idx: &[u32], radius: f32, groups: Option<&[u32]>) {
+    /// With `reach`, also the per-cell flags of `CellTable::reach` (worth it for a table built once).
+    fn build(&mut self, positions: &[Vec3], idx: &[u32], radius: f32, groups: Option<&[u32]>, reach: bool) {
         let n = idx.len();
         let (lo, hi) = idx
             .par_iter()
@@ -198,12 +202,35 @@ impl CellTable {
         self.sorted_pos.resize(n, Vec3::ZERO);
         let sorted = &self.sorted;
         self.sorted_pos.par_iter_mut().zip(sorted.par_iter()).for_each(|(sp, &i)| *sp = positions[i as usize]);
+        self.reach.clear();
+        if reach && dense_ok {
+            // The occupied cells, dilated by SUB cells along x, then y, then z.
+            self.reach.extend((0..table).map(|k| self.cell_start[k + 1] > self.cell_start[k]));
+            let mut line = Vec::new();
+            for (a, stride) in [(0, 1usize), (1, dims[0] as usize), (2, (dims[0] * dims[1]) as usize)] {
+                let len = dims[a] as usize;
+                for k in 0..table {
+                    // Each line along axis a, from its first cell.
+                    if (k / stride) % len != 0 {
+                        continue;
+                    }
+                    line.clear();
+                    line.extend((0..len).map(|m| self.reach[k + m * stride]));
+                    for m in 0..len {
+                        let (lo, hi) = (m.saturating_sub(SUB as usize), (m + SUB as usize).min(len - 1));
+                        self.reach[k + m * stride] = line[lo..=hi].iter().any(|&o| o);
+                    }
+                }
+            }
+        }
     }
 
     /// Calls `f(j, keep)` for candidates j of this table near `p` (the position of i), with `keep` true
     /// exactly for the j ≠ i within the radius that are not in i's group `gi` (every such j is passed
     /// once). Rejected candidates may be passed too, so that the caller can write without a branch.
-    #[inline(always)]
+    // Not inlined into the list pass: with it inlined, the rebuild of the haptic case took 7% more
+    // instructions (callgrind).
+    #[inline(never)]
     fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
         if self.sorted.is_empty() {
             return;
@@ -242,6 +269,11 @@ impl CellTable {
             if (c[0] + SUB).min(fr.dims[0] - 1) < (c[0] - SUB).max(0) || outside(1) || outside(2) {
                 return;
             }
+            let inside = (0..3).all(|a| c[a] >= 0 && c[a] < fr.dims[a]);
+            if inside && !self.reach.is_empty() && !self.reach[fr.key(c)] {
+                // No particle of this table in the query block (a fluid particle far from the walls).
+                return;
+            }
             // Only the part of each row that the search sphere can reach: a row whose cells are all
             // farther than the radius in y and z is skipped, the others are cut to the x-range of cells
             // the sphere's chord reaches. The bounds are loosened by `GridFrame::slack` cells, so no candidate the
@@ -269,7 +301,9 @@ impl CellTable {
                         continue;
                     }
                     let w = left.sqrt() + fr.slack;
-                    let (x0, x1) = (((l.x - w).floor() as i64).max(xlo), ((l.x + w).floor() as i64).min(xhi));
+                    // Truncation instead of the floor (a library call on x86-64): it differs only below
+                    // zero, where it rounds up, so the cut row can only grow (and stays within xlo..=xhi).
+                    let (x0, x1) = (((l.x - w) as i64).max(xlo), ((l.x + w) as i64).min(xhi));
                     if x0 > x1 {
                         continue;
                     }
@@ -387,10 +421,10 @@ impl NeighborGrid {
                     self.moving_idx.push(i as u32);
                 }
             }
-            self.fixed.build(positions, &self.fixed_idx, radius, groups);
+            self.fixed.build(positions, &self.fixed_idx, radius, groups, true);
             self.fixed_for = Some(key);
         }
-        self.moving.build(positions, &self.moving_idx, radius, groups);
+        self.moving.build(positions, &self.moving_idx, radius, groups, false);
         let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
 
         // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.

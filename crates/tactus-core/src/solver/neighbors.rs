@@ -65,6 +65,8 @@ struct CellTable {
     /// Per cell of a dense table built with `reach`: whether any of its particles lies in the query
     /// block around the cell (empty otherwise). A query from a cell without one finds nothing here.
     reach: Vec<bool>,
+    /// Whether the room of a dense table was reserved (`GROWTH_ROOM`).
+    reserved: bool,
 }
 
 /// Where the grid lies and how a cell maps to a key of the cell table.
@@ -138,6 +140,8 @@ fn partition(v: &mut [u32], first: impl Fn(u32) -> bool) -> usize {
 }
 
 const HASH_TABLE_FACTOR: usize = 2;
+/// A dense cell table reserves this many times the cells of its first dense build.
+const GROWTH_ROOM: usize = 4;
 const MAX_DENSE_CELLS: i64 = 1 << 24;
 /// Neighbour slots per particle to start with: the lattice has 33 neighbours within h = 2 spacings and
 /// about 45 within h (1 + SKIN); 56 leaves room for a few percent of compression (with 48, a splash of
@@ -165,12 +169,26 @@ impl CellTable {
         let cells = dims[0].checked_mul(dims[1]).and_then(|v| v.checked_mul(dims[2]));
         let limit = MAX_DENSE_CELLS.max(8 * n as i64).min(1 << 27);
         let dense_ok = ext.is_finite() && cells.is_some_and(|c| c <= limit);
-        let table = if dense_ok { cells.unwrap() as usize } else { (HASH_TABLE_FACTOR * n).max(1024) };
-        // Hashed cells are anchored at the world origin: anchoring them at a far-away bounding box corner
-        // would cost f32 precision in the cell coordinates of ordinary particles.
+        let hash_table = (HASH_TABLE_FACTOR * n).max(1024);
+        if dense_ok && !self.reserved {
+            // Room to grow, reserved at the first dense build: see below.
+            let reserve = (GROWTH_ROOM * cells.unwrap() as usize).max(hash_table) + 2;
+            for v in [&mut self.cell_start, &mut self.cell_group, &mut self.scatter] {
+                v.reserve(reserve.saturating_sub(v.len()));
+            }
+            self.reserved = true;
+        }
+        // A dense table that outgrows the cells reserved at its first dense build (a fluid spreading through an
+        // open scene) is hashed instead, at the same corner: the same cells, so the lists come out the
+        // same and in the same order (the hashed scan visits a row's cells in x order, and each cell's
+        // particles in index order, as the dense one), and nothing is reallocated while stepping.
+        let dense = dense_ok && cells.is_some_and(|c| c as usize + 2 <= self.cell_start.capacity());
+        let table = if dense { cells.unwrap() as usize } else { hash_table };
+        // Hashed cells of a far-flung cloud are anchored at the world origin: anchoring them at a far-away
+        // bounding box corner would cost f32 precision in the cell coordinates of ordinary particles.
         let origin = if dense_ok { origin } else { Vec3::ZERO };
         let slack = 1e-3 + 1e-6 * dims.iter().copied().max().unwrap_or(0) as f32;
-        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table, slack };
+        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense, table, slack };
         let frame = self.frame;
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().zip(idx.par_iter()).for_each(|(k, &i)| *k = frame.key_of(positions[i as usize]));
@@ -203,7 +221,7 @@ impl CellTable {
         let sorted = &self.sorted;
         self.sorted_pos.par_iter_mut().zip(sorted.par_iter()).for_each(|(sp, &i)| *sp = positions[i as usize]);
         self.reach.clear();
-        if reach && dense_ok {
+        if reach && dense {
             // The occupied cells, dilated by SUB cells along x, then y, then z.
             self.reach.extend((0..table).map(|k| self.cell_start[k + 1] > self.cell_start[k]));
             let mut line = Vec::new();
@@ -693,6 +711,33 @@ mod tests {
         // Every pair inside a block is shared exactly once, from its lower particle.
         let inside: usize = (0..pts.len()).map(|i| g.neighbors(i).iter().filter(|&&j| blocks[i] == blocks[j as usize]).count()).sum();
         assert_eq!(2 * upper_pairs.len(), inside);
+    }
+
+    #[test]
+    fn a_spreading_cloud_keeps_its_buffers_and_its_list_order() {
+        // A cloud that spreads to 8 times its volume (a fluid leaving an open tank): past the room reserved
+        // at the first build the table is hashed at the same corner. The lists must equal brute force and,
+        // entry for entry, those of a fresh (dense) grid, with no buffer of the cell table reallocated.
+        let mut rng = Rng(31);
+        let start: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.2).collect();
+        let mut g = NeighborGrid::new();
+        g.update(&start, 0.04);
+        assert!(!g.moving.frame.hashed);
+        let buffers = |g: &NeighborGrid| (g.moving.cell_start.as_ptr(), g.moving.cell_group.as_ptr(), g.moving.scatter.as_ptr());
+        let before = buffers(&g);
+        for scale in [1.2f32, 1.5, 2.0] {
+            let pts: Vec<Vec3> = start.iter().map(|&p| p * scale).collect();
+            g.update(&pts, 0.04);
+            assert_eq!(buffers(&g), before, "scale {scale}: a cell table buffer moved");
+            check(&pts, 0.04);
+            let mut fresh = NeighborGrid::new();
+            fresh.update(&pts, 0.04);
+            assert!(!fresh.moving.frame.hashed);
+            for i in 0..pts.len() {
+                assert_eq!(g.neighbors(i), fresh.neighbors(i), "scale {scale}, particle {i}: order differs");
+            }
+        }
+        assert!(g.moving.frame.hashed, "the cloud should have outgrown the reserved cells");
     }
 
     #[test]

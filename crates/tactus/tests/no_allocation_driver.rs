@@ -1,8 +1,8 @@
 //! The driver's step allocates nothing either: device wrench, backend step, publication to a lockstep
 //! haptic session (the simulated user) and an observer, 200 steps with neighbour list rebuilds. The
 //! scene is the haptic case of `tactus bench --mixed` (fluid, jelly and the proxy in a closed tank: the
-//! neighbour grid keeps its size; in an open scene a spreading fluid grows the grid, which reserves
-//! more cells now and then). (One test per binary: the counting allocator sees every thread of the
+//! neighbour grid keeps its size; in an open scene a spreading fluid outgrows the cells its grid
+//! reserved, and the grid is hashed instead of reallocated: `solver/neighbors.rs`). (One test per binary: the counting allocator sees every thread of the
 //! process.)
 
 use tactus::alloc::{allocation_count, CountingAlloc};

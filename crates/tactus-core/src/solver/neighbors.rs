@@ -62,6 +62,11 @@ struct CellTable {
     sorted: Vec<u32>,
     sorted_pos: Vec<Vec3>,
     scatter: Vec<u32>,
+    /// Per cell of a dense table built with `reach`: whether any of its particles lies in the query
+    /// block around the cell (empty otherwise). A query from a cell without one finds nothing here.
+    reach: Vec<bool>,
+    /// Whether the room of a dense table was reserved (`GROWTH_ROOM`).
+    reserved: bool,
 }
 
 /// Where the grid lies and how a cell maps to a key of the cell table.
@@ -73,11 +78,17 @@ struct GridFrame {
     dims: [i64; 3],
     hashed: bool,
     table: usize,
+    /// Cells by which the dense scan loosens its row bounds (see `CellTable::scan`): far more than the f32
+    /// rounding of cell coordinates (which grows with the grid's size) and of distances.
+    slack: f32,
 }
 
 /// Cells per search radius: a query scans (2 SUB + 1)³ cells of side radius/SUB, a volume of
 /// (2 + 1/SUB)³ radius³ (15.6 r³ for SUB = 2 against 27 r³ with cells of the radius: 42% fewer candidates).
 const SUB: i64 = 2;
+
+/// Cells of a query block along one axis.
+const ROW: usize = (2 * SUB + 1) as usize;
 
 impl GridFrame {
     #[inline(always)]
@@ -129,6 +140,8 @@ fn partition(v: &mut [u32], first: impl Fn(u32) -> bool) -> usize {
 }
 
 const HASH_TABLE_FACTOR: usize = 2;
+/// A dense cell table reserves this many times the cells of its first dense build.
+const GROWTH_ROOM: usize = 4;
 const MAX_DENSE_CELLS: i64 = 1 << 24;
 /// Neighbour slots per particle to start with: the lattice has 33 neighbours within h = 2 spacings and
 /// about 45 within h (1 + SKIN); 56 leaves room for a few percent of compression (with 48, a splash of
@@ -137,7 +150,8 @@ const INITIAL_CAPACITY: usize = 56;
 
 impl CellTable {
     /// Sort the particles `idx` (indices into `positions`) by cell.
-    fn build(&mut self, positions: &[Vec3], idx: &[u32], radius: f32, groups: Option<&[u32]>) {
+    /// With `reach`, also the per-cell flags of `CellTable::reach` (worth it for a table built once).
+    fn build(&mut self, positions: &[Vec3], idx: &[u32], radius: f32, groups: Option<&[u32]>, reach: bool) {
         let n = idx.len();
         let (lo, hi) = idx
             .par_iter()
@@ -155,11 +169,26 @@ impl CellTable {
         let cells = dims[0].checked_mul(dims[1]).and_then(|v| v.checked_mul(dims[2]));
         let limit = MAX_DENSE_CELLS.max(8 * n as i64).min(1 << 27);
         let dense_ok = ext.is_finite() && cells.is_some_and(|c| c <= limit);
-        let table = if dense_ok { cells.unwrap() as usize } else { (HASH_TABLE_FACTOR * n).max(1024) };
-        // Hashed cells are anchored at the world origin: anchoring them at a far-away bounding box corner
-        // would cost f32 precision in the cell coordinates of ordinary particles.
+        let hash_table = (HASH_TABLE_FACTOR * n).max(1024);
+        if dense_ok && !self.reserved {
+            // Room to grow, reserved at the first dense build: see below.
+            let reserve = (GROWTH_ROOM * cells.unwrap() as usize).max(hash_table) + 2;
+            for v in [&mut self.cell_start, &mut self.cell_group, &mut self.scatter] {
+                v.reserve(reserve.saturating_sub(v.len()));
+            }
+            self.reserved = true;
+        }
+        // A dense table that outgrows the cells reserved at its first dense build (a fluid spreading through an
+        // open scene) is hashed instead, at the same corner: the same cells, so the lists come out the
+        // same and in the same order (the hashed scan visits a row's cells in x order, and each cell's
+        // particles in index order, as the dense one), and nothing is reallocated while stepping.
+        let dense = dense_ok && cells.is_some_and(|c| c as usize + 2 <= self.cell_start.capacity());
+        let table = if dense { cells.unwrap() as usize } else { hash_table };
+        // Hashed cells of a far-flung cloud are anchored at the world origin: anchoring them at a far-away
+        // bounding box corner would cost f32 precision in the cell coordinates of ordinary particles.
         let origin = if dense_ok { origin } else { Vec3::ZERO };
-        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense_ok, table };
+        let slack = 1e-3 + 1e-6 * dims.iter().copied().max().unwrap_or(0) as f32;
+        self.frame = GridFrame { radius, cell, origin, dims, hashed: !dense, table, slack };
         let frame = self.frame;
         self.keys.resize(n, 0);
         self.keys.par_iter_mut().zip(idx.par_iter()).for_each(|(k, &i)| *k = frame.key_of(positions[i as usize]));
@@ -191,12 +220,35 @@ impl CellTable {
         self.sorted_pos.resize(n, Vec3::ZERO);
         let sorted = &self.sorted;
         self.sorted_pos.par_iter_mut().zip(sorted.par_iter()).for_each(|(sp, &i)| *sp = positions[i as usize]);
+        self.reach.clear();
+        if reach && dense {
+            // The occupied cells, dilated by SUB cells along x, then y, then z.
+            self.reach.extend((0..table).map(|k| self.cell_start[k + 1] > self.cell_start[k]));
+            let mut line = Vec::new();
+            for (a, stride) in [(0, 1usize), (1, dims[0] as usize), (2, (dims[0] * dims[1]) as usize)] {
+                let len = dims[a] as usize;
+                for k in 0..table {
+                    // Each line along axis a, from its first cell.
+                    if (k / stride) % len != 0 {
+                        continue;
+                    }
+                    line.clear();
+                    line.extend((0..len).map(|m| self.reach[k + m * stride]));
+                    for m in 0..len {
+                        let (lo, hi) = (m.saturating_sub(SUB as usize), (m + SUB as usize).min(len - 1));
+                        self.reach[k + m * stride] = line[lo..=hi].iter().any(|&o| o);
+                    }
+                }
+            }
+        }
     }
 
     /// Calls `f(j, keep)` for candidates j of this table near `p` (the position of i), with `keep` true
     /// exactly for the j ≠ i within the radius that are not in i's group `gi` (every such j is passed
     /// once). Rejected candidates may be passed too, so that the caller can write without a branch.
-    #[inline(always)]
+    // Not inlined into the list pass: with it inlined, the rebuild of the haptic case took 7% more
+    // instructions (callgrind).
+    #[inline(never)]
     fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
         if self.sorted.is_empty() {
             return;
@@ -231,26 +283,57 @@ impl CellTable {
             }
         } else {
             // Rows of the query block that exist in this table (a particle far from it scans nothing).
-            let (x0, x1) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
             let outside = |a: usize| c[a] + SUB < 0 || c[a] - SUB >= fr.dims[a];
-            if x0 > x1 || outside(1) || outside(2) {
+            if (c[0] + SUB).min(fr.dims[0] - 1) < (c[0] - SUB).max(0) || outside(1) || outside(2) {
                 return;
             }
-            for dz in -SUB..=SUB {
-                for dy in -SUB..=SUB {
-                    if c[1] + dy < 0 || c[1] + dy >= fr.dims[1] || c[2] + dz < 0 || c[2] + dz >= fr.dims[2] {
+            let inside = (0..3).all(|a| c[a] >= 0 && c[a] < fr.dims[a]);
+            if inside && !self.reach.is_empty() && !self.reach[fr.key(c)] {
+                // No particle of this table in the query block (a fluid particle far from the walls).
+                return;
+            }
+            // Only the part of each row that the search sphere can reach: a row whose cells are all
+            // farther than the radius in y and z is skipped, the others are cut to the x-range of cells
+            // the sphere's chord reaches. The bounds are loosened by `GridFrame::slack` cells, so no candidate the
+            // distance test would keep is left out (cell coordinates and distances carry f32 rounding);
+            // what remains is a contiguous part of the same run, so the lists come out in the same
+            // order as from the whole block.
+            let l = (p - fr.origin) / fr.cell;
+            let rc2 = (fr.radius / fr.cell) * (fr.radius / fr.cell);
+            let gap = |a: usize, d: i64| -> f32 {
+                let cc = c[a] + d;
+                if cc < 0 || cc >= fr.dims[a] {
+                    return f32::INFINITY;
+                }
+                let g = if d < 0 { l[a] - (cc + 1) as f32 } else if d > 0 { cc as f32 - l[a] } else { 0.0 };
+                let g = (g - fr.slack).max(0.0);
+                g * g
+            };
+            let gy: [f32; ROW] = std::array::from_fn(|k| gap(1, k as i64 - SUB));
+            let gz: [f32; ROW] = std::array::from_fn(|k| gap(2, k as i64 - SUB));
+            let (xlo, xhi) = ((c[0] - SUB).max(0), (c[0] + SUB).min(fr.dims[0] - 1));
+            for (dz, &ez) in (-SUB..=SUB).zip(&gz) {
+                for (dy, &ey) in (-SUB..=SUB).zip(&gy) {
+                    let left = rc2 - (ey + ez);
+                    if !(left > 0.0) {
+                        continue;
+                    }
+                    let w = left.sqrt() + fr.slack;
+                    // Truncation instead of the floor (a library call on x86-64): it differs only below
+                    // zero, where it rounds up, so the cut row can only grow (and stays within xlo..=xhi).
+                    let (x0, x1) = (((l.x - w) as i64).max(xlo), ((l.x + w) as i64).min(xhi));
+                    if x0 > x1 {
                         continue;
                     }
                     // The row of cells x0..=x1 is one contiguous run of the sorted array.
                     let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
-                    let k1 = fr.key([x1, c[1] + dy, c[2] + dz]);
+                    let k1 = k0 + (x1 - x0) as usize;
                     let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
                     if s == e || grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
-                    for idx in s..e {
-                        let j = self.sorted[idx];
-                        let keep = ((self.sorted_pos[idx] - p).length_squared() < r2) & (j as usize != i) & other(j);
+                    for (&j, &q) in self.sorted[s..e].iter().zip(&self.sorted_pos[s..e]) {
+                        let keep = ((q - p).length_squared() < r2) & (j as usize != i) & other(j);
                         f(j, keep);
                     }
                 }
@@ -356,10 +439,10 @@ impl NeighborGrid {
                     self.moving_idx.push(i as u32);
                 }
             }
-            self.fixed.build(positions, &self.fixed_idx, radius, groups);
+            self.fixed.build(positions, &self.fixed_idx, radius, groups, true);
             self.fixed_for = Some(key);
         }
-        self.moving.build(positions, &self.moving_idx, radius, groups);
+        self.moving.build(positions, &self.moving_idx, radius, groups, false);
         let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
 
         // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
@@ -401,6 +484,8 @@ impl NeighborGrid {
                         (*count, *upper, *shared) = (0, 0, 0);
                         return 0;
                     }
+                    // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
+                    let slots = &mut slots[..=cap];
                     scan_all(moving, fixed_table, p, i, gi, groups, &mut |j: u32, keep: bool| {
                         slots[total.min(cap)] = j;
                         total += keep as usize;
@@ -626,6 +711,33 @@ mod tests {
         // Every pair inside a block is shared exactly once, from its lower particle.
         let inside: usize = (0..pts.len()).map(|i| g.neighbors(i).iter().filter(|&&j| blocks[i] == blocks[j as usize]).count()).sum();
         assert_eq!(2 * upper_pairs.len(), inside);
+    }
+
+    #[test]
+    fn a_spreading_cloud_keeps_its_buffers_and_its_list_order() {
+        // A cloud that spreads to 8 times its volume (a fluid leaving an open tank): past the room reserved
+        // at the first build the table is hashed at the same corner. The lists must equal brute force and,
+        // entry for entry, those of a fresh (dense) grid, with no buffer of the cell table reallocated.
+        let mut rng = Rng(31);
+        let start: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.2).collect();
+        let mut g = NeighborGrid::new();
+        g.update(&start, 0.04);
+        assert!(!g.moving.frame.hashed);
+        let buffers = |g: &NeighborGrid| (g.moving.cell_start.as_ptr(), g.moving.cell_group.as_ptr(), g.moving.scatter.as_ptr());
+        let before = buffers(&g);
+        for scale in [1.2f32, 1.5, 2.0] {
+            let pts: Vec<Vec3> = start.iter().map(|&p| p * scale).collect();
+            g.update(&pts, 0.04);
+            assert_eq!(buffers(&g), before, "scale {scale}: a cell table buffer moved");
+            check(&pts, 0.04);
+            let mut fresh = NeighborGrid::new();
+            fresh.update(&pts, 0.04);
+            assert!(!fresh.moving.frame.hashed);
+            for i in 0..pts.len() {
+                assert_eq!(g.neighbors(i), fresh.neighbors(i), "scale {scale}, particle {i}: order differs");
+            }
+        }
+        assert!(g.moving.frame.hashed, "the cloud should have outgrown the reserved cells");
     }
 
     #[test]

@@ -86,8 +86,10 @@ impl Backend for CpuBackend {
 
 /// What another backend runs on the host exactly as the CPU step does, so both backends share one
 /// definition: the rigid bodies' integration (eq. 8-9 on momenta, in f64) and the placing of their
-/// particles, the friction stick rate, and the divergence check that names body, step and particle.
+/// particles, the friction stick rate, the divergence check that names body, step and particle, and tearing
+/// (the CPU's bond-break rule and correction rebuild, on positions and rotations a device stress pass made).
 pub mod host {
+    pub use crate::solver::elastic::{tear_after_stress, tears};
     pub use crate::solver::friction::STICK_RATE;
     pub use crate::solver::rigid::{drift, kick, place_particles, set_particle_velocities, update_velocities};
     pub use crate::step::check_divergence;

@@ -8,6 +8,7 @@ use glam::DVec3;
 use tactus_core::step::{check_divergence, Inputs, Stage, StepError};
 use tactus_core::{Backend, Model, State};
 
+use crate::fracture::{Fracture, LiveBuffers};
 use crate::gpu::{groups, Gpu, GpuOptions};
 use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
 use crate::upload::{self, Constants};
@@ -51,6 +52,10 @@ struct Buffers {
     /// Per-particle materials and the bodies' Lamé parameters (rewritten when the model is edited).
     mat: wgpu::Buffer,
     lame: wgpu::Buffer,
+    /// Per-particle body info, (G_i, first bond) and the bond slots (rewritten by tearing).
+    info: wgpu::Buffer,
+    einfo: wgpu::Buffer,
+    bonds: wgpu::Buffer,
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     force: wgpu::Buffer,
@@ -143,6 +148,8 @@ pub struct GpuBackend {
     model_pending: bool,
     /// A device failure outside a step (`compute_forces`), reported by the next step.
     failure: Option<GpuError>,
+    /// Tearing (`fracture.rs`): with a tearing body, or a state that has torn.
+    fracture: Option<Fracture>,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -229,6 +236,9 @@ impl GpuBackend {
         let bufs = Buffers {
             mat: mat.clone(),
             lame: lame.clone(),
+            info: info.clone(),
+            einfo: einfo.clone(),
+            bonds: bonds.clone(),
             pos: gpu.storage("pos", &pos),
             vel: gpu.storage("vel", &vel),
             force: gpu.storage("force", &force),
@@ -314,6 +324,11 @@ impl GpuBackend {
         let forces_ready = upload::forces_present(&state);
         // The chunk partials, the flag, and the neighbour lists' largest count.
         let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2];
+        let mut fracture = Fracture::new(&gpu, &model, &state, &c);
+        if let Some(f) = &mut fracture {
+            // A state that has torn already: its live bonds.
+            f.upload(&gpu, &model, &state, &mut c, &live_buffers(&bufs));
+        }
         Ok(GpuBackend {
             poses: vec![[[0.0; 4]; 4]; c.rigid_count],
             centroids: refs.clone(),
@@ -335,6 +350,7 @@ impl GpuBackend {
             upload_pending: false,
             model_pending: false,
             failure: None,
+            fracture,
         })
     }
 
@@ -391,6 +407,16 @@ impl GpuBackend {
     }
 
     fn upload_if_pending(&mut self) {
+        // The materials' rewrite below resets the own-body densities, an edited state may hold other live
+        // bonds: with tearing, the live bonds are written again after either.
+        let relive = self.model_pending || self.upload_pending;
+        self.upload_materials_and_state();
+        if let (true, Some(f)) = (relive, &mut self.fracture) {
+            f.upload(&self.gpu, &self.model, &self.state, &mut self.c, &live_buffers(&self.bufs));
+        }
+    }
+
+    fn upload_materials_and_state(&mut self) {
         if self.model_pending {
             // Only the materials can change between steps (viscosity, elasticity: `Model::set_*`).
             let c = upload::constants(&self.model);
@@ -579,7 +605,14 @@ impl GpuBackend {
         {
             let _ = self.pass(&mut enc, 6);
         }
+        if let Some(f) = &self.fracture {
+            f.encode_readback(&mut enc, &self.bufs.pos, &self.bufs.rot);
+        }
         self.submit_and_sum(enc)?;
+        if let Some(f) = &mut self.fracture {
+            // As the CPU's compute_forces: a state over the thresholds tears before its first step.
+            f.tear(&self.gpu, &self.model, &mut self.state, &mut self.c, &live_buffers(&self.bufs))?;
+        }
         self.forces_ready = true;
         self.host_stale = true;
         Ok(())
@@ -610,7 +643,14 @@ impl GpuBackend {
             let mut pass = self.pass(&mut enc, 6);
             self.dispatch(&mut pass, &self.pipes.kick_check, &self.binds.kick_check, n);
         }
+        if let Some(f) = &self.fracture {
+            f.encode_readback(&mut enc, &self.bufs.pos, &self.bufs.rot);
+        }
         let flag = self.submit_and_sum(enc)?;
+        if let Some(f) = &mut self.fracture {
+            // The CPU's tear at this step's positions; the broken bonds act from the next step's stress pass.
+            f.tear(&self.gpu, &self.model, &mut self.state, &mut self.c, &live_buffers(&self.bufs))?;
+        }
         upload::rigid_kick(&self.model, &mut self.state, inputs, half_dt);
         upload::advance_clock(&self.model, &mut self.state);
         self.host_stale = true;
@@ -683,6 +723,10 @@ impl Pipelines {
             body_sums: int.next().unwrap(),
         }
     }
+}
+
+fn live_buffers(b: &Buffers) -> LiveBuffers<'_> {
+    LiveBuffers { bonds: &b.bonds, einfo: &b.einfo, mat: &b.mat, info: &b.info }
 }
 
 /// A device failure inside step `step` of the backend `backend`, as the step error for it.

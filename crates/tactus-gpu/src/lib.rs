@@ -9,6 +9,7 @@
 
 pub(crate) mod backend;
 pub mod bench;
+mod fracture;
 mod gpu;
 pub mod sort;
 mod upload;

@@ -54,20 +54,11 @@ pub(crate) struct Constants {
 
 /// Refuse what this backend does not implement, naming it (never silently ignored).
 pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuError> {
-    if let Some(b) = model.bodies().iter().find(|b| b.material.tear_strain.is_some() || b.material.tear_stress.is_some()) {
-        return Err(GpuError::Unsupported {
-            feature: "tearing (material.tear_strain / tear_stress)".into(),
-            detail: format!("body \"{}\" sets it", b.name),
-        });
-    }
     if model.solver().dfsph.is_some() {
         return Err(GpuError::Unsupported {
             feature: "DFSPH (world.solver.pressure = \"dfsph\")".into(),
             detail: "the GPU backend runs the weakly compressible pressure (\"wcsph\") only".into(),
         });
-    }
-    if state.bonds.broken > 0 || state.bonds.freed > 0 {
-        return Err(GpuError::Unsupported { feature: "tearing".into(), detail: "the state has broken bonds".into() });
     }
     if state.particle_count() != model.particle_count() {
         return Err(GpuError::Device(format!(

@@ -192,18 +192,6 @@ fn a_scene_over_the_limits_is_refused_naming_the_limit() {
     gpu.step(&Inputs::default(), &mut no_stages).unwrap();
 }
 
-#[test]
-fn tearing_is_refused_by_name() {
-    if !has_adapter() {
-        return;
-    }
-    let mut desc = sloshing_tank();
-    desc.bodies[2].material.tear_strain = Some(0.3);
-    let (model, state) = build(&desc).unwrap();
-    let e = GpuBackend::new(model, state).err().unwrap().to_string();
-    assert!(e.contains("tearing") && e.contains("jelly"), "{e}");
-}
-
 /// The same with one particle far from the others: the particles' bounds then hold more cells than the
 /// grid has buckets, and the cells are hashed (the other tests run on the dense grid).
 #[test]

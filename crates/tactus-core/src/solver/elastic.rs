@@ -117,6 +117,32 @@ impl LiveBonds {
         model.particle_state[i] == MatterState::Deformable && self.pair_group[i] == NO_GROUP
     }
 
+    /// Particle i's bond slots `bonds()[model.bonds().start[i]..end()[i]]` are its live bonds (in the order
+    /// the CPU sums them), those up to the next particle's start its broken ones (for a device copy).
+    pub fn bonds(&self) -> &[Bond] {
+        &self.bonds
+    }
+
+    /// The end of each particle's live bonds in [`LiveBonds::bonds`].
+    pub fn end(&self) -> &[u32] {
+        &self.end
+    }
+
+    /// G_i = Σ_j g_ij over the live bonds.
+    pub fn gradient_sum(&self) -> &[Vec3] {
+        &self.gradient_sum
+    }
+
+    /// A solid particle's own-body rest number density over its live bonds (W(0) once freed).
+    pub fn own_number_density(&self) -> &[f32] {
+        &self.own_number_density
+    }
+
+    /// The neighbour-search pair group of each particle ([`NO_GROUP`] once freed).
+    pub fn pair_group(&self) -> &[u32] {
+        &self.pair_group
+    }
+
     /// Broken bonds of the particles of `range` (each pair once when `range` holds both ends).
     pub fn broken_in(&self, model: &Model, range: std::ops::Range<usize>) -> u64 {
         let half: u64 = range.map(|i| (model.bond_start[i + 1] - self.end[i]) as u64).sum();
@@ -317,6 +343,41 @@ pub fn tear(model: &Model, state: &mut State) -> bool {
         state.bonds.over.fill(false);
     }
     freed
+}
+
+/// Whether some body tears (`tear_strain` set on a deformable body).
+pub fn tears(model: &Model) -> bool {
+    model.bodies.iter().any(|b| tear_thresholds(b).is_some())
+}
+
+/// [`tear`] for a backend whose stress pass ran elsewhere (the GPU): flags, as [`compute_stress`] does, the
+/// particles of the tearing bodies with a bond over its thresholds, at the state's positions and with its
+/// rotations as that pass left them (σ_i from F_i and R_i, no new polar decomposition), then
+/// breaks bonds and rebuilds corrections exactly as the CPU step does. Only the tearing bodies' positions
+/// and rotations are read. Returns whether a bond broke (the live bonds then changed).
+pub fn tear_after_stress(model: &Model, state: &mut State) -> bool {
+    let before = state.bonds.broken;
+    let mut any = false;
+    for body in model.bodies.iter() {
+        let Some(t) = tear_thresholds(body) else { continue };
+        let (lambda, mu) = body.lame();
+        let State { position: pos, rotation, bonds: live, .. } = &mut *state;
+        let LiveBonds { bonds, end, over, .. } = live;
+        for i in body.particles.clone() {
+            let mine = &bonds[model.bond_start[i] as usize..end[i] as usize];
+            let sigma = if t.1.is_finite() {
+                corotated_stress(&moment(pos, i, mine), rotation[i], lambda, mu).2
+            } else {
+                Mat3::ZERO
+            };
+            over[i] = mine.iter().any(|b| over_threshold(rest_vector(model, i, b), pos[i], pos[b.j as usize], &sigma, t));
+            any |= over[i];
+        }
+    }
+    if any {
+        tear(model, state);
+    }
+    state.bonds.broken != before
 }
 
 /// Elastic force (eq. 6) and internal viscous damping on deformable particle i.

@@ -8,6 +8,7 @@ use glam::DVec3;
 use tactus_core::step::{Inputs, Stage, StepError};
 use tactus_core::{Backend, Model, ReadbackLatency, State};
 
+use crate::fracture::{Fracture, LiveBuffers};
 use crate::gpu::{groups, Gpu, GpuOptions};
 use crate::ring::{self, Ring};
 use crate::sort::{encode_sort, GridPipelines, SortBinds, SortBuffers};
@@ -60,6 +61,10 @@ struct Buffers {
     /// Per-particle materials and the bodies' Lamé parameters (rewritten when the model is edited).
     mat: wgpu::Buffer,
     lame: wgpu::Buffer,
+    /// Per-particle body info, (G_i, first bond) and the bond slots (rewritten by tearing).
+    info: wgpu::Buffer,
+    einfo: wgpu::Buffer,
+    bonds: wgpu::Buffer,
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     force: wgpu::Buffer,
@@ -178,6 +183,8 @@ pub struct GpuBackend {
     failure_step: Option<StepError>,
     /// Steps submitted whose results are not in the host state yet.
     in_flight_steps: u64,
+    /// Tearing (`fracture.rs`): with a tearing body, or a state that has torn.
+    fracture: Option<Fracture>,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -271,6 +278,9 @@ impl GpuBackend {
         let bufs = Buffers {
             mat: mat.clone(),
             lame: lame.clone(),
+            info: info.clone(),
+            einfo: einfo.clone(),
+            bonds: bonds.clone(),
             pos: gpu.storage("pos", &pos),
             vel: gpu.storage("vel", &vel),
             force: gpu.storage("force", &force),
@@ -362,6 +372,11 @@ impl GpuBackend {
         // ... and the rigid bodies' device state after a submission of several steps.
         let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2 + 4 * c.rigid_count];
         let ring = Ring::new(&gpu, chunk_bytes + 32 + 64 * c.rigid_count as u64);
+        let mut fracture = Fracture::new(&gpu, &model, &state, &c);
+        if let Some(f) = &mut fracture {
+            // A state that has torn already: its live bonds.
+            f.upload(&gpu, &model, &state, &mut c, &live_buffers(&bufs));
+        }
         Ok(GpuBackend {
             ring,
             rigid_const: vec![[0.0; 4]; 7 * c.rigid_count],
@@ -392,6 +407,7 @@ impl GpuBackend {
             failure: None,
             failure_step: None,
             in_flight_steps: 0,
+            fracture,
         })
     }
 
@@ -457,6 +473,16 @@ impl GpuBackend {
     }
 
     fn upload_if_pending(&mut self) {
+        // The materials' rewrite below resets the own-body densities, an edited state may hold other live
+        // bonds: with tearing, the live bonds are written again after either.
+        let relive = self.model_pending || self.upload_pending;
+        self.upload_materials_and_state();
+        if let (true, Some(f)) = (relive, &mut self.fracture) {
+            f.upload(&self.gpu, &self.model, &self.state, &mut self.c, &live_buffers(&self.bufs));
+        }
+    }
+
+    fn upload_materials_and_state(&mut self) {
         if self.model_pending {
             // Only the materials can change between steps (viscosity, elasticity: `Model::set_*`).
             let c = upload::constants(&self.model);
@@ -617,6 +643,10 @@ impl Pipelines {
     }
 }
 
+fn live_buffers(b: &Buffers) -> LiveBuffers<'_> {
+    LiveBuffers { bonds: &b.bonds, einfo: &b.einfo, mat: &b.mat, info: &b.info }
+}
+
 /// A device failure inside step `step` of the backend `backend`, as the step error for it.
 fn device_failure(backend: String, step: u64, e: GpuError) -> StepError {
     StepError::Backend { backend, step, message: e.to_string() }
@@ -688,7 +718,8 @@ impl Backend for GpuBackend {
     }
 
     fn max_steps_per_submission(&self) -> u32 {
-        MAX_STEPS_PER_SUBMISSION
+        // A tearing scene is stepped one step per submission, each settled (submission.rs).
+        if self.fracture.is_some() { 1 } else { MAX_STEPS_PER_SUBMISSION }
     }
 
     fn readback_latency(&self) -> Option<ReadbackLatency> {

@@ -10,6 +10,7 @@
 
 pub(crate) mod backend;
 pub mod bench;
+mod fracture;
 mod gpu;
 mod interop;
 pub mod sort;

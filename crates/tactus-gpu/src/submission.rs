@@ -140,8 +140,13 @@ impl GpuBackend {
         {
             let _ = self.pass(&mut enc, 6);
         }
+        if let Some(f) = &self.fracture {
+            f.encode_readback(&mut enc, &self.bufs.pos, &self.bufs.rot);
+        }
         self.submit_into_ring(enc, 0);
         self.take_result(true)?;
+        // As the CPU's compute_forces: a state over the thresholds tears before its first step.
+        self.tear()?;
         self.forces_ready = true;
         Ok(())
     }
@@ -184,7 +189,8 @@ impl GpuBackend {
     /// external wrench held. A scene with rigid bodies has one submission in flight at a time (the next
     /// one's first step needs this one's last body wrench); one without may have the whole ring in flight.
     pub(super) fn submit_steps(&mut self, inputs: &Inputs, steps: u32) -> Result<Result<(), StepError>, GpuError> {
-        let steps = steps.clamp(1, MAX_STEPS_PER_SUBMISSION);
+        // Tearing runs the CPU's tear on the host after every step, before the next is encoded (fracture.rs).
+        let steps = if self.fracture.is_some() { 1 } else { steps.clamp(1, MAX_STEPS_PER_SUBMISSION) };
         let most_in_flight = if self.c.rigid_count > 0 || self.timestamps.is_some() { 1 } else { ring::DEPTH };
         // Take what is back without waiting, then wait only for what must be back first.
         while !self.suspect && self.ring.in_flight() > 0 {
@@ -238,8 +244,27 @@ impl GpuBackend {
             }
         }
         self.untimed.set(false);
+        if let Some(f) = &self.fracture {
+            f.encode_readback(&mut enc, &self.bufs.pos, &self.bufs.rot);
+        }
         self.submit_into_ring(enc, steps);
+        if self.fracture.is_some() {
+            // A tearing scene is synchronous: this step's tear (at its end positions) before the next
+            // step; the broken bonds act from the next step's stress pass.
+            let suspect = self.take_result(true)?.unwrap_or(false);
+            self.suspect |= suspect;
+            self.tear()?;
+        }
         Ok(Ok(()))
+    }
+
+    /// The CPU's tear at the positions of the step just read back (nothing in flight), and the live
+    /// bonds uploaded when one broke (fracture.rs).
+    fn tear(&mut self) -> Result<(), GpuError> {
+        if let Some(f) = &mut self.fracture {
+            f.tear(&self.gpu, &self.model, &mut self.state, &mut self.c, &super::live_buffers(&self.bufs))?;
+        }
+        Ok(())
     }
 
     /// The particle arrays of the device's current state into the host state (steps in flight are

@@ -134,6 +134,13 @@ enum Command {
         /// tactus's WCSPH and DFSPH beside SPlisHSPlasH's DFSPH (`pip install pysplishsplash`).
         #[arg(long)]
         peer: Option<String>,
+        /// With `--peer splishsplash`: the maximum density error of both engines' DFSPH, a fraction
+        /// (0.001 is 0.1%, the default; 0.01 is 1%), in (0, 0.1].
+        #[arg(long)]
+        max_density_error: Option<f32>,
+        /// With `--peer splishsplash`: the `splash` executable (default `.venv/bin/splash`, else on PATH).
+        #[arg(long)]
+        splash: Option<PathBuf>,
         /// Time the renderer instead: 30,000 particles of all media at 1280x720 (software driver where
         /// there is no GPU).
         #[arg(long)]
@@ -296,11 +303,20 @@ fn bench(
     plot: Option<PathBuf>,
     mixed: Vec<usize>,
     peer: Option<String>,
+    max_density_error: Option<f32>,
+    splash: Option<PathBuf>,
 ) -> Result<bool, String> {
     if peer.as_deref().map(str::trim) == Some("splishsplash") {
         // The fluid cuboid, tactus (WCSPH, DFSPH) beside SPlisHSPlasH's DFSPH (issue 11, peer_splash.rs).
-        tactus::peer_splash::compare(&particles, spacing, blocks, block_seconds, tactus_core::DEFAULT_MAX_DENSITY_ERROR, None)?;
+        let error = max_density_error.unwrap_or(tactus_core::DEFAULT_MAX_DENSITY_ERROR);
+        if !(error.is_finite() && error > 0.0 && error <= 0.1) {
+            return Err(format!("--max-density-error: must be a fraction in (0, 0.1] (0.001 is 0.1%), got {error}"));
+        }
+        tactus::peer_splash::compare(&particles, spacing, blocks, block_seconds, error, splash.as_deref())?;
         return Ok(true);
+    }
+    if max_density_error.is_some() || splash.is_some() {
+        return Err("--max-density-error and --splash are options of `--peer splishsplash`".into());
     }
     let peer = match peer.as_deref().map(str::trim) {
         None => false,
@@ -485,8 +501,8 @@ fn main() -> ExitCode {
             let style = tactus::render_cmd::RenderStyle { particles, walls, scale };
             tactus::render_cmd::render_command(&scene, &out, duration, fps, size, camera, &style).map(|()| true)
         }
-        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, render: false } => {
-            bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer)
+        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash, render: false } => {
+            bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash)
         }
         Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls } => {
             view(scene, tactus::view::ViewOptions { device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls })

@@ -20,6 +20,8 @@ struct Rest {
     slope: f64,
     /// Largest density error ρ/ρ0 − 1.
     max_compression: f64,
+    /// DFSPH's report (iterations per step), empty for the weakly compressible solver.
+    report: String,
 }
 
 /// The tank: spacing 0.02 m, c = 8 m/s, 0.2 m of water in a 0.3 m × 0.3 m tank, viscosity 0.5 Pa·s.
@@ -62,7 +64,8 @@ fn resting_tank(seconds: f64, edit: impl FnOnce(&mut SceneDesc)) -> Rest {
         let sd = (sel.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / sel.len() as f64).sqrt();
         layer_scatter = layer_scatter.max(sd / bottom);
     }
-    Rest { rms_speed, layer_scatter, slope, max_compression }
+    let report = if model.solver().dfsph.is_some() { state.dfsph.report.to_string() } else { String::new() };
+    Rest { rms_speed, layer_scatter, slope, max_compression, report }
 }
 
 /// A resting tank settles (RMS speed after 4 s) and is hydrostatic layer by layer: the pressure scatter
@@ -128,8 +131,10 @@ fn density_diffusion_conserves_the_diffused_density() {
 
 /// DFSPH (`world.solver.pressure = "dfsph"`) in the same tank, at its own (flow CFL) time step, 8 times
 /// the weakly compressible one here: the solved pressure is hydrostatic (slope ρ g) and the tank settles
-/// within 2 s. Measured: 8.9 mm/s, 10.5% layer scatter, slope −1.8%, at dt = 4.04 ms. Broken variants
-/// of the solver (full warm start, unrelaxed boundary) gave 46 mm/s and 55% or diverged.
+/// within 2 s. Measured: 8.9 mm/s, 10.5% layer scatter, slope −1.8%, at dt = 4.04 ms, 12.9 density
+/// iterations per step (printed). Broken variants of the solver (full warm start, unrelaxed boundary) gave
+/// 46 mm/s and 55% or diverged; two conjugate-gradient steps before the Jacobi iteration (8.0 iterations)
+/// let the slope swing by −26% to +14% between 2 and 4 s (docs/performance.md, "DFSPH").
 #[test]
 fn dfsph_resting_tank_settles_and_is_hydrostatic() {
     let mut dt = 0.0;
@@ -147,6 +152,7 @@ fn dfsph_resting_tank_settles_and_is_hydrostatic() {
         (r.slope / rho_g - 1.0) * 100.0,
         r.max_compression * 100.0
     );
+    println!("{}", r.report);
     assert!(dt > 3.0e-3, "DFSPH's step {dt} s is not the flow CFL limit");
     assert!(r.rms_speed < 0.02, "not settled: rms speed {:.2} mm/s", r.rms_speed * 1e3);
     assert!(r.layer_scatter < 0.2, "pressure within a layer scatters by {:.2}% of the bottom pressure", r.layer_scatter * 100.0);

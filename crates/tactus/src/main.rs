@@ -506,6 +506,13 @@ fn main() -> ExitCode {
             for line in report.haptics.iter().flat_map(|h| h.summary_lines()) {
                 println!("{line}");
             }
+            if let Some(a) = &report.readback_age {
+                let latency = report.readback_latency.map_or(String::new(), |l| format!("; read-back latency {:.2} ms mean, {:.2} ms max", l.mean_ms, l.max_ms));
+                println!(
+                    "pipelined GPU steps: {:.2} steps per submission; the haptic loop's proxy state was {:.2} steps old on average, at most {}{latency}",
+                    a.mean_steps_per_submission, a.mean_steps, a.max_steps
+                );
+            }
             Ok(true)
         }),
         Command::Validate { experiment: Experiment::SphereDrop, out, spacing, .. } => sphere_drop(out, spacing),

@@ -28,7 +28,7 @@ use crate::driver::frames::VtuFrames;
 use crate::driver::probes::ProbeCsv;
 use crate::driver::progress::Progress;
 use crate::driver::schedule::step_count;
-use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Status};
+use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Pipeline, ReadbackAge, Status};
 use crate::output::vtk::write_atomically;
 
 /// Options of a run besides the scene.
@@ -60,6 +60,20 @@ pub struct RunReport {
     pub frames: usize,
     /// The haptic loop's statistics, when the run had haptics.
     pub haptics: Option<HapticStats>,
+    /// The age of the proxy state the haptic loop was given, when the run went through the pipelined
+    /// path ([`pipeline_for`]).
+    pub readback_age: Option<ReadbackAge>,
+    /// The backend's read-back latency (wall time from a submission to its result), same condition.
+    pub readback_latency: Option<tactus_core::ReadbackLatency>,
+}
+
+/// The pipelined path of a run (docs/gpu.md, "Haptics with a GPU simulation"): on the GPU backend with
+/// a real-time haptic device attached (`sim:realtime`, a UDP peer, a vendor device), adaptive, as many
+/// steps per submission as the backend takes. A lockstep or simulated-time run, and every CPU run,
+/// steps synchronously as before (None), so its outputs do not change.
+pub fn pipeline_for(choice: BackendChoice, device: Option<&DeviceSpec>) -> Option<Pipeline> {
+    let realtime = device.is_some_and(|d| !matches!(d, DeviceSpec::Sim { realtime: false }));
+    (choice == BackendChoice::Gpu && realtime).then_some(Pipeline { max_steps: u32::MAX, adaptive: true })
 }
 
 pub const FORCES_HEADER: [&str; 11] = [
@@ -159,8 +173,10 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
         Some(tactus_haptics::fault::Fault::SimulationPanic { at_step }) => Some(at_step),
         _ => None,
     };
-    let options = DriverOptions { end_step: Some(steps), watch_signals: true, panic_before_step, ..Default::default() };
-    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, options);
+    let choice = BackendChoice::chosen();
+    let pipeline = pipeline_for(choice, device);
+    let options = DriverOptions { end_step: Some(steps), watch_signals: true, panic_before_step, pipeline, ..Default::default() };
+    let mut driver = Driver::new(make_backend(model, state, choice)?, options);
 
     // Forces at t = 0 (the first step computes them anyway; this makes the t = 0 row meaningful).
     let mut outcome: Result<(), String> = driver.start(&mut [&mut forces, &mut frames]);
@@ -228,6 +244,20 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     if let Some(r) = &haptic_report {
         summary["haptics"] = serde_json::to_value(&r.stats).expect("haptic statistics serialize");
     }
+    let (readback_age, readback_latency) = match pipeline {
+        Some(_) => (Some(driver.readback_age()), driver.backend().readback_latency()),
+        None => (None, None),
+    };
+    if let Some(a) = &readback_age {
+        summary["readback_age_steps"] = json!({
+            "mean": a.mean_steps, "max": a.max_steps, "publications": a.publications,
+            "mean_steps_per_submission": a.mean_steps_per_submission,
+            "mean_ms": a.mean_steps * dt * 1e3,
+        });
+        if let Some(l) = &readback_latency {
+            summary["readback_latency_ms"] = json!({ "mean": l.mean_ms, "max": l.max_ms, "submissions": l.submissions });
+        }
+    }
     let summary_path = opts.out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
     write_atomically(&summary_path, |w| std::io::Write::write_all(w, text.as_bytes())).map_err(|e| io_err(&summary_path, e))?;
@@ -235,7 +265,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     flush?;
     haptics_csv?;
     preview?;
-    Ok(RunReport { steps: driver.state().step, wall_seconds: wall, frames: frames.frames().len(), haptics: haptic_report.map(|r| r.stats) })
+    Ok(RunReport { steps: driver.state().step, wall_seconds: wall, frames: frames.frames().len(), haptics: haptic_report.map(|r| r.stats), readback_age, readback_latency })
 }
 
 /// The `summary.json` document.

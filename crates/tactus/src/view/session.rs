@@ -375,10 +375,19 @@ fn make_driver(
 ) -> Result<(Driver, Option<tactus_gpu::DrawSource>), String> {
     let (model, state) = scene.build().map_err(|e| e.to_string())?;
     let watch_signals = !matches!(proxy_driver, ProxyDriver::None);
-    let (backend, draw) = make_backend_drawn(model, state, BackendChoice::chosen(), device.clone())?;
+    let choice = BackendChoice::chosen();
+    let (backend, draw) = make_backend_drawn(model, state, choice, device.clone())?;
     // Drawn from the device only when the window shares it (else the backend's device is another one).
     let draw = draw.filter(|_| device.is_some());
-    Ok((Driver::new(backend, DriverOptions { watch_signals, no_pacing: true, ..Default::default() }), draw))
+    // On the GPU with a real-time device: the pipelined path, as `tactus run` (docs/gpu.md). The viewer
+    // keeps its own clock (`no_pacing`), so the driver does not adapt k: one step per submission, the
+    // host drawing and pacing while the device runs it.
+    let spec = match proxy_driver {
+        ProxyDriver::Device(spec) => Some(spec),
+        _ => None,
+    };
+    let pipeline = crate::run::pipeline_for(choice, spec);
+    Ok((Driver::new(backend, DriverOptions { watch_signals, no_pacing: true, pipeline, ..Default::default() }), draw))
 }
 
 impl Sim {
@@ -489,6 +498,13 @@ impl Sim {
                         return self.totals;
                     }
                     Command::Pause(p) => {
+                        // Paused, the world shown is the last step submitted (pipelined path).
+                        if p {
+                            if let Err(e) = self.driver.settle() {
+                                self.error = Some(format!("{e}; press Reset to start again"));
+                                self.close_haptics();
+                            }
+                        }
                         self.paused = p;
                         self.reanchor();
                     }

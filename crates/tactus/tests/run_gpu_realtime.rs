@@ -137,3 +137,47 @@ fn a_cpu_run_with_a_real_time_device_has_no_age_record() {
     // Synchronous: one forces.csv row per step, from t = 0.
     assert_eq!(forces(&out).len() as u64, n + 1);
 }
+
+/// The viewer's simulation thread on the GPU with the real-time simulated user (the pipelined path, one
+/// step per submission): it steps, its haptic loop ticks, the proxy stays finite; paused, the world
+/// stays at one step (the steps in flight settled), and a Step command moves it by exactly one.
+#[test]
+fn the_gpu_viewer_with_a_real_time_device_steps_pauses_and_steps_once() {
+    use std::time::{Duration, Instant};
+    use tactus::view::session::{spawn, Command, ProxyDriver};
+    if tactus_gpu::adapters().is_empty() {
+        println!("SKIPPED: no GPU adapter at all (install mesa-vulkan-drivers for lavapipe)");
+        return;
+    }
+    // The backend of this process (the other tests here run `tactus` in child processes).
+    tactus::driver::BackendChoice::Gpu.choose();
+    let dir = temp_dir("gpu-realtime-view");
+    let scene = tactus_scene::load(&common::write(&dir, "probe.toml", SCENE)).unwrap();
+    let h = spawn(scene, ProxyDriver::Device(tactus_haptics::DeviceSpec::Sim { realtime: true }), None, false).unwrap();
+    let wait = |what: &str, ok: &dyn Fn(&tactus::view::session::Snapshot) -> bool| {
+        let start = Instant::now();
+        loop {
+            let s = h.snapshot.lock().unwrap().clone();
+            assert!(s.error.is_none(), "{:?}", s.error);
+            if ok(&s) {
+                return s;
+            }
+            assert!(start.elapsed() < Duration::from_secs(30), "timed out waiting for {what}: step {}", s.step);
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    let s = wait("30 steps", &|s| s.step >= 30 && s.haptic_ticks > 0);
+    let p = s.proxy.expect("the device drives the proxy");
+    assert!(p.pose.position.is_finite() && p.felt.force.is_finite() && p.felt.torque.is_finite(), "{p:?}");
+    h.send(Command::Pause(true));
+    let paused = wait("the pause", &|s| s.paused);
+    std::thread::sleep(Duration::from_millis(200));
+    let held = wait("a published snapshot", &|s| s.serial > paused.serial);
+    assert_eq!(held.step, h.snapshot.lock().unwrap().step, "paused, nothing moves");
+    h.send(Command::Step);
+    let one = wait("one step", &|s| s.step > held.step);
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!((one.step, h.snapshot.lock().unwrap().step), (held.step + 1, held.step + 1), "one step per Step command");
+    let totals = h.stop();
+    assert!(totals.steps > held.step && totals.haptic_ticks > 0, "{totals:?}");
+}

@@ -141,9 +141,15 @@ fn a_window_holding_the_snapshot_does_not_stop_the_simulation() {
 #[test]
 fn a_device_drives_the_proxy_instead_of_the_mouse() {
     // `--device sim:realtime`: the simulated user follows the scene's keyframes on the wall clock,
-    // lowering the probe from y = 0.2 towards 0.12 m by t = 0.5 s.
+    // lowering the probe from y = 0.2 towards 0.12 m by t = 0.5 s. The keyframes that lift it again
+    // (from 1.1 s on) are dropped: on a loaded machine the simulation may reach 0.6 s of simulated
+    // time after the wall clock has passed them.
+    let mut sc = scene("haptic-probe.toml");
+    let keyframes = &mut sc.haptics.as_mut().unwrap().keyframes;
+    keyframes.retain(|k| k.time <= 0.8);
+    assert!(keyframes.len() >= 2, "the lowering keyframes are kept");
     let spec = tactus_haptics::DeviceSpec::parse("sim:realtime").unwrap();
-    let h = spawn(scene("haptic-probe.toml"), ProxyDriver::Device(spec), None, false).unwrap();
+    let h = spawn(sc, ProxyDriver::Device(spec), None, false).unwrap();
     let s = wait_for(&h, "0.6 s simulated", |s| s.time > 0.6);
     assert_eq!(s.device.as_deref(), Some("sim"));
     let p = s.proxy.unwrap();

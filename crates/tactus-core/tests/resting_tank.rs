@@ -33,7 +33,9 @@ fn resting_tank(seconds: f64, edit: impl FnOnce(&mut SceneDesc)) -> Rest {
     resting_tank_relaxed((0.0, 0.0, 0.0), seconds, edit)
 }
 
-/// As [`resting_tank`], after `relax` seconds of a pre-run whose fluid velocities are zeroed after every step.
+/// As [`resting_tank`], measured `seconds` after a test-side relaxation `relax = (free, damped, factor)`:
+/// `free` seconds of plain steps, then `damped` seconds with the fluid velocities scaled by `factor` after
+/// every step (docs/performance.md, "2026-12-22: a relaxed start").
 fn resting_tank_relaxed(relax: (f64, f64, f32), seconds: f64, edit: impl FnOnce(&mut SceneDesc)) -> Rest {
     let s = 0.02;
     let depth = 0.2;

@@ -27,6 +27,10 @@ pub use desc::*;
 pub use geometry::{Shape, TriMesh};
 pub use model::{elastic_limit, sound_limit, viscous_limit, Body, Bond, Bonds, Model, Particles, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
 pub use solver::dfsph::{Report as DfsphReport, Settings as DfsphSettings, Solver as DfsphSolver};
+/// DFSPH's iteration constants and factor floor, for other backends (the GPU's) to run the same solve.
+pub mod dfsph {
+    pub use crate::solver::dfsph::{factor_floor, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
+}
 pub use solver::elastic::LiveBonds;
 pub use solver::kernel::Kernel;
 pub use solver::neighbors::{NeighborGrid, NO_GROUP};

@@ -333,15 +333,7 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
 fn factors(model: &Model, state: &State, sv: &mut Solver) {
     let (k, kind, mass, d0) = (&model.solver.kernel, &model.particle_state, &model.mass, model.solver.rest_number_density);
     let (pos, grid, bd) = (&state.position, &state.grid, &sv.boundary_density);
-    // Σ |∇W|² over a full neighbourhood on the sampling lattice: a particle whose D_i is far below it
-    // (neighbours only near the edge of the support, where ∇W vanishes) takes no part, or its 1/D_i
-    // would turn round-off into huge pressures.
-    let n = (k.h / model.solver.spacing).ceil() as i32;
-    let mut lattice = 0.0f32;
-    for (x, y, z) in (-n..=n).flat_map(|x| (-n..=n).flat_map(move |y| (-n..=n).map(move |z| (x, y, z)))) {
-        lattice += k.gradient(Vec3::new(x as f32, y as f32, z as f32) * model.solver.spacing).length_squared();
-    }
-    let floor = MIN_FACTOR_FRACTION * lattice;
+    let floor = factor_floor(k, model.solver.spacing);
     let stride = (0..pos.len()).into_par_iter().map(|i| grid.neighbors(i).len()).max().unwrap_or(0).max(1);
     if sv.gradient.len() < stride * pos.len() {
         sv.gradient.resize(stride * pos.len(), Vec3::ZERO);
@@ -372,6 +364,19 @@ fn factors(model: &Model, state: &State, sv: &mut Solver) {
         let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { bd[i] >= d0 };
         *fd = if active { *f } else { 0.0 };
     });
+}
+
+/// The least D_i m_i of a particle that takes part in a solve: [`MIN_FACTOR_FRACTION`] of Σ |∇W|² over a
+/// full neighbourhood on the sampling lattice. A particle whose D_i is far below it (neighbours only near
+/// the edge of the support, where ∇W vanishes) takes no part, or its 1/D_i would turn round-off into huge
+/// pressures.
+pub fn factor_floor(k: &crate::solver::kernel::Kernel, spacing: f32) -> f32 {
+    let n = (k.h / spacing).ceil() as i32;
+    let mut lattice = 0.0f32;
+    for (x, y, z) in (-n..=n).flat_map(|x| (-n..=n).flat_map(move |y| (-n..=n).map(move |z| (x, y, z)))) {
+        lattice += k.gradient(Vec3::new(x as f32, y as f32, z as f32) * spacing).length_squared();
+    }
+    MIN_FACTOR_FRACTION * lattice
 }
 
 /// One projected Jacobi solve of `constraint` on `sv.predicted`, warm-started from the last step's

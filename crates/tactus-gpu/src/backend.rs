@@ -8,6 +8,7 @@ use glam::DVec3;
 use tactus_core::step::{Inputs, Stage, StepError};
 use tactus_core::{Backend, Model, ReadbackLatency, State};
 
+use crate::dfsph::{self, Dfsph};
 use crate::fracture::{Fracture, LiveBuffers};
 use crate::gpu::{groups, Gpu, GpuOptions};
 use crate::ring::{self, Ring};
@@ -185,6 +186,8 @@ pub struct GpuBackend {
     in_flight_steps: u64,
     /// Tearing (`fracture.rs`): with a tearing body, or a state that has torn.
     fracture: Option<Fracture>,
+    /// DFSPH (`dfsph.rs`): with `world.solver.pressure = "dfsph"` and some fluid.
+    dfsph: Option<Dfsph>,
 }
 
 /// Refuse a scene that does not fit the device's limits, naming the limit and the largest particle count
@@ -370,8 +373,27 @@ impl GpuBackend {
         let forces_ready = upload::forces_present(&state);
         // The chunk partials, the flag, and the neighbour lists' largest count.
         // ... and the rigid bodies' device state after a submission of several steps.
-        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2 + 4 * c.rigid_count];
-        let ring = Ring::new(&gpu, chunk_bytes + 32 + 64 * c.rigid_count as u64);
+        // ... and the DFSPH report (dfsph.rs).
+        let dfsph = Dfsph::new(
+            &gpu,
+            &model,
+            &state,
+            &dfsph::StepBuffers {
+                params: &params,
+                sorted_xp: &sorted_xp,
+                sorted_gb: &sorted_gb,
+                cell_start: &bufs.sort.cell_start,
+                hdr: &bufs.hdr,
+                mat: &mat,
+                fluid: &bufs.fluid,
+                sorted_pv: &sorted_pv,
+                sorted_vv: &sorted_vv,
+                force: &bufs.force,
+            },
+        );
+        let report_words = if dfsph.is_some() { 4 } else { 0 };
+        let partials = vec![[0f32; 4]; 3 * c.chunks.len() + 2 + 4 * c.rigid_count + report_words];
+        let ring = Ring::new(&gpu, chunk_bytes + 32 + 64 * c.rigid_count as u64 + 16 * report_words as u64);
         let mut fracture = Fracture::new(&gpu, &model, &state, &c);
         if let Some(f) = &mut fracture {
             // A state that has torn already: its live bonds.
@@ -408,6 +430,7 @@ impl GpuBackend {
             failure_step: None,
             in_flight_steps: 0,
             fracture,
+            dfsph,
         })
     }
 
@@ -503,6 +526,9 @@ impl GpuBackend {
         q.write_buffer(&self.bufs.rot, 0, bytemuck::cast_slice(&rot));
         q.write_buffer(&self.bufs.force, 0, bytemuck::cast_slice(&force));
         self.centroids = upload::centroids(&self.c, &self.state);
+        if let Some(d) = &mut self.dfsph {
+            d.upload(&self.gpu, &self.state);
+        }
         self.upload_pending = false;
         self.forces_ready = upload::forces_present(&self.state);
     }
@@ -557,6 +583,9 @@ impl GpuBackend {
                 Some(l) => self.dispatch(&mut pass, &self.pipes.density_lists, &l[1], n),
                 None => self.dispatch(&mut pass, &self.pipes.density, &self.binds.density, n),
             }
+            if let Some(d) = &self.dfsph {
+                d.encode_prepare(&mut pass);
+            }
             if self.c.diffusion {
                 self.dispatch(&mut pass, &self.pipes.diffusion_pack, &self.binds.diffusion_pack, n);
                 self.dispatch(&mut pass, &self.pipes.diffusion, &self.binds.diffusion, n);
@@ -576,6 +605,9 @@ impl GpuBackend {
                 None => self.dispatch(&mut pass, &self.pipes.forces, &self.binds.forces, n),
             }
             self.dispatch(&mut pass, &self.pipes.elastic_force, &self.binds.elastic_force, n);
+            if let Some(d) = &self.dfsph {
+                d.encode_solve(&mut pass);
+            }
         }
         {
             let mut pass = self.pass(enc, 5);

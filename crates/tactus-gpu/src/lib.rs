@@ -10,6 +10,7 @@
 
 pub(crate) mod backend;
 pub mod bench;
+mod dfsph;
 mod fracture;
 mod gpu;
 mod interop;

@@ -27,6 +27,13 @@ impl GpuBackend {
         if rigid_bytes > 0 {
             enc.copy_buffer_to_buffer(&self.bufs.rigid_state, 0, staging, chunk_bytes + 32, rigid_bytes);
         }
+        let report_bytes = match &self.dfsph {
+            Some(d) => {
+                d.copy_report(&mut enc, staging, chunk_bytes + 32 + rigid_bytes);
+                crate::dfsph::REPORT_BYTES
+            }
+            None => 0,
+        };
         if let Some(t) = &self.timestamps {
             let count = 2 * PASSES.len() as u32;
             enc.resolve_query_set(&t.set, 0..count, &t.resolve, 0);
@@ -34,7 +41,7 @@ impl GpuBackend {
         }
         let index = self.gpu.queue.submit([enc.finish()]);
         self.in_flight_steps += steps as u64;
-        self.ring.submitted(index, self.state.step + self.in_flight_steps, chunk_bytes + 32 + rigid_bytes);
+        self.ring.submitted(index, self.state.step + self.in_flight_steps, chunk_bytes + 32 + rigid_bytes + report_bytes);
     }
 
     /// Take the oldest result of the ring (waiting for it with `block`; None when it is not ready),
@@ -84,6 +91,11 @@ impl GpuBackend {
                 self.refs[slot][rb.body] = d(v[0]);
             }
         }
+        if let Some(d) = &self.dfsph {
+            let at = 3 * self.c.chunks.len() + 2 + 4 * self.c.rigid_count;
+            let words: &[u32] = bytemuck::cast_slice(&self.partials[at..at + 4]);
+            self.state.dfsph.report = d.report(words);
+        }
         let partials = &self.partials[..3 * self.c.chunks.len()];
         upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs[slot], &mut self.centroids, &mut self.sums);
         self.host_stale = true;
@@ -124,8 +136,12 @@ impl GpuBackend {
     pub(super) fn evaluate_forces(&mut self) -> Result<(), GpuError> {
         debug_assert_eq!(self.ring.in_flight(), 0);
         self.write_refs();
-        // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0).
+        // The density diffusion only sets ρ and P from s at the start (the CPU's dt = 0); DFSPH's
+        // pressure acts over the first half kick alone.
         self.write_diffusion_scale(0.0);
+        if let Some(d) = &self.dfsph {
+            d.set_kick(&self.gpu, 0.5);
+        }
         // The current poses (friction turns rigid bodies' normals with them).
         upload::rigid_poses(&self.state, &mut self.poses);
         if !self.poses.is_empty() {
@@ -219,6 +235,9 @@ impl GpuBackend {
         }
         self.write_refs();
         self.write_diffusion_scale(self.c.diffusion_scale);
+        if let Some(d) = &self.dfsph {
+            d.set_kick(&self.gpu, 1.0);
+        }
         self.pending_inputs.wrenches.clone_from(&inputs.wrenches);
         let n = self.c.n as u32;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
@@ -309,6 +328,9 @@ impl GpuBackend {
         let diffused: &[f32] = bytemuck::cast_slice(diffused);
         upload::write_back(&self.model, &mut self.state, pos, vel, force, fluid, rot, self.c.diffusion.then_some(&diffused[..n]));
         self.readback = all;
+        if let Some(d) = &mut self.dfsph {
+            d.download(&self.gpu, &mut self.state)?;
+        }
         self.host_stale = false;
         Ok(())
     }

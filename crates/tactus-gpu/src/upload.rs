@@ -54,12 +54,6 @@ pub(crate) struct Constants {
 
 /// Refuse what this backend does not implement, naming it (never silently ignored).
 pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuError> {
-    if model.solver().dfsph.is_some() {
-        return Err(GpuError::Unsupported {
-            feature: "DFSPH (world.solver.pressure = \"dfsph\")".into(),
-            detail: "the GPU backend runs the weakly compressible pressure (\"wcsph\") only".into(),
-        });
-    }
     if state.particle_count() != model.particle_count() {
         return Err(GpuError::Device(format!(
             "state has {} particles, model {}",

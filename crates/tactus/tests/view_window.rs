@@ -19,6 +19,11 @@ struct Xvfb {
 
 impl Xvfb {
     fn start() -> Xvfb {
+        // One test at a time picks and brings up its display: tests run in parallel threads of one
+        // process (one pid, so one `base`), and two that both found display n free before either
+        // server was up shared one server, and each other's windows and mouse.
+        static STARTING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _starting = STARTING.lock().unwrap_or_else(|e| e.into_inner());
         let found = Command::new("sh").args(["-c", "command -v Xvfb"]).output().map(|o| o.status.success()).unwrap_or(false);
         assert!(found, "Xvfb is needed for the viewer test: apt-get install xvfb (.ci/test installs it)");
         let base = 40 + (std::process::id() % 200);

@@ -86,14 +86,29 @@ pub struct DeviceParticles<'a> {
     pub body: &'a [u32],
 }
 
+/// A skinned surface deformed on the renderer's device from the particles of a [`DeviceFrame`]: `skin`'s
+/// binding (uploaded once) and the formula of [`Skin::deform`], its particle `j` at element `first + j` of
+/// the frame's position buffer and of `rotations` (a `STORAGE` buffer of `vec4<f32>` quaternions x, y, z,
+/// w). Triangles torn as [`Skin::deform`] decides are not drawn; the torn edges
+/// ([`Skin::torn_particles`]) are not made on the device: a body that can tear is skinned on the host.
+#[derive(Clone, Copy, Debug)]
+pub struct DeviceSkin<'a> {
+    pub body: u32,
+    pub skin: &'a Skin,
+    pub first: u32,
+    pub rotations: &'a wgpu::Buffer,
+}
+
 /// [`Frame`] with the particles on the device. The surfaces and the torn edges are host data, as in
-/// [`Frame`]. The key light's shadow box spans the surfaces and the edges only (the host path also spans
-/// the particles, which it has on the host): particles outside the surfaces' box get no shadow.
+/// [`Frame`]; `skins` are deformed on the device. The key light's shadow box spans the surfaces (the skins
+/// at rest) and the edges only (the host path also spans the particles and the deformed skins, which it
+/// has on the host): particles outside the surfaces' box get no shadow.
 #[derive(Clone, Copy, Debug)]
 pub struct DeviceFrame<'a> {
     pub particles: DeviceParticles<'a>,
     pub surfaces: &'a [SurfaceInstance<'a>],
     pub edges: RenderParticles<'a>,
+    pub skins: &'a [DeviceSkin<'a>],
 }
 
 /// How the camera-facing parts of container walls are drawn (the cut-away view into a tank).

@@ -27,6 +27,9 @@ pub struct Skin {
     /// normalised to sum 1.
     start: Vec<u32>,
     bound: Vec<(u32, f32)>,
+    /// Per bound entry: the vertex at rest relative to its particle at rest, `X_v − X_j` (what the device
+    /// skinning pass needs instead of the rest particles).
+    offsets: Vec<Vec3>,
     tear: f32,
     mesh: SurfaceMesh,
     /// Triangles dropped at the last [`Skin::deform`].
@@ -52,6 +55,7 @@ impl Skin {
         }
         let mut start = Vec::with_capacity(rest.positions.len() + 1);
         let mut bound = Vec::new();
+        let mut offsets = Vec::new();
         start.push(0);
         for &x in &rest.positions {
             let first = bound.len();
@@ -82,12 +86,19 @@ impl Skin {
             let sum: f32 = bound[first..].iter().map(|b| b.1).sum();
             for b in &mut bound[first..] {
                 b.1 /= sum;
+                offsets.push(x - rest_particles[b.0 as usize]);
             }
             start.push(bound.len() as u32);
         }
         let mesh = rest.clone();
         let marked = vec![false; rest_particles.len()];
-        Self { rest, start, bound, tear, mesh, torn: 0, torn_particles: Vec::new(), marked }
+        Self { rest, start, bound, offsets, tear, mesh, torn: 0, torn_particles: Vec::new(), marked }
+    }
+
+    /// The binding as the device skinning pass reads it: per vertex the range of its entries, per entry
+    /// (particle, weight, `X_v − X_j`); and the tear length.
+    pub(crate) fn binding(&self) -> (&[u32], &[(u32, f32)], &[Vec3], f32) {
+        (&self.start, &self.bound, &self.offsets, self.tear)
     }
 
     /// The rest surface.

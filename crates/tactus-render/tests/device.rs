@@ -35,7 +35,7 @@ fn a_frame_from_a_device_buffer_is_the_frame_from_host_slices() {
     let host = r.render_frame(&Frame::new(s.particles(), &[]), &bodies, &cam).unwrap();
     let buf = buffer(r.device(), &s.positions, wgpu::BufferUsages::STORAGE);
     let no_edges = RenderParticles { positions: &[], body: &[] };
-    let frame = DeviceFrame { particles: DeviceParticles { positions: &buf, body: &s.body }, surfaces: &[], edges: no_edges };
+    let frame = DeviceFrame { particles: DeviceParticles { positions: &buf, body: &s.body }, surfaces: &[], edges: no_edges, skins: &[] };
     let device = r.render_device(&frame, &bodies, &cam).unwrap();
     save("device_frame", &device);
     let differ = host.chunks(4).zip(device.chunks(4)).filter(|(a, b)| a != b).count();
@@ -64,13 +64,13 @@ fn a_device_buffer_that_does_not_fit_is_an_error() {
     let cam = front_camera();
     let no_edges = RenderParticles { positions: &[], body: &[] };
     let short = buffer(r.device(), &s.positions[..10], wgpu::BufferUsages::STORAGE);
-    let frame = DeviceFrame { particles: DeviceParticles { positions: &short, body: &s.body }, surfaces: &[], edges: no_edges };
+    let frame = DeviceFrame { particles: DeviceParticles { positions: &short, body: &s.body }, surfaces: &[], edges: no_edges, skins: &[] };
     match r.render_device(&frame, &bodies, &cam) {
         Err(RenderError::InvalidInput(m)) => assert!(m.contains("position buffer holds 160 bytes"), "{m}"),
         other => panic!("a short buffer should be refused, got {:?}", other.map(|p| p.len())),
     }
     let vertex = buffer(r.device(), &s.positions, wgpu::BufferUsages::VERTEX);
-    let frame = DeviceFrame { particles: DeviceParticles { positions: &vertex, body: &s.body }, surfaces: &[], edges: no_edges };
+    let frame = DeviceFrame { particles: DeviceParticles { positions: &vertex, body: &s.body }, surfaces: &[], edges: no_edges, skins: &[] };
     match r.render_device(&frame, &bodies, &cam) {
         Err(RenderError::InvalidInput(m)) => assert!(m.contains("STORAGE"), "{m}"),
         other => panic!("a buffer without STORAGE should be refused, got {:?}", other.map(|p| p.len())),
@@ -78,7 +78,7 @@ fn a_device_buffer_that_does_not_fit_is_an_error() {
     let full = buffer(r.device(), &s.positions, wgpu::BufferUsages::STORAGE);
     let mut bad = s.body.clone();
     bad[5] = 9;
-    let frame = DeviceFrame { particles: DeviceParticles { positions: &full, body: &bad }, surfaces: &[], edges: no_edges };
+    let frame = DeviceFrame { particles: DeviceParticles { positions: &full, body: &bad }, surfaces: &[], edges: no_edges, skins: &[] };
     match r.render_device(&frame, &bodies, &cam) {
         Err(RenderError::InvalidInput(m)) => assert!(m.contains("particle 5 belongs to body 9"), "{m}"),
         other => panic!("a bad body index should be refused, got {:?}", other.map(|p| p.len())),

@@ -4,7 +4,7 @@
 use glam::{Vec3, Vec4};
 
 use super::{check_camera, srgb_to_linear, to_byte, Globals, Instance, MeshVertex, Renderer, Source, SHADOW_SIZE};
-use crate::{BodyKind, BodyTable, Camera, RenderError, RenderOutput, RenderParticles, SurfaceInstance, WallMode};
+use crate::{BodyKind, BodyTable, Camera, DeviceSkin, RenderError, RenderOutput, RenderParticles, SurfaceInstance, WallMode};
 
 
 impl Renderer {
@@ -14,9 +14,9 @@ impl Renderer {
     /// ([`super::device`]); only the torn edges go through the host instance buffers.
     pub(super) fn prepare(&mut self, source: Source, bodies: &BodyTable, camera: &Camera) -> Result<(), RenderError> {
         let no_particles = RenderParticles { positions: &[], body: &[] };
-        let (particles, surfaces, edges) = match source {
-            Source::Host(f) => (f.particles, f.surfaces, f.edges),
-            Source::Device(f) => (no_particles, f.surfaces, f.edges),
+        let (particles, surfaces, edges, skins) = match source {
+            Source::Host(f) => (f.particles, f.surfaces, f.edges, &[][..]),
+            Source::Device(f) => (no_particles, f.surfaces, f.edges, f.skins),
         };
         let particles = &particles;
         if particles.positions.len() != particles.body.len() {
@@ -37,16 +37,28 @@ impl Renderer {
             let c = srgb_to_linear(s.color);
             [to_byte(c[0]), to_byte(c[1]), to_byte(c[2]), 255]
         }));
-        let surfaced = self.prepare_surfaces(surfaces, bodies, &colors);
+        let surfaced = self.prepare_surfaces(surfaces, skins, bodies, &colors);
         let surfaced = surfaced.and_then(|()| self.sort_particles(particles, &edges, bodies, &colors));
         let surfaced = surfaced.and_then(|()| match source {
             Source::Host(_) => {
                 self.device_splats.clear();
+                self.device_skins.clear();
                 Ok(())
             }
             // (Bodies are marked as surfaced only when surfaces are drawn, not with `show_particles`.)
             Source::Device(f) => {
-                self.device_splats.prepare(&self.device, &self.queue, &f.particles, bodies, &colors, &self.scratch_surfaced)
+                self.device_splats.prepare(&self.device, &self.queue, &f.particles, bodies, &colors, &self.scratch_surfaced)?;
+                let skins = if self.settings.show_particles { &[][..] } else { f.skins };
+                self.device_skins.prepare(
+                    &self.device,
+                    &self.queue,
+                    skins,
+                    f.particles.positions,
+                    &colors,
+                    self.skin_base,
+                    &self.mesh_vertices.buffer,
+                    &self.mesh_indices.buffer,
+                )
             }
         });
         self.scratch_colors = colors;
@@ -62,8 +74,16 @@ impl Renderer {
     }
 
     /// The surfaces of the frame in world space, with their body colours (alpha 0 marks walls); marks the
-    /// bodies that have one. Nothing when the settings ask for particles.
-    pub(super) fn prepare_surfaces(&mut self, surfaces: &[SurfaceInstance], bodies: &BodyTable, colors: &[[u8; 4]]) -> Result<(), RenderError> {
+    /// bodies that have one. Nothing when the settings ask for particles. After them the rest surfaces of
+    /// the skins deformed on the device (`skins`, [`super::skins`]), which its passes overwrite; where
+    /// they start is kept in `skin_base`.
+    pub(super) fn prepare_surfaces(
+        &mut self,
+        surfaces: &[SurfaceInstance],
+        skins: &[DeviceSkin],
+        bodies: &BodyTable,
+        colors: &[[u8; 4]],
+    ) -> Result<(), RenderError> {
         self.scratch_vertices.clear();
         self.scratch_indices.clear();
         self.scratch_surfaced.clear();
@@ -112,6 +132,27 @@ impl Renderer {
                     continue;
                 }
                 self.scratch_indices.extend(m.indices.iter().map(|&i| i + base as u32));
+            }
+            self.skin_base = (self.scratch_vertices.len() as u32, self.scratch_indices.len() as u32);
+            for (k, s) in skins.iter().enumerate() {
+                let color = *colors.get(s.body as usize).ok_or_else(|| {
+                    RenderError::InvalidInput(format!(
+                        "skin {k} belongs to body {}, but the body table has {} entries",
+                        s.body,
+                        bodies.bodies.len()
+                    ))
+                })?;
+                self.scratch_surfaced[s.body as usize] = true;
+                let m = s.skin.rest();
+                let base = self.scratch_vertices.len() as u32;
+                let color = [color[0], color[1], color[2], 255];
+                self.scratch_vertices.extend((0..m.positions.len()).map(|i| MeshVertex {
+                    position: m.positions[i].to_array(),
+                    normal: m.normals[i].to_array(),
+                    outward: m.outward[i].to_array(),
+                    color,
+                }));
+                self.scratch_indices.extend(m.indices.iter().map(|&i| i + base));
             }
         }
         self.overlay_walls &= self.settings.walls == WallMode::Translucent;

@@ -28,6 +28,7 @@ mod device;
 mod frame;
 mod passes;
 mod pipelines;
+mod skins;
 mod targets;
 
 use pipelines::Pipelines;
@@ -36,6 +37,7 @@ use targets::{texture, Targets};
 use crate::readback::Readback;
 use crate::{BodyTable, Camera, DeviceFrame, Frame, RenderError, RenderParticles, RenderSettings};
 use device::DeviceSplats;
+use skins::DeviceSkins;
 
 /// Where a frame's particles are: host slices, or a buffer on the device.
 #[derive(Clone, Copy)]
@@ -192,6 +194,10 @@ pub struct Renderer {
     fluid: InstanceBuffer,
     /// Particles drawn from a device buffer (empty ranges for host frames).
     device_splats: DeviceSplats,
+    /// Skinned surfaces deformed on the device (none for host frames).
+    device_skins: DeviceSkins,
+    /// Where the device skins' vertices and indices start in the surface buffers this frame.
+    skin_base: (u32, u32),
     targets: Targets,
     readback: Readback,
     scratch: [Vec<Instance>; 3],
@@ -349,8 +355,19 @@ impl Renderer {
             deformable: InstanceBuffer::new(&device, "deformable instances"),
             fluid: InstanceBuffer::new(&device, "fluid instances"),
             device_splats: DeviceSplats::new(&device),
-            mesh_vertices: GrowBuffer::new(&device, "surface vertices"),
-            mesh_indices: GrowBuffer::with_usage(&device, "surface indices", wgpu::BufferUsages::INDEX),
+            device_skins: DeviceSkins::new(&device),
+            skin_base: (0, 0),
+            // (STORAGE: the device skinning passes write the skinned bodies' part.)
+            mesh_vertices: GrowBuffer::with_usage(
+                &device,
+                "surface vertices",
+                wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
+            ),
+            mesh_indices: GrowBuffer::with_usage(
+                &device,
+                "surface indices",
+                wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
+            ),
             device,
             queue,
             info,

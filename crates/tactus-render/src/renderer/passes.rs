@@ -10,6 +10,8 @@ impl Renderer {
     pub(super) fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, output: &wgpu::TextureView) {
         // Particles on the device into the instance layout, before any pass draws them.
         self.device_splats.encode(encoder);
+        // Skinned surfaces on the device into the surface buffers, before the shadow and opaque passes.
+        self.device_skins.encode(encoder);
         let t = &self.targets;
         let p = &self.pipelines;
         let bg = srgb_to_linear(self.settings.background);

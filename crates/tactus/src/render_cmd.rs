@@ -203,8 +203,9 @@ impl FrameRecorder {
 
     /// Draws the frames from now on from the particle buffers of the GPU backend that `source` comes from,
     /// on its device, with no read-back of the particle arrays: the renderer is made again on that device
-    /// (same size and settings). Only the skinned deformable surfaces need particle data on the host: the
-    /// positions and rotations of their bodies are read back per frame, nothing else.
+    /// (same size and settings). The skinned deformable surfaces are deformed on the device too, but for
+    /// those of bodies that can tear (`tear_strain`): the positions and rotations of their bodies are read
+    /// back per frame, nothing else.
     pub fn draw_from(&mut self, source: tactus_gpu::DrawSource) -> Result<(), String> {
         let (w, h) = self.renderer.size();
         let settings = self.renderer.settings;
@@ -260,14 +261,14 @@ impl FrameRecorder {
         let no_edges = RenderParticles { positions: &[], body: &[] };
         if self.renderer.settings.show_particles {
             let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
-            let frame = DeviceFrame { particles, surfaces: &[], edges: no_edges };
+            let frame = DeviceFrame { particles, surfaces: &[], edges: no_edges, skins: &[] };
             return self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string());
         }
         d.update_skins(&mut self.surfaces, model.particles().rest_position)?;
         let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
         let poses = rigid_poses(state);
-        let surfaces = self.surfaces.instances(&poses);
-        let frame = DeviceFrame { particles, surfaces: &surfaces, edges: self.surfaces.edges() };
+        let (surfaces, skins) = d.surfaces(&self.surfaces, &poses);
+        let frame = DeviceFrame { particles, surfaces: &surfaces, edges: self.surfaces.edges(), skins: &skins };
         self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string())
     }
 

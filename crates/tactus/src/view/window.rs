@@ -398,11 +398,12 @@ impl App {
             if !self.show_particles {
                 drawn = d.update_skins(&mut self.surfaces, &self.rest_position);
             }
-            let surfaces = self.surfaces.instances(&self.snapshot.rigid_poses);
+            let (surfaces, skins) = d.surfaces(&self.surfaces, &self.snapshot.rigid_poses);
             let scene = DeviceFrame {
                 particles: DeviceParticles { positions: &d.source.position, body: &self.particle_body },
                 surfaces: &surfaces,
                 edges: self.surfaces.edges(),
+                skins: &skins,
             };
             let drawn = drawn.and_then(|()| {
                 g.renderer.render_device_into(&view, region, &scene, &self.bodies, &camera).map_err(|e| e.to_string())

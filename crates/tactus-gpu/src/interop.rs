@@ -4,7 +4,8 @@
 //! [`DrawSource`] holds clones of the device, the queue and the position and rotation buffers (wgpu
 //! handles are reference-counted: they stay valid while a clone lives), so an observer can keep it while
 //! the driver owns the backend. The one read-back it offers is [`DrawSource::read_range`]: positions and
-//! rotations of chosen particle ranges only (the skinned surfaces' deformable bodies), counted with every
+//! rotations of chosen particle ranges only (the deformable bodies that can tear, whose surfaces are skinned on
+the host; the renderer skins the others on the device), counted with every
 //! other read-back of the device ([`DrawSource::read_bytes`], [`crate::Gpu::read_bytes`]).
 
 use std::ops::Range;

@@ -1,7 +1,8 @@
 //! Skinned surfaces deformed on the device (`DeviceSkin`): the frame equals the frame of the same surface
 //! skinned on the host (`Skin::deform`) within 2/255 per channel, for a squashed and turned body (the
-//! corotations applied) and for a torn one (the triangles the host drops are not drawn), with the skinned
-//! body's particles after another body's in the buffers.
+//! corotations applied) and for a torn one (the triangles the host drops are not drawn, the particles
+//! along the tear are drawn as its edge), with the skinned body's particles after another body's in the
+//! buffers.
 
 mod common;
 
@@ -68,10 +69,13 @@ fn a_surface_skinned_on_the_device_is_the_surface_skinned_on_the_host() {
         let mut all = s.clone();
         all.positions.extend_from_slice(&moved);
         all.body.extend_from_slice(&jelly.body);
-        // Host: the surface skinned by Skin::deform (its torn edges left out: the device draws none).
+        // Host: the surface skinned by Skin::deform, with its torn edges.
         let surfaces = [walls, SurfaceInstance { body: 0, mesh: skin.mesh(), transform: Affine3A::IDENTITY, wall: false }];
         let no_edges = RenderParticles { positions: &[], body: &[] };
-        let host = r.render_frame(&Frame { particles: all.particles(), surfaces: &surfaces, edges: no_edges }, &bodies, &cam).unwrap();
+        let edge_positions: Vec<Vec3> = skin.torn_particles().iter().map(|&j| moved[j as usize]).collect();
+        let edge_body = vec![0; edge_positions.len()];
+        let edges = RenderParticles { positions: &edge_positions, body: &edge_body };
+        let host = r.render_frame(&Frame { particles: all.particles(), surfaces: &surfaces, edges }, &bodies, &cam).unwrap();
         // Device: the particles and their corotations in buffers.
         let pos: Vec<[f32; 4]> = all.positions.iter().map(|p| [p.x, p.y, p.z, 1.0]).collect();
         let mut rot = vec![[0.0, 0.0, 0.0, 1.0]; m];
@@ -98,6 +102,12 @@ fn a_surface_skinned_on_the_device_is_the_surface_skinned_on_the_host() {
             let kept = r.render_frame(&Frame { particles: all.particles(), surfaces: &surfaces, edges: no_edges }, &bodies, &cam).unwrap();
             let (_, gap) = difference(&kept, &device);
             assert!(gap > 300, "the torn triangles cover only {gap} pixels");
+            // And the edge is drawn: without it the frame differs.
+            let surfaces = [walls, SurfaceInstance { body: 0, mesh: skin.mesh(), transform: Affine3A::IDENTITY, wall: false }];
+            let bare = r.render_frame(&Frame { particles: all.particles(), surfaces: &surfaces, edges: no_edges }, &bodies, &cam).unwrap();
+            let (_, edge) = difference(&bare, &device);
+            println!("torn: {} edge particles, {edge} pixels of them", edge_positions.len());
+            assert!(edge > 50, "the torn edge's particles change only {edge} pixels");
         } else {
             assert_eq!(skin.torn_triangles(), 0, "{name}");
         }

@@ -4,6 +4,8 @@
 //! fluid) in index order, as the host path sorts them. What it copies is a list of (particle index,
 //! colour) entries built on the host from the body indices, the body table and which bodies have a surface;
 //! it is rebuilt and uploaded only when one of those changes, so a frame uploads nothing per particle.
+//! The particles of bodies skinned on the device are entries too, with colour alpha 0: drawn only where the
+//! skinning pass marked them as on a tear (`marks`, one u32 per particle), the torn edges.
 
 use std::ops::Range;
 
@@ -25,6 +27,9 @@ pub(super) struct DeviceSplats {
     /// What the entries were built from: body per particle, surfaced per body, kind and colour per body.
     key_body: Vec<u32>,
     key_surfaced: Vec<bool>,
+    key_skinned: Vec<bool>,
+    /// Per particle: on a tear of a skin deformed on the device this frame (written by the skinning pass).
+    pub(super) marks: wgpu::Buffer,
     key_styles: Vec<(BodyKind, [u8; 4])>,
     scratch: Vec<[u32; 2]>,
     /// Instances of each kind (opaque, deformable, fluid) in `instances`; empty when the frame is drawn
@@ -69,6 +74,13 @@ impl DeviceSplats {
             positions: None,
             key_body: Vec::new(),
             key_surfaced: Vec::new(),
+            key_skinned: Vec::new(),
+            marks: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("torn-edge marks"),
+                size: 4,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
             key_styles: Vec::new(),
             scratch: Vec::new(),
             ranges: [0..0, 0..0, 0..0],
@@ -83,7 +95,8 @@ impl DeviceSplats {
     }
 
     /// Sets up the gather of `particles` for this frame: checks the buffer, rebuilds the entries if the
-    /// bodies, their styles or which of them have a surface (`surfaced`) changed.
+    /// bodies, their styles, which of them have a surface (`surfaced`) or are skinned on the device
+    /// (`skinned`: their particles are drawn where marked as torn) changed.
     pub(super) fn prepare(
         &mut self,
         device: &wgpu::Device,
@@ -92,6 +105,7 @@ impl DeviceSplats {
         bodies: &BodyTable,
         colors: &[[u8; 4]],
         surfaced: &[bool],
+        skinned: &[bool],
     ) -> Result<(), RenderError> {
         let n = particles.body.len() as u64;
         let buffer = particles.positions;
@@ -111,6 +125,7 @@ impl DeviceSplats {
         let styles = bodies.bodies.iter().zip(colors).map(|(s, &c)| (s.kind, c));
         let same = self.key_body == particles.body
             && self.key_surfaced == surfaced
+            && self.key_skinned == skinned
             && self.key_styles.len() == bodies.bodies.len()
             && self.key_styles.iter().copied().eq(styles.clone());
         if !same {
@@ -126,8 +141,14 @@ impl DeviceSplats {
                 let start = self.scratch.len() as u32;
                 for (i, &b) in particles.body.iter().enumerate() {
                     let b = b as usize;
-                    if !surfaced[b] && bodies.bodies[b].kind == kind {
+                    if bodies.bodies[b].kind != kind {
+                        continue;
+                    }
+                    if !surfaced[b] {
                         self.scratch.push([i as u32, u32::from_le_bytes(colors[b])]);
+                    } else if skinned[b] {
+                        let c = colors[b];
+                        self.scratch.push([i as u32, u32::from_le_bytes([c[0], c[1], c[2], 0])]);
                     }
                 }
                 ranges[k] = start..self.scratch.len() as u32;
@@ -137,6 +158,8 @@ impl DeviceSplats {
             self.key_body.extend_from_slice(particles.body);
             self.key_surfaced.clear();
             self.key_surfaced.extend_from_slice(surfaced);
+            self.key_skinned.clear();
+            self.key_skinned.extend_from_slice(skinned);
             self.key_styles.clear();
             self.key_styles.extend(styles);
             let total = self.scratch.len();
@@ -155,6 +178,15 @@ impl DeviceSplats {
             self.built = ranges;
         }
         self.ranges = self.built.clone();
+        if self.marks.size() < 4 * n.max(1) {
+            self.marks = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("torn-edge marks"),
+                size: 4 * n.max(1).next_power_of_two(),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.bind = None;
+        }
         if self.positions.as_ref() != Some(buffer) {
             self.positions = Some(buffer.clone());
             self.bind = None;
@@ -168,6 +200,7 @@ impl DeviceSplats {
                     wgpu::BindGroupEntry { binding: 1, resource: buffer.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 2, resource: self.entries.buffer.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 3, resource: self.instances.buffer.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 4, resource: self.marks.as_entire_binding() },
                 ],
             }));
         }

@@ -47,7 +47,15 @@ impl Renderer {
             }
             // (Bodies are marked as surfaced only when surfaces are drawn, not with `show_particles`.)
             Source::Device(f) => {
-                self.device_splats.prepare(&self.device, &self.queue, &f.particles, bodies, &colors, &self.scratch_surfaced)?;
+                self.device_splats.prepare(
+                    &self.device,
+                    &self.queue,
+                    &f.particles,
+                    bodies,
+                    &colors,
+                    &self.scratch_surfaced,
+                    &self.scratch_skinned,
+                )?;
                 let skins = if self.settings.show_particles { &[][..] } else { f.skins };
                 self.device_skins.prepare(
                     &self.device,
@@ -58,6 +66,7 @@ impl Renderer {
                     self.skin_base,
                     &self.mesh_vertices.buffer,
                     &self.mesh_indices.buffer,
+                    &self.device_splats.marks,
                 )
             }
         });
@@ -88,6 +97,8 @@ impl Renderer {
         self.scratch_indices.clear();
         self.scratch_surfaced.clear();
         self.scratch_surfaced.resize(bodies.bodies.len(), false);
+        self.scratch_skinned.clear();
+        self.scratch_skinned.resize(bodies.bodies.len(), false);
         self.overlay_walls = false;
         if !self.settings.show_particles {
             for (k, s) in surfaces.iter().enumerate() {
@@ -143,6 +154,7 @@ impl Renderer {
                     ))
                 })?;
                 self.scratch_surfaced[s.body as usize] = true;
+                self.scratch_skinned[s.body as usize] = true;
                 let m = s.skin.rest();
                 let base = self.scratch_vertices.len() as u32;
                 let color = [color[0], color[1], color[2], 255];

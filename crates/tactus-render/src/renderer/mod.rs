@@ -207,6 +207,8 @@ pub struct Renderer {
     scratch_indices: Vec<u32>,
     /// Per body: whether a surface stands for its particles this frame.
     scratch_surfaced: Vec<bool>,
+    /// Per body: whether it is skinned on the device this frame ([`crate::DeviceSkin`]).
+    scratch_skinned: Vec<bool>,
     scratch_colors: Vec<[u8; 4]>,
     /// Whether this frame has walls to blend over the scene (translucent mode).
     overlay_walls: bool,
@@ -384,6 +386,7 @@ impl Renderer {
             scratch_vertices: Vec::new(),
             scratch_indices: Vec::new(),
             scratch_surfaced: Vec::new(),
+            scratch_skinned: Vec::new(),
             scratch_colors: Vec::new(),
             overlay_walls: false,
             region: (width, height),

@@ -8,10 +8,11 @@ use crate::SurfaceFilter;
 
 impl Renderer {
     pub(super) fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, output: &wgpu::TextureView) {
+        // Skinned surfaces on the device into the surface buffers, before the shadow and opaque passes,
+        // and their torn edges marked for the gather.
+        self.device_skins.encode(encoder);
         // Particles on the device into the instance layout, before any pass draws them.
         self.device_splats.encode(encoder);
-        // Skinned surfaces on the device into the surface buffers, before the shadow and opaque passes.
-        self.device_skins.encode(encoder);
         let t = &self.targets;
         let p = &self.pipelines;
         let bg = srgb_to_linear(self.settings.background);

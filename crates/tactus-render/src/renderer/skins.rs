@@ -24,11 +24,14 @@ pub(super) struct DeviceSkins {
     /// What the uploaded binding was built from: per skin its address, body, first particle, vertex and
     /// index counts, colour.
     key: Vec<(usize, u32, u32, usize, usize, [u8; 4])>,
-    /// The buffers the bind groups hold: positions, rotations, surface vertices, surface indices.
-    bound_to: Option<[wgpu::Buffer; 4]>,
+    /// The buffers the bind groups hold: positions, rotations, surface vertices, surface indices, the
+    /// torn-edge marks (per particle, cleared at the start of the frame's passes).
+    bound_to: Option<[wgpu::Buffer; 5]>,
     binds: Option<(wgpu::BindGroup, wgpu::BindGroup)>,
     /// Vertices and triangles of this frame's skins (0: nothing to do).
     counts: (u32, u32),
+    /// Skins this frame: the marks are cleared (the gather reads them for the skins' particles).
+    active: bool,
     groups: [(u32, u32); 2],
 }
 
@@ -76,6 +79,7 @@ impl DeviceSkins {
             bound_to: None,
             binds: None,
             counts: (0, 0),
+            active: false,
             groups: [(0, 0); 2],
         }
     }
@@ -83,6 +87,7 @@ impl DeviceSkins {
     /// Nothing skinned on the device this frame.
     pub(super) fn clear(&mut self) {
         self.counts = (0, 0);
+        self.active = false;
     }
 
     /// Sets up this frame's skinning of `skins` (the colour of each in `colors`, by body), whose rest
@@ -98,8 +103,9 @@ impl DeviceSkins {
         (base_vertex, base_index): (u32, u32),
         mesh_vertices: &wgpu::Buffer,
         mesh_indices: &wgpu::Buffer,
+        marks: &wgpu::Buffer,
     ) -> Result<(), RenderError> {
-        self.counts = (0, 0);
+        self.clear();
         if skins.is_empty() {
             return Ok(());
         }
@@ -140,6 +146,9 @@ impl DeviceSkins {
                 let first_entry = bound.len() as u32;
                 for v in 0..rest.positions.len() {
                     let (x, n) = (rest.positions[v], rest.normals[v]);
+                    // The particle the vertex follows most, as Skin::deform picks it for the torn edge.
+                    let own = &entries[start[v] as usize..start[v + 1] as usize];
+                    let main = own.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or(u32::MAX, |b| s.first + b.0);
                     vertices.push([
                         x.x.to_bits(),
                         x.y.to_bits(),
@@ -152,7 +161,7 @@ impl DeviceSkins {
                         first_entry + start[v],
                         first_entry + start[v + 1],
                         color,
-                        0,
+                        main,
                     ]);
                 }
                 for (&(j, w), d) in entries.iter().zip(offsets) {
@@ -185,7 +194,7 @@ impl DeviceSkins {
             self.binds = None;
         }
         let counts = (self.vertices.len, self.triangles.len);
-        let buffers = [positions.clone(), rotations.clone(), mesh_vertices.clone(), mesh_indices.clone()];
+        let buffers = [positions.clone(), rotations.clone(), mesh_vertices.clone(), mesh_indices.clone(), marks.clone()];
         if self.bound_to.as_ref() != Some(&buffers) {
             self.binds = None;
         }
@@ -206,7 +215,14 @@ impl DeviceSkins {
             let triangle = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("skin triangles"),
                 layout: &self.triangle_pipeline.get_bind_group_layout(0),
-                entries: &[entry(0, &self.params), entry(7, &self.triangles.buffer), entry(8, mesh_vertices), entry(9, mesh_indices)],
+                entries: &[
+                    entry(0, &self.params),
+                    entry(3, &self.vertices.buffer),
+                    entry(7, &self.triangles.buffer),
+                    entry(8, mesh_vertices),
+                    entry(9, mesh_indices),
+                    entry(10, marks),
+                ],
             });
             self.binds = Some((vertex, triangle));
             self.bound_to = Some(buffers);
@@ -224,16 +240,18 @@ impl DeviceSkins {
         ];
         queue.write_buffer(&self.params, 0, bytemuck::cast_slice(&params));
         self.counts = counts;
+        self.active = true;
         Ok(())
     }
 
-    /// The skinning passes (before the render passes that draw the surfaces): vertices, then triangles
-    /// (which read the vertices).
+    /// The skinning passes (before the render passes that draw the surfaces, and before the gather pass,
+    /// which reads the torn-edge marks): vertices, then triangles (which read the vertices).
     pub(super) fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
-        let Some((vertex, triangle)) = &self.binds else { return };
-        if self.counts.0 == 0 {
+        let (Some((vertex, triangle)), Some(buffers)) = (&self.binds, &self.bound_to) else { return };
+        if !self.active {
             return;
         }
+        encoder.clear_buffer(&buffers[4], 0, None);
         for (pipeline, bind, groups, label) in [
             (&self.vertex_pipeline, vertex, self.groups[0], "skin vertices"),
             (&self.triangle_pipeline, triangle, self.groups[1], "skin triangles"),

@@ -7,7 +7,8 @@
 // skin_triangles (after it, in a pass of its own): per triangle, the rest indices at `base_index + 3 t` of
 // the surface index buffer, or three times its first vertex (a degenerate triangle, which draws nothing)
 // when one of its edges has grown longer than its rest length plus the tear length, or a vertex is not
-// finite.
+// finite. A torn triangle also marks, for each of its vertices, the particle it follows most (`marks`,
+// cleared before the pass), which the gather pass then draws as the torn edge.
 
 struct Params {
     base_vertex: u32,
@@ -24,7 +25,8 @@ struct Params {
 struct SkinVertex {
     rest: vec4<f32>,
     normal: vec4<f32>,
-    // x..y: the vertex's bound entries; z: packed linear RGBA8 colour
+    // x..y: the vertex's bound entries; z: packed linear RGBA8 colour; w: the particle of largest weight
+    // (0xffffffff: none)
     range: vec4<u32>,
 };
 
@@ -48,6 +50,14 @@ struct SkinTriangle {
 @group(0) @binding(7) var<storage, read> triangles: array<SkinTriangle>;
 @group(0) @binding(8) var<storage, read> skinned: array<u32>;
 @group(0) @binding(9) var<storage, read_write> out_indices: array<u32>;
+@group(0) @binding(10) var<storage, read_write> marks: array<atomic<u32>>;
+
+fn mark(v: u32) {
+    let j = skin_vertices_in[v].range.w;
+    if (j != 0xffffffffu) {
+        atomicStore(&marks[j], 1u);
+    }
+}
 
 fn finite(v: f32) -> bool {
     return (bitcast<u32>(v) & 0x7f800000u) != 0x7f800000u;
@@ -127,5 +137,10 @@ fn skin_triangles(@builtin(global_invocation_id) id: vec3<u32>) {
         out_indices[o] = base + tri.v.x;
         out_indices[o + 1u] = base + tri.v.x;
         out_indices[o + 2u] = base + tri.v.x;
+    }
+    if (torn) {
+        mark(tri.v.x);
+        mark(tri.v.y);
+        mark(tri.v.z);
     }
 }

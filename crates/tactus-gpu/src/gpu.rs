@@ -58,7 +58,7 @@ pub struct Gpu {
     pub limits: wgpu::Limits,
     pub timestamps: bool,
     /// Bytes read back from the device so far (every map of a staging buffer: the step's results,
-    /// `sync()`, the tests' reads, [`crate::DrawSource::read_range`]).
+    /// `sync()`, the tests' reads).
     pub(crate) read_bytes: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 

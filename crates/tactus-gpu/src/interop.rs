@@ -3,19 +3,14 @@
 //!
 //! [`DrawSource`] holds clones of the device, the queue and the position and rotation buffers (wgpu
 //! handles are reference-counted: they stay valid while a clone lives), so an observer can keep it while
-//! the driver owns the backend. The one read-back it offers is [`DrawSource::read_range`]: positions and
-//! rotations of chosen particle ranges only (the deformable bodies that can tear, whose surfaces are skinned on
-the host; the renderer skins the others on the device), counted with every
-//! other read-back of the device ([`DrawSource::read_bytes`], [`crate::Gpu::read_bytes`]).
+//! the driver owns the backend. It reads nothing back: the renderer draws the particles and skins the
+//! deformable surfaces from these buffers on the device. [`DrawSource::read_bytes`] counts every read-back
+//! of the device ([`crate::Gpu::read_bytes`]), for the tests that check there is none per frame.
 
-use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use glam::{Quat, Vec3};
-
-use crate::gpu::read_mapped;
-use crate::{Gpu, GpuBackend, GpuError};
+use crate::{Gpu, GpuBackend};
 
 impl Gpu {
     /// A device another part of the program opened (the viewer's, which presents to its window), for
@@ -35,7 +30,7 @@ impl Gpu {
 }
 
 /// The backend's device and particle buffers, for drawing. A clone shares the device, the buffers and
-/// the read-back count, not the staging of [`DrawSource::read_range`].
+/// the read-back count.
 pub struct DrawSource {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -45,9 +40,6 @@ pub struct DrawSource {
     pub rotation: wgpu::Buffer,
     pub count: usize,
     read_bytes: Arc<AtomicU64>,
-    /// Staging for [`DrawSource::read_range`] (grown as needed; not shared between clones).
-    staging: Option<wgpu::Buffer>,
-    scratch: Vec<[f32; 4]>,
 }
 
 impl Clone for DrawSource {
@@ -59,8 +51,6 @@ impl Clone for DrawSource {
             rotation: self.rotation.clone(),
             count: self.count,
             read_bytes: self.read_bytes.clone(),
-            staging: None,
-            scratch: Vec::new(),
         }
     }
 }
@@ -87,66 +77,11 @@ impl DrawSource {
             rotation: b.rotation.clone(),
             count: b.count,
             read_bytes: gpu.read_bytes.clone(),
-            staging: None,
-            scratch: Vec::new(),
         }
     }
 
     /// Bytes read back from the backend's device so far, by the backend and by every clone of this.
     pub fn read_bytes(&self) -> u64 {
         self.read_bytes.load(Ordering::Relaxed)
-    }
-
-    /// Reads back the positions and rotations of the particles in `ranges` (index ranges within
-    /// `0..count`) into the same places of `positions` and `rotations` (at least `count` long); the rest
-    /// of them is left as it is. 32 bytes per particle in the ranges, in one submission and one map.
-    pub fn read_range(&mut self, ranges: &[Range<usize>], positions: &mut [Vec3], rotations: &mut [Quat]) -> Result<(), GpuError> {
-        let n: usize = ranges.iter().map(|r| r.len()).sum();
-        if n == 0 {
-            return Ok(());
-        }
-        if let Some(r) = ranges.iter().find(|r| r.end > self.count || r.end > positions.len() || r.end > rotations.len()) {
-            return Err(GpuError::Device(format!(
-                "read_range {r:?}: the device has {} particles, the host arrays {} and {}",
-                self.count,
-                positions.len(),
-                rotations.len()
-            )));
-        }
-        let bytes = 32 * n as u64;
-        if self.staging.as_ref().is_none_or(|s| s.size() < bytes) {
-            self.staging = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("draw read_range"),
-                size: bytes.next_power_of_two().max(256),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }));
-        }
-        let staging = self.staging.as_ref().expect("made above");
-        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("draw read_range") });
-        let mut at = 0;
-        for (buffer, base) in [(&self.position, 0u64), (&self.rotation, 16 * n as u64)] {
-            let mut off = 0;
-            for r in ranges.iter().filter(|r| !r.is_empty()) {
-                let len = 16 * r.len() as u64;
-                enc.copy_buffer_to_buffer(buffer, 16 * r.start as u64, staging, base + off, len);
-                off += len;
-            }
-            at += off;
-        }
-        debug_assert_eq!(at, bytes);
-        self.queue.submit([enc.finish()]);
-        self.scratch.resize(2 * n, [0.0; 4]);
-        read_mapped(&self.device, &self.read_bytes, staging, &mut self.scratch)?;
-        let (pos, rot) = self.scratch.split_at(n);
-        let mut k = 0;
-        for r in ranges {
-            for i in r.clone() {
-                positions[i] = Vec3::new(pos[k][0], pos[k][1], pos[k][2]);
-                rotations[i] = Quat::from_xyzw(rot[k][0], rot[k][1], rot[k][2], rot[k][3]);
-                k += 1;
-            }
-        }
-        Ok(())
     }
 }

@@ -203,9 +203,8 @@ impl FrameRecorder {
 
     /// Draws the frames from now on from the particle buffers of the GPU backend that `source` comes from,
     /// on its device, with no read-back of the particle arrays: the renderer is made again on that device
-    /// (same size and settings). The skinned deformable surfaces are deformed on the device too, but for
-    /// those of bodies that can tear (`tear_strain`): the positions and rotations of their bodies are read
-    /// back per frame, nothing else.
+    /// (same size and settings). The skinned deformable surfaces are deformed on the device too (with
+    /// their tears): nothing is read back per frame.
     pub fn draw_from(&mut self, source: tactus_gpu::DrawSource) -> Result<(), String> {
         let (w, h) = self.renderer.size();
         let settings = self.renderer.settings;
@@ -214,7 +213,7 @@ impl FrameRecorder {
             .map_err(|e| e.to_string())?;
         renderer.settings = settings;
         self.renderer = renderer;
-        self.device = Some(DeviceDraw::new(source, &self.surfaces, !settings.show_particles));
+        self.device = Some(DeviceDraw::new(source));
         Ok(())
     }
 
@@ -257,18 +256,18 @@ impl FrameRecorder {
     /// [`FrameRecorder::draw_host`]). `state`: the host state, whose rigid poses are current after every
     /// step; its particle arrays are not read.
     pub fn draw_device(&mut self, model: &Model, state: &State) -> Result<Vec<u8>, String> {
-        let Some(d) = &mut self.device else { return self.draw_host(model, state) };
+        let Some(d) = &self.device else { return self.draw_host(model, state) };
         let no_edges = RenderParticles { positions: &[], body: &[] };
         if self.renderer.settings.show_particles {
             let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
             let frame = DeviceFrame { particles, surfaces: &[], edges: no_edges, skins: &[] };
             return self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string());
         }
-        d.update_skins(&mut self.surfaces, model.particles().rest_position)?;
         let particles = DeviceParticles { positions: &d.source.position, body: model.particles().body };
         let poses = rigid_poses(state);
         let (surfaces, skins) = d.surfaces(&self.surfaces, &poses);
-        let frame = DeviceFrame { particles, surfaces: &surfaces, edges: self.surfaces.edges(), skins: &skins };
+        // (The torn edges are the device skins' own: none from the host.)
+        let frame = DeviceFrame { particles, surfaces: &surfaces, edges: no_edges, skins: &skins };
         self.renderer.render_device(&frame, &self.bodies, &self.camera).map_err(|e| e.to_string())
     }
 

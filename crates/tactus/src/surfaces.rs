@@ -31,10 +31,9 @@ enum Motion {
     Fixed(SurfaceMesh),
     /// Rigid: the surface in the rigid body's frame (centre of mass, principal axes).
     Rigid { rigid: usize, mesh: SurfaceMesh },
-    /// Deformable: bound to the body's particles at rest. `tears`: the body's material can tear
-    /// (`tear_strain`), so its torn edges are drawn: skinned on the host also when the particles are on
-    /// the device (which skins only the others, [`DeviceDraw`]).
-    Skinned { skin: Skin, first: usize, count: usize, tears: bool },
+    /// Deformable: bound to the body's particles at rest (skinned on the host by
+    /// [`BodySurfaces::update`], or by the renderer on the device, [`DeviceDraw`]).
+    Skinned { skin: Skin, first: usize, count: usize },
 }
 
 /// The surface of `shape` in its own frame, filled as the scene says. Curved shapes get `segments` around;
@@ -82,7 +81,7 @@ impl BodySurfaces {
                     let rest = shape_surface(&d.shape, shell, &tess).transformed(&placed);
                     let r = body.particles.clone();
                     let skin = Skin::bind(rest, &model.particles().rest_position[r.clone()], 2.0 * s, 2.0 * s);
-                    Motion::Skinned { skin, first: r.start, count: r.len(), tears: body.material.tear_strain.is_some() }
+                    Motion::Skinned { skin, first: r.start, count: r.len() }
                 }
             };
             let wall = body.state == MatterState::Static && shell.is_some();
@@ -95,19 +94,10 @@ impl BodySurfaces {
     /// `rest`: the model's rest positions (`Model::rest_position`).
     /// The particles along each tear are kept for [`BodySurfaces::edges`].
     pub fn update(&mut self, rest: &[Vec3], positions: &[Vec3], rotations: &[Quat]) {
-        self.update_skins(rest, positions, rotations, false);
-    }
-
-    /// [`BodySurfaces::update`] of all skinned surfaces, or (`tearing_only`) of those of bodies that can
-    /// tear (the others are skinned on the device, [`DeviceDraw`]).
-    fn update_skins(&mut self, rest: &[Vec3], positions: &[Vec3], rotations: &[Quat], tearing_only: bool) {
         self.edge_positions.clear();
         self.edge_body.clear();
         for item in &mut self.items {
-            if let Motion::Skinned { skin, first, count, tears } = &mut item.motion {
-                if tearing_only && !*tears {
-                    continue;
-                }
+            if let Motion::Skinned { skin, first, count } = &mut item.motion {
                 let r = *first..*first + *count;
                 if r.end <= positions.len() && r.end <= rotations.len() && r.end <= rest.len() {
                     skin.deform(&positions[r.clone()], &rotations[r.clone()], &rest[r]);
@@ -131,8 +121,8 @@ impl BodySurfaces {
         self.instances_but_device_skins(poses, false)
     }
 
-    /// [`BodySurfaces::instances`], without the skinned surfaces of bodies that cannot tear when
-    /// `device_skins` (those are [`BodySurfaces::device_skins`]).
+    /// [`BodySurfaces::instances`], without the skinned surfaces when `device_skins` (those are
+    /// [`BodySurfaces::device_skins`]).
     fn instances_but_device_skins<'a>(&'a self, poses: &[(Vec3, Quat)], device_skins: bool) -> Vec<SurfaceInstance<'a>> {
         self.items
             .iter()
@@ -143,7 +133,7 @@ impl BodySurfaces {
                         let &(p, q) = poses.get(*rigid)?;
                         (mesh, Affine3A::from_rotation_translation(q, p))
                     }
-                    Motion::Skinned { tears: false, .. } if device_skins => return None,
+                    Motion::Skinned { .. } if device_skins => return None,
                     Motion::Skinned { skin, .. } => (skin.mesh(), Affine3A::IDENTITY),
                 };
                 Some(SurfaceInstance { body: item.body, mesh, transform, wall: item.wall })
@@ -151,25 +141,13 @@ impl BodySurfaces {
             .collect()
     }
 
-    /// The particle index ranges the skinned surfaces follow (one per deformable body with a surface):
-    /// all that [`BodySurfaces::update`] reads of its `positions` and `rotations`. `tearing_only`: those
-    /// of bodies that can tear only.
-    pub fn skinned_ranges(&self, tearing_only: bool) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
-        self.items.iter().filter_map(move |item| match &item.motion {
-            Motion::Skinned { first, count, tears, .. } if *tears || !tearing_only => Some(*first..*first + *count),
-            _ => None,
-        })
-    }
-
-    /// The skinned surfaces of bodies that cannot tear, for the renderer to deform on the device from the
-    /// backend's position buffer and `rotations`.
+    /// The skinned surfaces, for the renderer to deform on the device from the backend's position buffer
+    /// and `rotations` (with their tears and torn edges).
     fn device_skins<'a>(&'a self, rotations: &'a tactus_render::wgpu::Buffer) -> Vec<DeviceSkin<'a>> {
         self.items
             .iter()
             .filter_map(|item| match &item.motion {
-                Motion::Skinned { skin, first, tears: false, .. } => {
-                    Some(DeviceSkin { body: item.body, skin, first: *first as u32, rotations })
-                }
+                Motion::Skinned { skin, first, .. } => Some(DeviceSkin { body: item.body, skin, first: *first as u32, rotations }),
                 _ => None,
             })
             .collect()
@@ -182,49 +160,31 @@ impl BodySurfaces {
 }
 
 /// Drawing the particles from a GPU backend's buffers (`tactus render` and `tactus view` with
-/// `--backend gpu`): the draw source, and host copies of the particles that the skinned surfaces of bodies
-/// that can tear follow, which are all that is read back per frame (docs/gpu.md). The other skinned
-/// surfaces are deformed by the renderer on the device ([`DeviceSkin`]).
+/// `--backend gpu`): the draw source. The skinned surfaces are deformed by the renderer on the device
+/// ([`DeviceSkin`]): nothing is read back per frame (docs/gpu.md).
 pub struct DeviceDraw {
     pub source: tactus_gpu::DrawSource,
-    ranges: Vec<std::ops::Range<usize>>,
-    positions: Vec<Vec3>,
-    rotations: Vec<Quat>,
 }
 
 impl DeviceDraw {
-    /// For the skinned surfaces of `surfaces`; `skinned`: false when particles are drawn instead.
-    pub fn new(source: tactus_gpu::DrawSource, surfaces: &BodySurfaces, skinned: bool) -> Self {
-        Self {
-            ranges: if skinned { surfaces.skinned_ranges(true).collect() } else { Vec::new() },
-            positions: vec![Vec3::ZERO; source.count],
-            rotations: vec![Quat::IDENTITY; source.count],
-            source,
-        }
+    pub fn new(source: tactus_gpu::DrawSource) -> Self {
+        Self { source }
     }
 
     /// Follows a published draw source: a new one (a new backend after a reset) starts afresh; none (the
     /// CPU) drops it.
-    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>, surfaces: &BodySurfaces) {
+    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>) {
         match published {
             Some(source) if !current.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
-                *current = Some(DeviceDraw::new(source.clone(), surfaces, true));
+                *current = Some(DeviceDraw::new(source.clone()));
             }
             Some(_) => {}
             None => *current = None,
         }
     }
 
-    /// Reads back the positions and rotations of the skinned bodies that can tear and moves their
-    /// surfaces with them (nothing is read without such bodies). `rest`: the model's rest positions.
-    pub fn update_skins(&mut self, surfaces: &mut BodySurfaces, rest: &[Vec3]) -> Result<(), String> {
-        self.source.read_range(&self.ranges, &mut self.positions, &mut self.rotations).map_err(|e| e.to_string())?;
-        surfaces.update_skins(rest, &self.positions, &self.rotations, true);
-        Ok(())
-    }
-
-    /// The surfaces the host draws (rigid ones at `poses`, the skins of bodies that can tear as of the last
-    /// [`DeviceDraw::update_skins`]) and the skins the renderer deforms on the device.
+    /// The surfaces the host draws (rigid ones at `poses`) and the skinned ones, which the renderer
+    /// deforms on the device from the source's buffers.
     pub fn surfaces<'a>(
         &'a self,
         surfaces: &'a BodySurfaces,

@@ -1,8 +1,7 @@
 //! `tactus render --backend gpu` draws from the GPU backend's particle buffers (issue 14 §2): the frame
 //! drawn from the device (the jelly's surface skinned there too) equals the frame of the synced host state
-//! of the same step, and drawing reads back nothing (only a jelly that can tear has its own positions and
-//! rotations read back, to skin it on the host). On lavapipe in CI; skipped only where wgpu finds no
-//! adapter at all.
+//! of the same step, and drawing reads back nothing, also for a jelly that can tear. On lavapipe in CI;
+//! skipped only where wgpu finds no adapter at all.
 
 mod common;
 use common::{tactus, temp_dir};
@@ -26,7 +25,7 @@ fn load(dir: &std::path::Path, text: &str) -> tactus_scene::Scene {
     tactus_scene::load(&path).unwrap()
 }
 
-/// [`SCENE`] with a jelly that can tear (`tear_strain`): its surface is skinned on the host.
+/// [`SCENE`] with a jelly that can tear (`tear_strain`; its solver reads back its tear flags each step).
 fn tearing_scene(dir: &std::path::Path) -> tactus_scene::Scene {
     let jelly = "young_modulus = 2.0e4, poisson_ratio = 0.3";
     assert!(SCENE.contains(jelly));
@@ -148,7 +147,7 @@ fn frames_drawn_from_the_gpu_read_back_no_particle_arrays() {
     let (stepping, _, _) = read_back(&scene, steps, None);
     let (device, frames, jelly_bytes) = read_back(&scene, steps, Some(true));
     let (synced, synced_frames, _) = read_back(&scene, steps, Some(false));
-    // A jelly that can tear is skinned on the host: its particles come back every frame.
+    // A jelly that can tear: its tears are found on the device too.
     let tearing = tearing_scene(&dir);
     let (tearing_stepping, _, _) = read_back(&tearing, steps, None);
     let (tearing_device, tearing_frames, _) = read_back(&tearing, steps, Some(true));
@@ -158,11 +157,10 @@ fn frames_drawn_from_the_gpu_read_back_no_particle_arrays() {
          {tearing_stepping} B stepping alone, {tearing_device} B with {tearing_frames} frames from the device"
     );
     assert_eq!(frames as u64, steps + 1);
-    // Drawing from the device reads back nothing: the jelly's surface is skinned on the device.
+    // Drawing from the device reads back nothing: the jelly's surface is skinned on the device. (Before,
+    // each frame read back the jelly's positions and rotations: 32 B per particle.)
     assert_eq!(device - stepping, 0, "bytes read back for {frames} frames");
-    // With a jelly that can tear, exactly its positions and rotations per frame, nothing of the other
-    // particles.
-    assert_eq!(tearing_device - tearing_stepping, tearing_frames as u64 * jelly_bytes as u64, "bytes read back for the frames");
+    assert_eq!(tearing_device - tearing_stepping, 0, "bytes read back for {tearing_frames} frames of the tearing jelly");
     assert!((jelly_bytes as u64) < 16 * n / 10, "the jelly is a small part of the scene");
     // Through sync() every frame reads every particle array back (positions alone are 16 n bytes).
     // (The frame at t = 0 needs none: the host state is the initial one.)

@@ -390,24 +390,20 @@ impl App {
         let particles = RenderParticles { positions: &self.snapshot.positions, body: &self.particle_body };
         let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
         // With --backend gpu: the particles from the backend's buffers (a new backend after a reset).
-        DeviceDraw::follow(&mut self.device_draw, &self.snapshot.draw, &self.surfaces);
+        DeviceDraw::follow(&mut self.device_draw, &self.snapshot.draw);
         if let Some(d) = &mut self.device_draw {
             g.renderer.settings.show_particles = self.show_particles;
             g.renderer.settings.walls = self.walls;
-            let mut drawn = Ok(());
-            if !self.show_particles {
-                drawn = d.update_skins(&mut self.surfaces, &self.rest_position);
-            }
             let (surfaces, skins) = d.surfaces(&self.surfaces, &self.snapshot.rigid_poses);
             let scene = DeviceFrame {
                 particles: DeviceParticles { positions: &d.source.position, body: &self.particle_body },
                 surfaces: &surfaces,
-                edges: self.surfaces.edges(),
+                // (The torn edges are the device skins' own: none from the host.)
+                edges: RenderParticles { positions: &[], body: &[] },
                 skins: &skins,
             };
-            let drawn = drawn.and_then(|()| {
-                g.renderer.render_device_into(&view, region, &scene, &self.bodies, &camera).map_err(|e| e.to_string())
-            });
+            let drawn =
+                g.renderer.render_device_into(&view, region, &scene, &self.bodies, &camera).map_err(|e| e.to_string());
             if let Err(e) = drawn {
                 self.error = Some(format!("rendering: {e}"));
                 el.exit();

@@ -89,8 +89,8 @@ pub struct DeviceParticles<'a> {
 /// A skinned surface deformed on the renderer's device from the particles of a [`DeviceFrame`]: `skin`'s
 /// binding (uploaded once) and the formula of [`Skin::deform`], its particle `j` at element `first + j` of
 /// the frame's position buffer and of `rotations` (a `STORAGE` buffer of `vec4<f32>` quaternions x, y, z,
-/// w). Triangles torn as [`Skin::deform`] decides are not drawn; the torn edges
-/// ([`Skin::torn_particles`]) are not made on the device: a body that can tear is skinned on the host.
+/// w). Triangles torn as [`Skin::deform`] decides are not drawn, and the particles along the tear
+/// ([`Skin::torn_particles`]) are drawn as its edge, as [`Frame::edges`] on the host.
 #[derive(Clone, Copy, Debug)]
 pub struct DeviceSkin<'a> {
     pub body: u32,
@@ -100,9 +100,9 @@ pub struct DeviceSkin<'a> {
 }
 
 /// [`Frame`] with the particles on the device. The surfaces and the torn edges are host data, as in
-/// [`Frame`]; `skins` are deformed on the device. The key light's shadow box spans the surfaces (the skins
-/// at rest) and the edges only (the host path also spans the particles and the deformed skins, which it
-/// has on the host): particles outside the surfaces' box get no shadow.
+/// [`Frame`]; `skins` are deformed on the device (with their torn edges). The key light's shadow box spans
+/// the surfaces (the skins at rest) and the edges only (the host path also spans the particles and the
+/// deformed skins, which it has on the host): particles outside the surfaces' box get no shadow.
 #[derive(Clone, Copy, Debug)]
 pub struct DeviceFrame<'a> {
     pub particles: DeviceParticles<'a>,

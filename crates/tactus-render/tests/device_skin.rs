@@ -117,3 +117,34 @@ fn a_surface_skinned_on_the_device_is_the_surface_skinned_on_the_host() {
     let (_, moved) = difference(&device_frames[0], &device_frames[1]);
     assert!(moved > 1000, "the squashed, turned jelly changes only {moved} pixels");
 }
+
+#[test]
+fn a_skin_whose_particles_the_buffers_do_not_hold_is_an_error() {
+    let mut r = renderer_sized(32, 24);
+    r.settings.show_particles = false;
+    let bodies = table(&[(RED, BodyKind::Deformable)]);
+    let mut jelly = Scene::default();
+    block(Vec3::new(-0.04, 0.0, -0.04), Vec3::new(0.04, 0.08, 0.04), 0, 0.0, 1, &mut jelly);
+    let mesh = SurfaceMesh::cuboid(Vec3::splat(0.04), None, &Tessellation { segments: 16, max_edge: SPACING })
+        .transformed(&Affine3A::from_translation(Vec3::new(0.0, 0.04, 0.0)));
+    let skin = Skin::bind(mesh, &jelly.positions, 2.0 * SPACING, 2.0 * SPACING);
+    let n = jelly.positions.len();
+    let pos: Vec<[f32; 4]> = jelly.positions.iter().map(|p| [p.x, p.y, p.z, 1.0]).collect();
+    let pos = buffer(r.device(), &pos);
+    let short = buffer(r.device(), &vec![[0.0, 0.0, 0.0, 1.0]; n - 1]);
+    let skins = [DeviceSkin { body: 0, skin: &skin, first: 0, rotations: &short }];
+    let no_edges = RenderParticles { positions: &[], body: &[] };
+    let frame = DeviceFrame { particles: DeviceParticles { positions: &pos, body: &jelly.body }, surfaces: &[], edges: no_edges, skins: &skins };
+    match r.render_device(&frame, &bodies, &front_camera()) {
+        Err(tactus_render::RenderError::InvalidInput(m)) => assert!(m.contains("rotation buffer holds"), "{m}"),
+        other => panic!("a short rotation buffer should be refused, got {:?}", other.map(|p| p.len())),
+    }
+    // The skin's particles start past the frame's.
+    let rot = buffer(r.device(), &vec![[0.0, 0.0, 0.0, 1.0]; 2 * n]);
+    let skins = [DeviceSkin { body: 0, skin: &skin, first: 1, rotations: &rot }];
+    let frame = DeviceFrame { skins: &skins, ..frame };
+    match r.render_device(&frame, &bodies, &front_camera()) {
+        Err(tactus_render::RenderError::InvalidInput(m)) => assert!(m.contains(&format!("the frame has {n} particles")), "{m}"),
+        other => panic!("a skin past the frame's particles should be refused, got {:?}", other.map(|p| p.len())),
+    }
+}

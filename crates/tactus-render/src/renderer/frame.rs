@@ -62,6 +62,7 @@ impl Renderer {
                     &self.queue,
                     skins,
                     f.particles.positions,
+                    f.particles.body.len(),
                     &colors,
                     self.skin_base,
                     &self.mesh_vertices.buffer,

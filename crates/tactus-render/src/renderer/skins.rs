@@ -90,7 +90,8 @@ impl DeviceSkins {
         self.active = false;
     }
 
-    /// Sets up this frame's skinning of `skins` (the colour of each in `colors`, by body), whose rest
+    /// Sets up this frame's skinning of `skins` (the colour of each in `colors`, by body; `count`
+    /// particles in `positions`), whose rest
     /// surfaces start at vertex `base_vertex` and index `base_index` of `mesh_vertices` and `mesh_indices`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn prepare(
@@ -99,6 +100,7 @@ impl DeviceSkins {
         queue: &wgpu::Queue,
         skins: &[DeviceSkin],
         positions: &wgpu::Buffer,
+        count: usize,
         colors: &[[u8; 4]],
         (base_vertex, base_index): (u32, u32),
         mesh_vertices: &wgpu::Buffer,
@@ -112,6 +114,12 @@ impl DeviceSkins {
         let rotations = skins[0].rotations;
         for (k, s) in skins.iter().enumerate() {
             let particles = s.first as u64 + s.skin.binding().1.iter().map(|b| b.0 as u64 + 1).max().unwrap_or(0);
+            if particles > count as u64 {
+                return Err(RenderError::InvalidInput(format!(
+                    "skin {k} follows particles up to {}, but the frame has {count} particles",
+                    particles - 1
+                )));
+            }
             for (what, b) in [("position", positions), ("rotation", s.rotations)] {
                 if b.size() < 16 * particles {
                     return Err(RenderError::InvalidInput(format!(

@@ -7,7 +7,7 @@
 
 use glam::{Affine3A, Quat, Vec3};
 use tactus_core::{MatterState, Model, SceneDesc, Shape, State};
-use tactus_render::{RenderParticles, Shell, Skin, SurfaceInstance, SurfaceMesh, Tessellation};
+use tactus_render::{DeviceSkin, RenderParticles, Shell, Skin, SurfaceInstance, SurfaceMesh, Tessellation};
 
 /// Edges sharper than this keep separate normals on a mesh file's surface.
 const CREASE_DEGREES: f32 = 40.0;
@@ -31,7 +31,8 @@ enum Motion {
     Fixed(SurfaceMesh),
     /// Rigid: the surface in the rigid body's frame (centre of mass, principal axes).
     Rigid { rigid: usize, mesh: SurfaceMesh },
-    /// Deformable: bound to the body's particles at rest.
+    /// Deformable: bound to the body's particles at rest (skinned on the host by
+    /// [`BodySurfaces::update`], or by the renderer on the device, [`DeviceDraw`]).
     Skinned { skin: Skin, first: usize, count: usize },
 }
 
@@ -117,6 +118,12 @@ impl BodySurfaces {
 
     /// The surfaces to draw, rigid ones at `poses` (per rigid body: centre of mass and orientation).
     pub fn instances<'a>(&'a self, poses: &[(Vec3, Quat)]) -> Vec<SurfaceInstance<'a>> {
+        self.instances_but_device_skins(poses, false)
+    }
+
+    /// [`BodySurfaces::instances`], without the skinned surfaces when `device_skins` (those are
+    /// [`BodySurfaces::device_skins`]).
+    fn instances_but_device_skins<'a>(&'a self, poses: &[(Vec3, Quat)], device_skins: bool) -> Vec<SurfaceInstance<'a>> {
         self.items
             .iter()
             .filter_map(|item| {
@@ -126,6 +133,7 @@ impl BodySurfaces {
                         let &(p, q) = poses.get(*rigid)?;
                         (mesh, Affine3A::from_rotation_translation(q, p))
                     }
+                    Motion::Skinned { .. } if device_skins => return None,
                     Motion::Skinned { skin, .. } => (skin.mesh(), Affine3A::IDENTITY),
                 };
                 Some(SurfaceInstance { body: item.body, mesh, transform, wall: item.wall })
@@ -133,13 +141,16 @@ impl BodySurfaces {
             .collect()
     }
 
-    /// The particle index ranges the skinned surfaces follow (one per deformable body with a surface):
-    /// all that [`BodySurfaces::update`] reads of its `positions` and `rotations`.
-    pub fn skinned_ranges(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
-        self.items.iter().filter_map(|item| match &item.motion {
-            Motion::Skinned { first, count, .. } => Some(*first..*first + *count),
-            _ => None,
-        })
+    /// The skinned surfaces, for the renderer to deform on the device from the backend's position buffer
+    /// and `rotations` (with their tears and torn edges).
+    fn device_skins<'a>(&'a self, rotations: &'a tactus_render::wgpu::Buffer) -> Vec<DeviceSkin<'a>> {
+        self.items
+            .iter()
+            .filter_map(|item| match &item.motion {
+                Motion::Skinned { skin, first, .. } => Some(DeviceSkin { body: item.body, skin, first: *first as u32, rotations }),
+                _ => None,
+            })
+            .collect()
     }
 
     /// Whether any body is a container wall (a static shell).
@@ -149,44 +160,37 @@ impl BodySurfaces {
 }
 
 /// Drawing the particles from a GPU backend's buffers (`tactus render` and `tactus view` with
-/// `--backend gpu`): the draw source, and host copies of the particles the skinned surfaces follow, which
-/// are all that is read back per frame (docs/gpu.md).
+/// `--backend gpu`): the draw source. The skinned surfaces are deformed by the renderer on the device
+/// ([`DeviceSkin`]): nothing is read back per frame (docs/gpu.md).
 pub struct DeviceDraw {
     pub source: tactus_gpu::DrawSource,
-    ranges: Vec<std::ops::Range<usize>>,
-    positions: Vec<Vec3>,
-    rotations: Vec<Quat>,
 }
 
 impl DeviceDraw {
-    /// For the skinned surfaces of `surfaces`; `skinned`: false when particles are drawn instead.
-    pub fn new(source: tactus_gpu::DrawSource, surfaces: &BodySurfaces, skinned: bool) -> Self {
-        Self {
-            ranges: if skinned { surfaces.skinned_ranges().collect() } else { Vec::new() },
-            positions: vec![Vec3::ZERO; source.count],
-            rotations: vec![Quat::IDENTITY; source.count],
-            source,
-        }
+    pub fn new(source: tactus_gpu::DrawSource) -> Self {
+        Self { source }
     }
 
     /// Follows a published draw source: a new one (a new backend after a reset) starts afresh; none (the
     /// CPU) drops it.
-    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>, surfaces: &BodySurfaces) {
+    pub fn follow(current: &mut Option<DeviceDraw>, published: &Option<tactus_gpu::DrawSource>) {
         match published {
             Some(source) if !current.as_ref().is_some_and(|d| d.source.same_buffers(source)) => {
-                *current = Some(DeviceDraw::new(source.clone(), surfaces, true));
+                *current = Some(DeviceDraw::new(source.clone()));
             }
             Some(_) => {}
             None => *current = None,
         }
     }
 
-    /// Reads back the skinned bodies' positions and rotations and moves their surfaces with them.
-    /// `rest`: the model's rest positions.
-    pub fn update_skins(&mut self, surfaces: &mut BodySurfaces, rest: &[Vec3]) -> Result<(), String> {
-        self.source.read_range(&self.ranges, &mut self.positions, &mut self.rotations).map_err(|e| e.to_string())?;
-        surfaces.update(rest, &self.positions, &self.rotations);
-        Ok(())
+    /// The surfaces the host draws (rigid ones at `poses`) and the skinned ones, which the renderer
+    /// deforms on the device from the source's buffers.
+    pub fn surfaces<'a>(
+        &'a self,
+        surfaces: &'a BodySurfaces,
+        poses: &[(Vec3, Quat)],
+    ) -> (Vec<SurfaceInstance<'a>>, Vec<DeviceSkin<'a>>) {
+        (surfaces.instances_but_device_skins(poses, true), surfaces.device_skins(&self.source.rotation))
     }
 }
 

@@ -28,6 +28,7 @@ mod device;
 mod frame;
 mod passes;
 mod pipelines;
+mod skins;
 mod targets;
 
 use pipelines::Pipelines;
@@ -36,6 +37,7 @@ use targets::{texture, Targets};
 use crate::readback::Readback;
 use crate::{BodyTable, Camera, DeviceFrame, Frame, RenderError, RenderParticles, RenderSettings};
 use device::DeviceSplats;
+use skins::DeviceSkins;
 
 /// Where a frame's particles are: host slices, or a buffer on the device.
 #[derive(Clone, Copy)]
@@ -192,6 +194,10 @@ pub struct Renderer {
     fluid: InstanceBuffer,
     /// Particles drawn from a device buffer (empty ranges for host frames).
     device_splats: DeviceSplats,
+    /// Skinned surfaces deformed on the device (none for host frames).
+    device_skins: DeviceSkins,
+    /// Where the device skins' vertices and indices start in the surface buffers this frame.
+    skin_base: (u32, u32),
     targets: Targets,
     readback: Readback,
     scratch: [Vec<Instance>; 3],
@@ -201,6 +207,8 @@ pub struct Renderer {
     scratch_indices: Vec<u32>,
     /// Per body: whether a surface stands for its particles this frame.
     scratch_surfaced: Vec<bool>,
+    /// Per body: whether it is skinned on the device this frame ([`crate::DeviceSkin`]).
+    scratch_skinned: Vec<bool>,
     scratch_colors: Vec<[u8; 4]>,
     /// Whether this frame has walls to blend over the scene (translucent mode).
     overlay_walls: bool,
@@ -349,8 +357,19 @@ impl Renderer {
             deformable: InstanceBuffer::new(&device, "deformable instances"),
             fluid: InstanceBuffer::new(&device, "fluid instances"),
             device_splats: DeviceSplats::new(&device),
-            mesh_vertices: GrowBuffer::new(&device, "surface vertices"),
-            mesh_indices: GrowBuffer::with_usage(&device, "surface indices", wgpu::BufferUsages::INDEX),
+            device_skins: DeviceSkins::new(&device),
+            skin_base: (0, 0),
+            // (STORAGE: the device skinning passes write the skinned bodies' part.)
+            mesh_vertices: GrowBuffer::with_usage(
+                &device,
+                "surface vertices",
+                wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
+            ),
+            mesh_indices: GrowBuffer::with_usage(
+                &device,
+                "surface indices",
+                wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
+            ),
             device,
             queue,
             info,
@@ -367,6 +386,7 @@ impl Renderer {
             scratch_vertices: Vec::new(),
             scratch_indices: Vec::new(),
             scratch_surfaced: Vec::new(),
+            scratch_skinned: Vec::new(),
             scratch_colors: Vec::new(),
             overlay_walls: false,
             region: (width, height),

@@ -1,6 +1,7 @@
 // Corotated elasticity (eq. 4-6) over the reference bonds (CSR: particle i owns bonds
 // start(i)..start(i+1), start in einfo[i].w), with the polar decomposition of math.rs
-// `extract_rotation` (Müller et al. 2016, warm-started, 20 iterations), as elastic.rs.
+// `extract_rotation` (Müller et al. 2016, warm-started, at most 20 iterations, the same stop and
+// small-angle turn), as elastic.rs.
 
 @group(0) @binding(1) var<storage, read> info: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
@@ -62,10 +63,15 @@ fn extract_rotation(a: mat3x3<f32>, q0: vec4<f32>) -> vec4<f32> {
         if not_finite(w) || w < 1.0e-9 {
             break;
         }
-        let axis = omega / w;
-        let half = 0.5 * w;
-        q = normalize(quat_mul(vec4<f32>(axis * sin(half), cos(half)), q));
-        if w < 1.0e-6 {
+        // math.rs SMALL_ANGLE: the first-order quaternion (ω/2, 1) below 1e-2 rad (no sine or cosine).
+        var turn = vec4<f32>(0.5 * omega, 1.0);
+        if w >= 1.0e-2 {
+            let half = 0.5 * w;
+            turn = vec4<f32>(omega / w * sin(half), cos(half));
+        }
+        q = normalize(quat_mul(turn, q));
+        // math.rs POLAR_TOLERANCE.
+        if w < 1.0e-4 {
             break;
         }
     }

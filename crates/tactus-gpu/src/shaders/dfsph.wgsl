@@ -68,14 +68,6 @@ const R_TOTAL_DEN: u32 = 16u;
 
 var<workgroup> tree: array<f32, 256>;
 
-fn paired_with(gi: u32, gj: u32) -> bool {
-    return gi == NO_GROUP || gi != gj;
-}
-
-fn is_fluid(g: vec4<u32>) -> bool {
-    return (g.z & 0xffu) == FLUID;
-}
-
 // After the density pass (the CPU's `prepare`): fluid pressure zero for the non-pressure forces; a solid
 // particle's contact pressure from its number density without the fluid's part; the constrained density
 // (fluid: δ_i; solid: own body + fluid, δ^b) into factor.z.
@@ -102,7 +94,7 @@ fn prepare(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
             let other = sorted_gb[t];
-            if t != s && r2 < P.h2 && paired_with(me.x, other.x) && is_fluid(other) {
+            if t != s && r2 < P.h2 && paired(me.x, other.x) && is_fluid(other) {
                 sum += kernel_w(sqrt(r2));
             }
         }
@@ -134,7 +126,7 @@ fn factors(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
             let other = sorted_gb[t];
-            if t != s && r2 < P.h2 && paired_with(me.x, other.x) {
+            if t != s && r2 < P.h2 && paired(me.x, other.x) {
                 let gw = d * grad_scale(sqrt(r2));
                 sum += gw;
                 count += 1u;
@@ -215,7 +207,7 @@ fn residual_impl(gid: vec3<u32>, nwg: vec3<u32>, lid: u32, wid: vec3<u32>, densi
                 let d = xi - sorted_xp[t].xyz;
                 let r2 = dot(d, d);
                 let other = sorted_gb[t];
-                if t != s && r2 < P.h2 && paired_with(me.x, other.x) && (fl || is_fluid(other)) {
+                if t != s && r2 < P.h2 && paired(me.x, other.x) && (fl || is_fluid(other)) {
                     sum += dot(vi - vstar[t].xyz, d * grad_scale(sqrt(r2)));
                 }
             }
@@ -387,7 +379,7 @@ fn apply(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
         for (var t = nb.lo[k]; t < nb.hi[k]; t++) {
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
-            if t != s && r2 < P.h2 && paired_with(me.x, sorted_gb[t].x) {
+            if t != s && r2 < P.h2 && paired(me.x, sorted_gb[t].x) {
                 acc += d * grad_scale(sqrt(r2)) * (ki + inc[t]);
             }
         }
@@ -460,7 +452,7 @@ fn pressure_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
             let d = xi - sorted_xp[t].xyz;
             let r2 = dot(d, d);
             let other = sorted_gb[t];
-            if t != s && r2 < P.h2 && paired_with(me.x, other.x) && (fl || is_fluid(other)) {
+            if t != s && r2 < P.h2 && paired(me.x, other.x) && (fl || is_fluid(other)) {
                 acc -= d * grad_scale(sqrt(r2)) * (ki + kappa[t]);
             }
         }

@@ -24,7 +24,7 @@ fn diffusion_pack(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     let f = fluid[i];
     let ratio = f.x * P.inv_d0 + diffused[i];
     var v = 0.0;
-    if (me.z & 0xffu) == FLUID && ratio >= 1.0 {
+    if is_fluid(me) && ratio >= 1.0 {
         v = 1.0 / f.x;
     }
     sorted_s[s] = vec4<f32>(ratio, v, mat[i].y, 0.0);

@@ -41,16 +41,6 @@ fn mat_from_quat(q: vec4<f32>) -> mat3x3<f32> {
     );
 }
 
-// Hamilton product a ⊗ b of (x, y, z, w) quaternions (glam Quat * Quat).
-fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
-    );
-}
-
 // math.rs extract_rotation: the rotation part of a, warm-started from q.
 fn extract_rotation(a: mat3x3<f32>, q0: vec4<f32>) -> vec4<f32> {
     var q = q0;

@@ -39,6 +39,26 @@ const STATIC: u32 = 3u;
 const NO_GROUP: u32 = 0xffffffffu;
 const WG: u32 = 256u;
 
+// A pair is used unless both particles are in one pair group (Model::pair_group), as the CPU's lists.
+fn paired(gi: u32, gj: u32) -> bool {
+    return gi == NO_GROUP || gi != gj;
+}
+
+// A particle's (group, body, state | static force flag << 8, index) says fluid.
+fn is_fluid(g: vec4<u32>) -> bool {
+    return (g.z & 0xffu) == FLUID;
+}
+
+// Hamilton product a ⊗ b of (x, y, z, w) quaternions, in glam's order of operations (Quat * Quat).
+fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(
+        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
+        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
+    );
+}
+
 // Global index of a 1-D range dispatched as a 2-D grid of workgroups (x up to the per-dimension limit).
 fn flat(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.y * (nwg.x * WG) + gid.x;

@@ -30,10 +30,6 @@ struct RigidBodyState {
 @group(0) @binding(4) var<storage, read_write> poses: array<RigidPose>;
 @group(0) @binding(5) var<storage, read_write> centres: array<vec4<f32>>;
 
-fn quat_mul(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(a.w * b.xyz + b.w * a.xyz + cross(a.xyz, b.xyz), a.w * b.w - dot(a.xyz, b.xyz));
-}
-
 // R I⁻¹ Rᵀ w: the world inverse inertia at orientation q applied to w.
 fn inv_inertia_world(c: RigidConst, q: vec4<f32>, w: vec3<f32>) -> vec3<f32> {
     let qc = vec4<f32>(-q.xyz, q.w);

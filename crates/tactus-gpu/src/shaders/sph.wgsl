@@ -22,10 +22,6 @@ const LIST_HEADER: u32 = 4u;
 
 @group(0) @binding(11) var<storage, read> hdr: array<u32, 16>;
 
-fn paired(gi: u32, gj: u32) -> bool {
-    return gi == NO_GROUP || gi != gj;
-}
-
 // Neighbours j ≠ i within h (r² < h²) that some pass uses, for the tests against the CPU's lists.
 @compute @workgroup_size(256)
 fn count_neighbors(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -95,7 +91,7 @@ fn density_finish(s: u32, sum: f32) {
     let i = me.w;
     let m = mat[i];
     var base = m.w;
-    if (me.z & 0xffu) == FLUID {
+    if is_fluid(me) {
         base = P.w0;
     }
     let delta = base + sum;
@@ -151,7 +147,7 @@ fn friction_pair(s: u32, t: u32, d: vec3<f32>, r: f32, fp: vec3<f32>, dv: vec3<f
     let fj = sorted_fr[2u * t];
     let cj = sorted_fr[2u * t + 1u];
     let stat = max(ci.y, cj.y);
-    if (other.z & 0xffu) == FLUID || stat == 0.0 {
+    if is_fluid(other) || stat == 0.0 {
         return vec3<f32>(0.0);
     }
     var first = fj.xyz;

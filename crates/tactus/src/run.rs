@@ -4,7 +4,8 @@
 //! - `forces.csv`: one row per probe per step: time, interaction force and torque (world frame) and the
 //!   probe's position (centre of mass for rigid bodies, centroid otherwise);
 //! - `frames/frame_NNNNN.vtu` every `output.frame_interval` simulated seconds and `frames/series.pvd`;
-//! - `summary.json`: particles per state, dt, steps, wall time, steps per second, and how the run ended;
+//! - `summary.json`: particles per state, dt, steps, wall time, steps per second, the backend that ran
+//!   (`cpu`, or `gpu` and the adapter), and how the run ended;
 //! - with haptics (the scene has `[haptics]` or `--device` is given): `haptics.csv`, one row per haptic
 //!   tick, and the loop statistics under `haptics` in summary.json (docs/haptics.md).
 //! A diverging simulation stops with the body and step named; nothing non-finite is written.
@@ -240,6 +241,7 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     };
     frames.finish()?;
     let mut summary = summary_json(scene, driver.model(), driver.state(), wall, &outcome);
+    summary["backend"] = backend_json(&driver.backend().name());
     if let Some(StopReason::Signal(sig)) = &stopped {
         summary["status"] = json!("interrupted");
         summary["signal"] = json!(signals::signal_name(*sig));
@@ -269,6 +271,15 @@ fn run_scene_here(scene: &tactus_scene::Scene, opts: &RunOptions, device: Option
     haptics_csv?;
     preview?;
     Ok(RunReport { steps: driver.state().step, wall_seconds: wall, frames: frames.frames().len(), haptics: haptic_report.map(|r| r.stats), readback_age, readback_latency })
+}
+
+/// `summary.json`'s `backend`: what stepped the world, from [`tactus_core::Backend::name`] (`cpu`, or
+/// `gpu: ADAPTER`): `{"kind": "cpu", "adapter": null}` or `{"kind": "gpu", "adapter": "NAME (API)"}`.
+pub fn backend_json(name: &str) -> serde_json::Value {
+    match name.strip_prefix("gpu: ") {
+        Some(adapter) => json!({ "kind": "gpu", "adapter": adapter }),
+        None => json!({ "kind": name, "adapter": serde_json::Value::Null }),
+    }
 }
 
 /// The `summary.json` document.

@@ -3,7 +3,8 @@
 //! hashes recorded in `tests/fixtures/output_hashes.txt`.
 //!
 //! Timings are excluded: `summary.json` is hashed after removing its wall-clock fields
-//! (`wall_time_s`, `steps_per_second`, `real_time_factor`, `threads`), and PNG plots are not hashed
+//! (`wall_time_s`, `steps_per_second`, `real_time_factor`, `threads`) and `backend` (which names the
+//! GPU adapter on `--backend gpu`), and PNG plots are not hashed
 //! (their pixels depend on the font rasteriser, not on the physics; their data is the hashed CSV).
 //! The outputs do not depend on the number of threads (checked with `RAYON_NUM_THREADS=1`).
 //!
@@ -17,8 +18,9 @@ use std::path::{Path, PathBuf};
 
 /// Simulated seconds per scene: long enough for several steps, frames and haptic ticks.
 const DURATION: &str = "0.1";
-/// Keys of `summary.json` that measure the machine, not the simulation.
-const TIMING_KEYS: [&str; 4] = ["wall_time_s", "steps_per_second", "real_time_factor", "threads"];
+/// Keys of `summary.json` that measure or name the machine, not the simulation (`backend` names the GPU
+/// adapter on `--backend gpu`; these runs are all on the CPU, and `run_command.rs` checks the field).
+const TIMING_KEYS: [&str; 5] = ["wall_time_s", "steps_per_second", "real_time_factor", "threads", "backend"];
 
 fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()

@@ -20,6 +20,8 @@ fn run_writes_forces_summary_and_frames() {
     assert!(summary["particles"]["rigid"].as_u64().unwrap() > 50);
     assert!(summary["particles"]["static"].as_u64().unwrap() > 1000);
     assert!(summary["steps_per_second"].as_f64().unwrap() > 0.0);
+    // The default backend, named (a `--backend gpu` run names its adapter: run_gpu_realtime.rs).
+    assert_eq!(summary["backend"], serde_json::json!({ "kind": "cpu", "adapter": null }), "{summary}");
 
     // forces.csv: one row per step plus t = 0; the ball falls onto the ground and the ground pushes it up.
     let csv = std::fs::read_to_string(out.join("forces.csv")).unwrap();

@@ -94,6 +94,11 @@ fn a_gpu_run_with_a_real_time_device_goes_through_the_pipeline() {
     let s = summary(&out);
     let n = steps(&s);
     assert_eq!((s["status"].as_str(), s["steps"].as_u64()), (Some("ok"), Some(n)), "{s}");
+    // summary.json names the backend and the adapter that ran: one of those wgpu lists here, as
+    // `NAME (API)` (the name `tactus devices` prints).
+    assert_eq!(s["backend"]["kind"], "gpu", "{s}");
+    let adapter = s["backend"]["adapter"].as_str().unwrap_or_else(|| panic!("no adapter named: {s}"));
+    assert!(tactus_gpu::adapters().iter().any(|a| adapter == format!("{} ({})", a.name, a.backend)), "{adapter} is not an adapter here");
     // The wrenches sent: finite, within the force and torque limits.
     let h = &s["haptics"];
     assert_eq!(h["mode"], "realtime", "{h}");
@@ -133,6 +138,7 @@ fn a_cpu_run_with_a_real_time_device_has_no_age_record() {
     let s = summary(&out);
     let n = steps(&s);
     assert_eq!((s["status"].as_str(), s["steps"].as_u64()), (Some("ok"), Some(n)), "{s}");
+    assert_eq!((s["backend"]["kind"].as_str(), s["backend"]["adapter"].is_null()), (Some("cpu"), true), "{s}");
     assert!(s.get("readback_age_steps").is_none() && s.get("readback_latency_ms").is_none(), "{s}");
     // Synchronous: one forces.csv row per step, from t = 0.
     assert_eq!(forces(&out).len() as u64, n + 1);

@@ -1,6 +1,6 @@
 //! GPU benchmarks for tools/gpu-bench.sh: one JSON object per line on stdout.
 //!
-//! gpu_bench SCENE N STEPS [cpu|hashed]  SCENE: fluid, deformable or haptic; N: moving particles;
+//! gpu_bench SCENE N STEPS [cpu|hashed]  SCENE: fluid, fluid-dfsph, deformable or haptic; N: moving particles;
 //!                                   cpu: the CPU backend; hashed: the GPU with the hashed grid only;
 //!                                   lists: the GPU with stored neighbour lists
 //!                                   pipelined K: the GPU's pipelined path, K steps per submission
@@ -11,7 +11,7 @@
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: gpu_bench fluid|deformable|haptic N STEPS [cpu|hashed|lists|pipelined K] | gpu_bench grow N0 STEPS";
+    let usage = "usage: gpu_bench fluid|fluid-dfsph|deformable|haptic N STEPS [cpu|hashed|lists|pipelined K] | gpu_bench grow N0 STEPS";
     if args.len() < 3 {
         eprintln!("{usage}");
         std::process::exit(2);

@@ -1,5 +1,6 @@
 //! Benchmark entry points (for `tools/gpu-bench.sh` and `examples/gpu_bench.rs`; never timed tests): a
-//! fluid block, a deformable block and the haptic mixed case of about `n` moving particles, stepped on
+//! fluid block (with the weakly compressible solver or DFSPH), a deformable block and the haptic mixed
+//! case of about `n` moving particles, stepped on
 //! the GPU (and, for comparison, on the CPU), with steps/s, million particle-steps per second and the
 //! GPU milliseconds of each pass where the adapter has timestamp queries.
 
@@ -35,6 +36,17 @@ pub struct BenchReport {
     /// after each submission (steps in flight: what a haptic loop would be given), mean and largest,
     /// and the read-back latency (submission to result on the host), mean and largest ms.
     pub pipelined: Option<Pipelined>,
+    /// With DFSPH: the pressure solves' mean density and divergence iterations per solve and the solves
+    /// capped above their bound, over the run (the work a step did: compare backends at equal counts).
+    pub dfsph: Option<DfsphIterations>,
+}
+
+/// What a DFSPH run adds to a [`BenchReport`] (from the state's `dfsph.report`).
+#[derive(Clone, Copy, Debug)]
+pub struct DfsphIterations {
+    pub mean_density: f64,
+    pub mean_divergence: f64,
+    pub capped_solves: u64,
 }
 
 /// What [`run_gpu_pipelined`] adds to a [`BenchReport`].
@@ -58,9 +70,16 @@ impl BenchReport {
             ),
             None => String::new(),
         };
+        let dfsph = match &self.dfsph {
+            Some(d) => format!(
+                ", \"dfsph_mean_density_iterations\": {:.3}, \"dfsph_mean_divergence_iterations\": {:.3}, \"dfsph_capped_solves\": {}",
+                d.mean_density, d.mean_divergence, d.capped_solves
+            ),
+            None => String::new(),
+        };
         format!(
             "{{\"scene\": \"{}\", \"backend\": \"{}\", \"particles\": {}, \"moving\": {}, \"steps\": {}, \"dt\": {:e}, \
-             \"steps_per_s\": {:.2}, \"mpps\": {:.3}, \"real_time_factor\": {:.3}, \"stage_ms\": {{{}}}{}}}",
+             \"steps_per_s\": {:.2}, \"mpps\": {:.3}, \"real_time_factor\": {:.3}, \"stage_ms\": {{{}}}{}{}}}",
             self.scene,
             self.backend.replace('"', "'"),
             self.particles,
@@ -71,7 +90,8 @@ impl BenchReport {
             self.mpps,
             self.real_time_factor,
             stages.join(", "),
-            pipelined
+            pipelined,
+            dfsph
         )
     }
 }
@@ -148,10 +168,19 @@ pub fn haptic_mixed(n: usize) -> SceneDesc {
     desc
 }
 
-/// A scene by name: `fluid`, `deformable` or `haptic`.
+/// [`fluid_block`] with DFSPH (`world.solver.pressure = "dfsph"`, the default bounds of 0.1%) instead of
+/// the weakly compressible solver, at the same dt of 1 ms.
+pub fn fluid_block_dfsph(n: usize) -> SceneDesc {
+    let mut desc = fluid_block(n);
+    desc.world.solver.pressure = PressureSolver::Dfsph;
+    desc
+}
+
+/// A scene by name: `fluid`, `fluid-dfsph`, `deformable` or `haptic`.
 pub fn scene(name: &str, n: usize) -> Option<SceneDesc> {
     match name {
         "fluid" => Some(fluid_block(n)),
+        "fluid-dfsph" => Some(fluid_block_dfsph(n)),
         "deformable" => Some(deformable_block(n)),
         "haptic" => Some(haptic_mixed(n)),
         _ => None,
@@ -168,7 +197,7 @@ fn inputs(model: &Model) -> Inputs {
     }
 }
 
-fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64, stage_ms: Vec<(String, f64)>) -> BenchReport {
+fn report(name: &str, backend: String, model: &Model, state: &State, steps: usize, seconds: f64, stage_ms: Vec<(String, f64)>) -> BenchReport {
     let [f, d, r, _] = model.particles_per_state();
     let moving = f + d + r;
     let steps_per_s = steps as f64 / seconds;
@@ -184,6 +213,11 @@ fn report(name: &str, backend: String, model: &Model, steps: usize, seconds: f64
         real_time_factor: steps_per_s * model.solver().dt as f64,
         stage_ms,
         pipelined: None,
+        dfsph: model.solver().dfsph.as_ref().map(|_| {
+            let r = &state.dfsph.report;
+            let mean = |total: u64| total as f64 / r.solves.max(1) as f64;
+            DfsphIterations { mean_density: mean(r.total_density_iterations), mean_divergence: mean(r.total_divergence_iterations), capped_solves: r.capped_solves }
+        }),
     }
 }
 
@@ -195,7 +229,7 @@ pub fn run_gpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String
 
 /// [`run_gpu`] with the device options (e.g. `hashed_grid`, to compare the two grids).
 pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) -> Result<BenchReport, String> {
-    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, fluid-dfsph, deformable, haptic)"))?;
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;
     let inputs = inputs(&model);
     let mut gpu = GpuBackend::with_options(model.clone(), state, options).map_err(|e| e.to_string())?;
@@ -224,14 +258,14 @@ pub fn run_gpu_with(name: &str, n: usize, steps: usize, options: &GpuOptions) ->
         (false, true) => " (neighbour lists)",
         _ => "",
     };
-    Ok(report(name, format!("{}{grid}", gpu.name()), &model, steps, seconds, stage_ms))
+    Ok(report(name, format!("{}{grid}", gpu.name()), &model, gpu.state(), steps, seconds, stage_ms))
 }
 
 /// Scene `name` through the pipelined path (`Backend::submit`), `k` steps per submission, as a real-time
 /// haptic loop drives it but without pacing (as fast as it goes): after each submission the age of the
 /// host state (steps in flight) is recorded. No timestamps (they would keep one submission in flight).
 pub fn run_gpu_pipelined(name: &str, n: usize, steps: usize, k: u32) -> Result<BenchReport, String> {
-    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, fluid-dfsph, deformable, haptic)"))?;
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;
     let inputs = inputs(&model);
     let mut gpu = GpuBackend::new(model.clone(), state).map_err(|e| e.to_string())?;
@@ -254,7 +288,7 @@ pub fn run_gpu_pipelined(name: &str, n: usize, steps: usize, k: u32) -> Result<B
     let taken = (l.submissions - before.submissions).max(1) as f64;
     // The mean over this run's submissions only (the warm-up ones were synchronous).
     let latency_ms_mean = (l.mean_ms * l.submissions as f64 - before.mean_ms * before.submissions as f64) / taken;
-    let mut r = report(name, format!("{} (pipelined)", gpu.name()), &model, submissions * k as usize, seconds, Vec::new());
+    let mut r = report(name, format!("{} (pipelined)", gpu.name()), &model, gpu.state(), submissions * k as usize, seconds, Vec::new());
     r.pipelined = Some(Pipelined {
         steps_per_submission: k,
         age_steps_mean: age_sum as f64 / submissions as f64,
@@ -267,7 +301,7 @@ pub fn run_gpu_pipelined(name: &str, n: usize, steps: usize, k: u32) -> Result<B
 
 /// The same on the CPU backend (for the ratio).
 pub fn run_cpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String> {
-    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, deformable, haptic)"))?;
+    let desc = scene(name, n).ok_or_else(|| format!("unknown scene {name} (fluid, fluid-dfsph, deformable, haptic)"))?;
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;
     let inputs = inputs(&model);
     let mut cpu = CpuBackend::new(model.clone(), state);
@@ -278,5 +312,6 @@ pub fn run_cpu(name: &str, n: usize, steps: usize) -> Result<BenchReport, String
     for _ in 0..steps {
         cpu.step(&inputs, &mut |_| {}).map_err(|e| e.to_string())?;
     }
-    Ok(report(name, "cpu".into(), &model, steps, t0.elapsed().as_secs_f64(), Vec::new()))
+    let seconds = t0.elapsed().as_secs_f64();
+    Ok(report(name, "cpu".into(), &model, cpu.state(), steps, seconds, Vec::new()))
 }

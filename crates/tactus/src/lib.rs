@@ -9,6 +9,7 @@ pub mod peer_salva;
 pub mod peer_splash;
 pub mod render_cmd;
 pub mod run;
+pub mod runtime_dir;
 pub mod surfaces;
 pub mod validate;
 pub mod validate_surgery;

@@ -481,6 +481,8 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
 }
 
 fn main() -> ExitCode {
+    // Before any thread: no Wayland-probe noise from the Vulkan driver on a machine without a session.
+    tactus::runtime_dir::ensure();
     let cli = Cli::parse();
     tactus_scene::limits::set_overrides(tactus_scene::limits::Overrides { max_particles: cli.max_particles, max_steps: cli.max_steps });
     match cli.backend {

@@ -2,6 +2,7 @@
 GPU): the same physics as the CPU's to float precision, and views of the host copy that a sync makes
 current. Skipped, saying why, where no Vulkan adapter exists."""
 
+import json
 import subprocess
 
 import numpy as np
@@ -113,9 +114,14 @@ def test_gpu_views_are_the_host_copy_and_a_sync_makes_them_current():
 
 
 def test_run_on_the_gpu_writes_what_the_cli_writes_with_backend_gpu(tmp_path, tactus_bin):
-    # `tactus.run(backend="gpu")` is `tactus --backend gpu run`: the same bytes (the GPU step is
-    # deterministic: no float atomics, sums in a fixed tree), and not the CPU's run, which it follows
-    # to float precision.
+    # `tactus.run(backend="gpu")` is `tactus --backend gpu run`: the same bytes, and not the CPU's run,
+    # which it follows to float precision. Byte equality holds by design on any GPU, not only on
+    # lavapipe, as long as both runs use the same adapter and driver (docs/gpu.md, "What is
+    # deterministic"): every sum is a gather in a fixed order or a fixed tree, the only atomics are
+    # integer ones whose result does not depend on the order (counts, min/max, cursors whose scatter is
+    # then sorted by index), and nothing depends on timing (no device here, so no pipelining). Both runs
+    # take the first adapter wgpu offers in the same environment; summary.json says which, so that a
+    # machine where they would differ fails on that, not on the bytes.
     path = tmp_path / "s.toml"
     path.write_text(SCENE + '\n[output]\nframe_interval = 0.004\nprobes = ["cube", "jelly"]\n')
     duration = STEPS * 2e-4
@@ -128,6 +134,9 @@ def test_run_on_the_gpu_writes_what_the_cli_writes_with_backend_gpu(tmp_path, ta
     assert (report["steps"], report["frames"]) == (STEPS, 2)
     cli = tmp_path / "cli"
     subprocess.run([tactus_bin, "--backend", "gpu", "run", str(path), "--out", str(cli), "--quiet", "--duration", str(duration)], check=True, capture_output=True)
+    backend = [json.loads((d / "summary.json").read_text())["backend"] for d in (tmp_path / "gpu", cli)]
+    assert backend[0]["kind"] == "gpu" and backend[0]["adapter"], backend
+    assert backend[0] == backend[1], f"the two runs used different adapters: {backend}"
     assert (tmp_path / "gpu" / "forces.csv").read_bytes() == (cli / "forces.csv").read_bytes()
     last = "frames/frame_00001.vtu"
     assert (tmp_path / "gpu" / last).read_bytes() == (cli / last).read_bytes()

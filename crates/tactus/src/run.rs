@@ -8,6 +8,7 @@
 //!   (`cpu`, or `gpu` and the adapter), and how the run ended;
 //! - with haptics (the scene has `[haptics]` or `--device` is given): `haptics.csv`, one row per haptic
 //!   tick, and the loop statistics under `haptics` in summary.json (docs/haptics.md).
+//!
 //! A diverging simulation stops with the body and step named; nothing non-finite is written.
 //!
 //! How a run ends (docs/reliability.md): SIGINT, SIGTERM and SIGHUP are caught

@@ -30,7 +30,8 @@ fn usable(value: Option<&OsStr>) -> bool {
 /// The runtime dir to set, or None to leave the environment as it is: `xdg`, `wayland` the values of
 /// `XDG_RUNTIME_DIR` and `WAYLAND_DISPLAY`, `tmp` the temporary folder. Creates the dir when missing.
 pub fn private_dir(xdg: Option<&OsStr>, wayland: Option<&OsStr>, tmp: &Path) -> Option<PathBuf> {
-    if usable(xdg) || wayland.is_some() {
+    // A relative TMPDIR would give a dir libwayland refuses as well.
+    if usable(xdg) || wayland.is_some() || !tmp.is_absolute() {
         return None;
     }
     private_dir_in(tmp)
@@ -100,6 +101,7 @@ mod tests {
         assert_eq!(private_dir(Some(OsStr::new("/run/user/1000")), None, &t), None);
         // WAYLAND_DISPLAY set: the user wants Wayland, and a missing runtime dir is a real error to see.
         assert_eq!(private_dir(None, Some(OsStr::new("wayland-0")), &t), None);
+        assert_eq!(private_dir(None, None, Path::new("relative/tmp")), None);
         assert_eq!(std::fs::read_dir(&t).unwrap().count(), 0, "nothing created");
         let _ = std::fs::remove_dir_all(&t);
     }

@@ -62,6 +62,12 @@ fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
     if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= 1.0) {
         return Err(world_err("world.solver.cfl", format!("must be in (0, 1], got {}", s.cfl)));
     }
+    if !(1..=crate::desc::MAX_ELASTIC_SUBSTEPS).contains(&s.elastic_substeps) {
+        return Err(world_err(
+            "world.solver.elastic_substeps",
+            format!("must be a whole number from 1 to {}, got {}", crate::desc::MAX_ELASTIC_SUBSTEPS, s.elastic_substeps),
+        ));
+    }
     if let Some(v) = s.max_speed {
         if !positive(v) {
             return Err(world_err("world.solver.max_speed", format!("must be a positive speed in m/s, got {v}")));
@@ -334,7 +340,7 @@ fn solver_params(
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
     let mut limits = TimeStepLimits { sound: sound_limit(cfl, s, c), flow: None, elastic: None, viscous: None };
-    material_limits(&mut limits, bodies, h, s, cfl);
+    material_limits(&mut limits, bodies, h, s, cfl, w.solver.elastic_substeps);
     if w.solver.pressure == crate::desc::PressureSolver::Dfsph {
         crate::solver::dfsph::flow_limit(&mut limits, bodies, checks::scene_speed(g, height, (v0, fastest.map(|b| bodies[b].name.as_str()))), s, cfl);
     }
@@ -370,6 +376,7 @@ fn solver_params(
         // DFSPH solves for the density: no density diffusion (its coefficient is the weakly compressible one).
         density_diffusion: if w.solver.pressure == crate::desc::PressureSolver::Dfsph { 0.0 } else { w.solver.density_diffusion },
         dfsph: crate::solver::dfsph::Settings::from_desc(&w.solver),
+        elastic_substeps: w.solver.elastic_substeps,
     })
 }
 
@@ -449,6 +456,7 @@ fn initial_state(model: &Model, position: Vec<Vec3>, velocity: Vec<Vec3>, rigids
         dfsph: crate::solver::dfsph::Solver::new(if model.solver.dfsph.is_some() { n } else { 0 }),
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![glam::Mat3A::ZERO; n],
+        elastic_force: vec![Vec3::ZERO; if model.solver.elastic_substeps > 1 { n } else { 0 }],
         pair_terms: vec![Default::default(); n],
         bonds: crate::solver::elastic::LiveBonds::new(model),
         contact_normal: vec![Vec3::ZERO; if friction { n } else { 0 }],

@@ -164,7 +164,7 @@ pub(crate) fn check_steps(
             (Some((e, b)), _) if *e == stable => (
                 index(b),
                 "material.young_modulus".to_string(),
-                format!("dt is limited by the elastic wave speed of body \"{b}\"; lower its young_modulus"),
+                format!("dt is limited by the elastic wave speed of body \"{b}\"; lower its young_modulus or raise world.solver.elastic_substeps"),
             ),
             (_, Some((v, b))) if *v == stable => {
                 let mu = index(b).map_or(0.0, |i| bodies[i].material.viscosity);

@@ -197,7 +197,15 @@ pub struct SolverDesc {
     /// DFSPH: the largest average density change per step the remaining velocity divergence may cause,
     /// dt · (Dρ/Dt)/ρ0, after the divergence-free solve (default 0.001).
     pub max_divergence_error: f32,
+    /// Sub-steps of the elastic force per step (`world.solver.elastic_substeps`, 1 to
+    /// [`MAX_ELASTIC_SUBSTEPS`]; default 1): the deformable bodies' corotated elastic force and bond
+    /// damping advance in k leapfrog sub-steps of dt/k inside each step, every other force held over the
+    /// step (`step.rs`), so that dt is bounded by k times the elastic limit instead of once.
+    pub elastic_substeps: u32,
 }
+
+/// The largest `world.solver.elastic_substeps`.
+pub const MAX_ELASTIC_SUBSTEPS: u32 = 32;
 
 /// Which solver gives the fluid its pressure.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -251,6 +259,7 @@ impl Default for SolverDesc {
             pressure: PressureSolver::Wcsph,
             max_density_error: DEFAULT_MAX_DENSITY_ERROR,
             max_divergence_error: DEFAULT_MAX_DENSITY_ERROR,
+            elastic_substeps: 1,
         }
     }
 }

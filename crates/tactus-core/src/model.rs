@@ -69,7 +69,8 @@ pub struct TimeStepLimits {
     /// DFSPH only: cfl · spacing / v, v the fastest speed the scene is expected to reach (the CFL
     /// condition on the flow), with what sets v (`solver/dfsph.rs` `flow_limit`).
     pub flow: Option<(f32, String)>,
-    /// [`elastic_limit`] for the stiffest deformable body, with its name.
+    /// [`elastic_limit`] for the stiffest deformable body, with its name, times the elastic sub-steps
+    /// (`SolverParams::elastic_substeps`: each sub-step of dt/k keeps within the limit).
     pub elastic: Option<(f32, String)>,
     /// [`viscous_limit`] for the most viscous body, with its name.
     pub viscous: Option<(f32, String)>,
@@ -138,12 +139,12 @@ type BodyIndexLimit = Option<(f32, usize)>;
 /// [`viscous_limit`]), with the body that sets each, into `limits` (at build, and after a material
 /// change). The name goes into the `String` already there (`clone_from`): a change of materials that
 /// keeps the limits' bodies, or names no longer than theirs, allocates nothing.
-pub(crate) fn material_limits(limits: &mut TimeStepLimits, bodies: &[Body], h: f32, spacing: f32, cfl: f32) {
+pub(crate) fn material_limits(limits: &mut TimeStepLimits, bodies: &[Body], h: f32, spacing: f32, cfl: f32, substeps: u32) {
     let (mut elastic, mut viscous): (BodyIndexLimit, BodyIndexLimit) = (None, None);
     for (i, b) in bodies.iter().enumerate() {
         let rho = b.material.density;
         if b.state == MatterState::Deformable {
-            let dt = elastic_limit(cfl, spacing, b.lame(), rho);
+            let dt = elastic_limit(cfl, spacing, b.lame(), rho) * substeps as f32;
             if elastic.is_none_or(|(e, _)| dt < e) {
                 elastic = Some((dt, i));
             }
@@ -204,6 +205,10 @@ pub struct SolverParams {
     /// DFSPH's settings when it gives the fluid its pressure (`world.solver.pressure = "dfsph"`); `None`:
     /// the weakly compressible equation of state.
     pub dfsph: Option<crate::solver::dfsph::Settings>,
+    /// Sub-steps k of the deformable bodies' elastic force per step (`world.solver.elastic_substeps`):
+    /// 1, the elastic force is one of the step's forces; k > 1, it advances in k sub-steps of dt/k
+    /// (`step.rs`), and the elastic limit is k times the single step's.
+    pub elastic_substeps: u32,
 }
 
 /// What a backend reads of the model per particle (index = particle), read-only: [`Model::particles`].
@@ -471,7 +476,7 @@ impl Model {
             return Err(format!("Poisson ratio must be in [0, 0.5), got {poisson_ratio}"));
         }
         let p = &self.solver;
-        let limit = elastic_limit(p.cfl, p.spacing, lame(young_modulus, poisson_ratio), b.material.density);
+        let limit = elastic_limit(p.cfl, p.spacing, lame(young_modulus, poisson_ratio), b.material.density) * p.elastic_substeps as f32;
         if p.dt > limit {
             return Err(format!(
                 "E = {young_modulus} Pa, ν = {poisson_ratio} for body \"{}\" needs dt ≤ {limit:.3e} s, the world steps at {:.3e} s",
@@ -497,12 +502,12 @@ impl Model {
     }
 
     /// The largest Young's modulus (Pa) deformable body `body` may take with Poisson ratio `nu` at the
-    /// fixed dt: [`elastic_limit`] solved for E, with λ + 2μ = E (1 − ν) / ((1 + ν)(1 − 2ν)). Zero for
+    /// fixed dt (its sub-step dt/k with elastic sub-steps): [`elastic_limit`] solved for E, with λ + 2μ = E (1 − ν) / ((1 + ν)(1 − 2ν)). Zero for
     /// bodies that are not deformable.
     pub fn max_stable_young_modulus(&self, body: usize, nu: f32) -> f32 {
         match self.bodies.get(body) {
             Some(b) if b.state == MatterState::Deformable && (0.0..0.5).contains(&nu) => {
-                let c = self.solver.cfl * self.solver.spacing / self.solver.dt;
+                let c = self.solver.cfl * self.solver.spacing * self.solver.elastic_substeps as f32 / self.solver.dt;
                 b.material.density * c * c * (1.0 + nu) * (1.0 - 2.0 * nu) / (1.0 - nu)
             }
             _ => 0.0,
@@ -523,7 +528,7 @@ impl Model {
         };
         m.write(&self.bodies[body], self.solver.rest_volume);
         let p = &mut self.solver;
-        material_limits(&mut p.limits, &self.bodies, p.kernel.h, p.spacing, p.cfl);
+        material_limits(&mut p.limits, &self.bodies, p.kernel.h, p.spacing, p.cfl, p.elastic_substeps);
     }
 
     pub fn particle_count(&self) -> usize {

@@ -44,6 +44,7 @@ pub struct State {
     pub position: Vec<Vec3>,
     pub velocity: Vec<Vec3>,
     /// Sum of SPH forces on each particle at the current positions (no gravity, no external wrench), N.
+    /// With elastic sub-steps, a deformable particle's elastic force is not in it (`elastic_force`).
     pub force: Vec<Vec3>,
     /// Number density δ = Σ_j W, 1/m³.
     pub number_density: Vec<f32>,
@@ -64,6 +65,10 @@ pub struct State {
     pub rotation: Vec<Quat>,
     /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.
     pub(crate) stress: Vec<Mat3A>,
+    /// With elastic sub-steps (`SolverParams::elastic_substeps` > 1): the elastic force (eq. 6 with the
+    /// bond damping) on each deformable particle, N, kept apart from `force` for the sub-steps'
+    /// kicks (`step.rs`); empty otherwise.
+    pub(crate) elastic_force: Vec<Vec3>,
     /// Packed neighbour terms of the force pass (scratch).
     pub(crate) pair_terms: Vec<crate::solver::fluid::PairTerm>,
     /// The elastic reference bonds as tearing left them (`elastic::tear`).

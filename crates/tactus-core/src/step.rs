@@ -6,6 +6,10 @@
 //!    (stage 2), internal and interaction forces (stage 3), the rigid force and torque sums (eq. 8-9);
 //! 4. half kick with the new forces (stage 4 completes).
 //!
+//! With `world.solver.elastic_substeps` = k > 1 the deformable bodies' elastic force (with its bond damping)
+//! is kept apart from the other forces and the drift of those bodies is k sub-steps of dt/k with it alone
+//! ([`drift_substepped`]); every other force, the neighbour lists and the fluid keep the step dt.
+//!
 //! Kick-drift-kick is the synchronised form of leapfrog: symplectic, second order, one force evaluation per
 //! step, and exact for constant acceleration (free fall), with velocities and positions at the same time.
 
@@ -194,6 +198,42 @@ fn free_bodies(model: &Model) -> impl Iterator<Item = std::ops::Range<usize>> + 
     model.bodies.iter().filter(|b| matches!(b.state, MatterState::Fluid | MatterState::Deformable)).map(|b| b.particles.clone())
 }
 
+/// The deformable bodies' particle ranges.
+fn deformable_bodies(model: &Model) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    model.bodies.iter().filter(|b| b.state == MatterState::Deformable).map(|b| b.particles.clone())
+}
+
+/// With elastic sub-steps: v += h (f_el / m) for the deformable particles, f_el the elastic force alone.
+fn elastic_kick(model: &Model, state: &mut State, h: f32) {
+    for r in deformable_bodies(model) {
+        let (mass, force) = (&model.mass[r.clone()], &state.elastic_force[r.clone()]);
+        state.velocity[r].par_iter_mut().zip(mass.par_iter()).zip(force.par_iter()).with_min_len(1024).for_each(|((v, m), f)| {
+            *v += *f / *m * h;
+        });
+    }
+}
+
+/// The deformable bodies' drift over dt with k elastic sub-steps of h = dt/k (multiple time stepping,
+/// r-RESPA: Tuckerman, Berne and Martyna 1992): the step's half kicks with the other forces stay around
+/// the whole step; inside it each sub-step is a kick-drift-kick of h with the elastic force alone, the
+/// force evaluated at each sub-step's end (`elastic::substep_forces`). The last sub-step's closing half
+/// kick waits for the step's own force pass, which evaluates the elastic force at the step's end.
+/// Symplectic and second order as the single step; the elastic force sums to zero over a body, so
+/// momentum is kept.
+fn drift_substepped(model: &Model, state: &mut State, dt: f32, k: u32) {
+    let h = dt / k as f32;
+    for s in 0..k {
+        elastic_kick(model, state, 0.5 * h);
+        for r in deformable_bodies(model) {
+            state.position[r.clone()].par_iter_mut().zip(state.velocity[r].par_iter()).with_min_len(1024).for_each(|(x, v)| *x += *v * h);
+        }
+        if s + 1 < k {
+            crate::solver::elastic::substep_forces(model, state);
+            elastic_kick(model, state, 0.5 * h);
+        }
+    }
+}
+
 /// Half kick of everything with the current forces. The rigid particles' velocities are left for the
 /// caller: the drift after the first kick sets them anyway.
 fn kick(model: &Model, state: &mut State, inputs: &Inputs, half_dt: f32) {
@@ -237,9 +277,15 @@ pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &m
     let dt = model.solver.dt;
     kick(model, state, inputs, 0.5 * dt);
     done(Stage::Kick);
-    // Drift.
-    for r in free_bodies(model) {
+    // Drift; with elastic sub-steps the deformable bodies drift in k sub-steps.
+    let k = model.solver.elastic_substeps;
+    let substepped = |b: &crate::model::Body| k > 1 && b.state == MatterState::Deformable;
+    for b in model.bodies.iter().filter(|b| matches!(b.state, MatterState::Fluid | MatterState::Deformable) && !substepped(b)) {
+        let r = b.particles.clone();
         state.position[r.clone()].par_iter_mut().zip(state.velocity[r].par_iter()).with_min_len(1024).for_each(|(x, v)| *x += *v * dt);
+    }
+    if k > 1 {
+        drift_substepped(model, state, dt, k);
     }
     for (k, rb) in model.rigids.iter().enumerate() {
         rigid::drift(rb, &mut state.rigids[k], dt as f64);
@@ -247,6 +293,9 @@ pub fn step_observed(model: &Model, state: &mut State, inputs: &Inputs, done: &m
     }
     done(Stage::Drift);
     compute_forces_observed(model, state, done, dt);
+    if k > 1 {
+        elastic_kick(model, state, 0.5 * dt / k as f32);
+    }
     kick(model, state, inputs, 0.5 * dt);
     for (k, rb) in model.rigids.iter().enumerate() {
         rigid::set_particle_velocities(model, rb, &state.rigids[k], &state.position, &mut state.velocity);

@@ -61,6 +61,13 @@ pub(crate) fn check_supported(model: &Model, state: &State) -> Result<(), GpuErr
             model.particle_count()
         )));
     }
+    let k = model.solver().elastic_substeps;
+    if k > 1 {
+        return Err(GpuError::Unsupported {
+            feature: "elastic sub-steps".into(),
+            detail: format!("world.solver.elastic_substeps = {k}; the GPU step advances the elastic force once a step (remove the key, or set it to 1, and lower world.dt to the elastic limit)"),
+        });
+    }
     Ok(())
 }
 

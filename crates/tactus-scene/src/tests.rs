@@ -289,7 +289,7 @@ fn unknown_keys() {
         "body \"ball\".shape.height",
         "unknown key `height` in [body.shape] of type \"sphere\"; known keys: type, radius",
     );
-    check(&format!("{BASE}\n[world.solver]\ncfll = 0.5\n"), 21, "world.solver.cfll", "known keys: support_radius, speed_of_sound, cfl, max_speed, density_diffusion, pressure, max_density_error, max_divergence_error");
+    check(&format!("{BASE}\n[world.solver]\ncfll = 0.5\n"), 21, "world.solver.cfll", "known keys: support_radius, speed_of_sound, cfl, max_speed, density_diffusion, pressure, max_density_error, max_divergence_error, elastic_substeps");
     check(&format!("{BASE}\n[output]\nframes = 0.5\n"), 21, "output.frames", "known keys: frame_interval, probes");
     check(
         &BASE.replace("spacing = 0.02", "spacing = 0.02\ndomain = { min = [0, 0, 0], max = [1, 1, 1], mid = 2 }"),
@@ -334,6 +334,9 @@ fn wrong_values() {
         "density diffusion is for the weakly compressible solver; with pressure = \"dfsph\" the density is solved for, remove it (got 0.1)",
     );
     check(&format!("{BASE}\n[world.solver]\nmax_density_error = 0\n"), 21, "world.solver.max_density_error", "a fraction in (0, 0.1]");
+    for bad in ["0", "2.5", "33", "-1", "\"auto\""] {
+        check(&format!("{BASE}\n[world.solver]\nelastic_substeps = {bad}\n"), 21, "world.solver.elastic_substeps", "a whole number from 1 to 32");
+    }
     check(&format!("{BASE}\n[world.solver]\nmax_divergence_error = 0.5\n"), 21, "world.solver.max_divergence_error", "a fraction in (0, 0.1]");
     check(&format!("{BASE}\n[world.solver]\nspeed_of_sound = -1\n"), 21, "world.solver.speed_of_sound", "(m/s)");
     check(&format!("{BASE}\n[world.solver]\nsupport_radius = 0\n"), 21, "world.solver.support_radius", "(m)");
@@ -684,6 +687,14 @@ fn friction_keys() {
         "≥ material.friction (0.5), got 0.3",
     );
     check(&BASE.replace("viscosity = 0.05", "viscosity = 0.05\nfriction = 0.3"), 12, "body \"water\".material.friction", "does not apply to a fluid");
+}
+
+/// `world.solver.elastic_substeps` is read (default 1, no sub-steps).
+#[test]
+fn elastic_substeps_key_is_read() {
+    let scene = parse(&format!("{BASE}\n[world.solver]\nelastic_substeps = 4\n"), Path::new("sub.toml")).unwrap();
+    assert_eq!(scene.desc.world.solver.elastic_substeps, 4);
+    assert_eq!(parse(BASE, Path::new("base.toml")).unwrap().desc.world.solver.elastic_substeps, 1);
 }
 
 /// `world.solver.pressure` and DFSPH's error bounds are read (issue 11); the default is the weakly

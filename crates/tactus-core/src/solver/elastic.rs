@@ -433,6 +433,38 @@ pub fn elastic_force(model: &Model, state: &State, i: usize) -> Vec3 {
     (f + damping * mu).into()
 }
 
+/// With elastic sub-steps (`SolverParams::elastic_substeps` > 1): the elastic force with the bond damping
+/// ([`elastic_force`]) of every deformable particle into `State::elastic_force`, from the stress terms and
+/// the packed positions and velocities of the pair terms.
+pub(crate) fn elastic_forces(model: &Model, state: &mut State) {
+    let mut out = std::mem::take(&mut state.elastic_force);
+    let st = &*state;
+    for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
+        let r = body.particles.clone();
+        out[r.clone()].par_iter_mut().enumerate().with_min_len(128).for_each(|(k, f)| *f = elastic_force(model, st, r.start + k));
+    }
+    state.elastic_force = out;
+}
+
+/// The elastic force of one sub-step (`step.rs`) at the deformable particles' current positions and
+/// velocities: corotation and stress ([`compute_stress`]), their pair terms packed again (the x, y, z
+/// lanes, which are all that [`elastic_force`] reads), then [`elastic_forces`]. Tearing is tested at the
+/// step's own stress pass only.
+pub(crate) fn substep_forces(model: &Model, state: &mut State) {
+    compute_stress(model, state);
+    let (pos, vel) = (&state.position, &state.velocity);
+    for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
+        let r = body.particles.clone();
+        state.pair_terms[r.clone()].par_iter_mut().zip(pos[r.clone()].par_iter()).zip(vel[r].par_iter()).with_min_len(1024).for_each(
+            |((t, x), v)| {
+                t.xp = x.extend(t.xp.w);
+                t.vv = v.extend(t.vv.w);
+            },
+        );
+    }
+    elastic_forces(model, state);
+}
+
 /// `m * v` with the operations of `Mat3A::mul_vec3a` (x_axis v.x + y_axis v.y, then + z_axis v.z), each
 /// component of `v` splat from memory (no `Vec3A` built from a `Vec3` first).
 #[inline(always)]

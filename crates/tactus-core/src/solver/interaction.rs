@@ -1,7 +1,7 @@
 //! Which forces act between two particles, and the per-particle force gather of stage 3.
 //!
 //! Same body: fluid → pressure + viscosity (eq. 2-3); deformable → elasticity and viscous damping over the
-//! reference bonds (`elastic.rs`); rigid or static → nothing. Only fluid same-body pairs are in the
+//! reference bonds (`elastic.rs`; with elastic sub-steps kept apart in `State::elastic_force`); rigid or static → nothing. Only fluid same-body pairs are in the
 //! neighbour lists.
 //! Different bodies → the interaction force of eq. 7: pressure (already clamped at zero, so bodies never
 //! stick) + viscosity with the mean of the two bodies' viscosities. Pairs of two static particles are
@@ -58,7 +58,8 @@ fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec
             (f + pair_force_sum::<false>(k, terms, i, &nb[shared..], mu, false, start, out, none, dout).0, 0.0)
         }
     };
-    if si == DEFORMABLE {
+    // With elastic sub-steps the elastic force goes to its own array (`elastic::elastic_forces`).
+    if si == DEFORMABLE && model.solver.elastic_substeps == 1 {
         f += elastic_force(model, state, i);
     }
     if model.friction_active && si != FLUID {
@@ -132,6 +133,9 @@ pub fn compute_forces(model: &Model, state: &mut State, diffusion_dt: f32) {
     });
     state.force = force;
     state.diffusion_scratch = sums;
+    if model.solver.elastic_substeps > 1 {
+        crate::solver::elastic::elastic_forces(model, state);
+    }
     if diffusion {
         density_diffusion::advance(model, state, diffusion_dt);
     }

@@ -30,7 +30,7 @@ pub(crate) const TOP_KEYS: &[&str] = &["world", "output", "body", "haptics"];
 pub(crate) const WORLD_KEYS: &[&str] = &["gravity", "spacing", "dt", "duration", "domain", "solver", "settle"];
 pub(crate) const SETTLE_KEYS: &[&str] = &["duration"];
 pub(crate) const SOLVER_KEYS: &[&str] =
-    &["support_radius", "speed_of_sound", "cfl", "max_speed", "density_diffusion", "pressure", "max_density_error", "max_divergence_error"];
+    &["support_radius", "speed_of_sound", "cfl", "max_speed", "density_diffusion", "pressure", "max_density_error", "max_divergence_error", "elastic_substeps"];
 pub(crate) const DOMAIN_KEYS: &[&str] = &["min", "max"];
 pub(crate) const OUTPUT_KEYS: &[&str] = &["frame_interval", "probes"];
 pub(crate) const BODY_KEYS: &[&str] = &[
@@ -477,6 +477,13 @@ impl Cx<'_> {
                 "world.solver.density_diffusion",
                 format!("density diffusion is for the weakly compressible solver; with pressure = \"dfsph\" the density is solved for, remove it (got {})", s.density_diffusion),
             );
+        }
+        if let Some(v) = self.get(&t, "elastic_substeps") {
+            let max = tactus_core::MAX_ELASTIC_SUBSTEPS as f64;
+            let want = format!("a whole number from 1 to {max} (sub-steps of the elastic force per step; 1: none)");
+            if let Some(k) = self.real(v, "world.solver.elastic_substeps", &want, |x| x.fract() == 0.0 && (1.0..=max).contains(&x)) {
+                s.elastic_substeps = k as u32;
+            }
         }
         for (key, slot) in [("max_density_error", &mut s.max_density_error), ("max_divergence_error", &mut s.max_divergence_error)] {
             if let Some(v) = self.get(&t, key) {

@@ -311,3 +311,21 @@ fn particle_buffers_hold_the_state() {
         assert_eq!(dens[i][1], st.density[i]);
     }
 }
+
+/// Elastic sub-steps (`world.solver.elastic_substeps` > 1) are not run on the device: the backend refuses
+/// them at construction, before it opens a device, naming the feature and the key; one sub-step runs.
+#[test]
+fn elastic_substeps_are_refused_naming_the_key() {
+    let mut desc = sloshing_tank();
+    desc.world.solver.elastic_substeps = 2;
+    let (model, state) = build(&desc).unwrap();
+    let err = GpuBackend::new(model, state).err().expect("elastic sub-steps refused");
+    let GpuError::Unsupported { feature, .. } = &err else { panic!("{err}") };
+    assert_eq!(feature, "elastic sub-steps");
+    assert!(err.to_string().contains("world.solver.elastic_substeps = 2") && err.to_string().contains("--backend cpu"), "{err}");
+    if has_adapter() {
+        let (model, state) = build(&sloshing_tank()).unwrap();
+        assert_eq!(model.solver().elastic_substeps, 1);
+        assert!(GpuBackend::new(model, state).is_ok());
+    }
+}

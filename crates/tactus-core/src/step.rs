@@ -76,7 +76,8 @@ impl std::error::Error for StepError {}
 pub enum Stage {
     /// First half kick (stage 4, first half).
     Kick,
-    /// Positions and rigid poses advance by dt.
+    /// Positions and rigid poses advance by dt (with elastic sub-steps, the deformable bodies' sub-steps and
+    /// their elastic forces too).
     Drift,
     /// Neighbour search.
     Neighbors,

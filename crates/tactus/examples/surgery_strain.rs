@@ -5,7 +5,7 @@
 //! reaches with nothing broken (docs/validation.md, "Surgery", tear window): up to the first broken bond a
 //! run with a real threshold is this run, so for each threshold it prints when the first bond would break
 //! and the blood outside the cavity before then (`validate surgery`'s leak check), by the bond rule and by
-//! three rules that ignore single bonds (tried for the tear window and not adopted): the neighbourhood's
+//! rules that ignore single bonds (tried for the tear window and not adopted): the neighbourhood's
 //! stretch |F_i x⁰_ij| / |x⁰_ij| − 1 at both ends ("F rule"), and a bond over the threshold whose two ends
 //! each have k = 2, 3, 4 bonds over it.
 //! `target/release/examples/surgery_strain SCENE.toml T_END [CSV]` (CSV, sampled every 4 steps, against

@@ -56,8 +56,10 @@ pub struct State {
     pub density_diffusion: Vec<f32>,
     /// Scratch of the density diffusion and of its reordering (kept to avoid allocation per step).
     pub(crate) diffusion_scratch: Vec<f32>,
-    /// (s, body or −1) of each particle for the density diffusion in the force pass (scratch).
-    pub(crate) diffusion_terms: Vec<glam::Vec2>,
+    /// Per pair block range (`PAIR_BLOCK` particles): whether its δ, ρ and P hold what the density pass
+    /// gives static particles without neighbours (their own body's rest density), so that the pass can
+    /// leave the range alone while its lists stay empty (`density::compute_density`).
+    pub(crate) quiet_static: Vec<bool>,
     /// DFSPH's warm-start pressures, scratch and last report (empty without DFSPH).
     pub dfsph: crate::solver::dfsph::Solver,
     /// Corotation R_i of deformable particles (identity elsewhere), warm start for the next step.

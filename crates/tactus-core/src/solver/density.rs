@@ -16,7 +16,8 @@ use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
-use crate::solver::fluid::{first_lanes, lane_groups};
+use crate::solver::fluid::{first_lanes, for_lane_groups};
+use crate::solver::neighbors::NeighborGrid;
 use crate::solver::kernel::Kernel;
 use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
@@ -54,10 +55,24 @@ pub fn compute_density(model: &Model, state: &mut State) {
         .par_chunks_mut(PAIR_BLOCK)
         .zip(state.density.par_chunks_mut(PAIR_BLOCK))
         .zip(state.pressure.par_chunks_mut(PAIR_BLOCK))
+        .zip(state.quiet_static.par_iter_mut())
         .enumerate()
-        .for_each(|(c, ((delta, rho), p))| {
+        .for_each(|(c, (((delta, rho), p), quiet))| {
             let start = c * PAIR_BLOCK;
             let first = |m: usize| if kind[start + m] == FLUID { w0 } else { own[start + m] };
+            if quiet_static(model, grid, start..start + delta.len()) {
+                // Static particles without neighbours: δ_i is their own body's rest sum, which the range
+                // already holds if the last pass found it so.
+                if !*quiet {
+                    for (m, ((d, rho), p)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
+                        *d = first(m);
+                        eos(start + m, *d, rho, p);
+                    }
+                    *quiet = true;
+                }
+                return;
+            }
+            *quiet = false;
             if !kind[start..start + delta.len()].contains(&FLUID) {
                 // Solid particles only, each a block of its own (nothing shared): δ_i, ρ_i, P_i in turn.
                 for (m, ((d, rho), p)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
@@ -91,10 +106,18 @@ pub fn compute_density(model: &Model, state: &mut State) {
         });
 }
 
+/// Whether the particles `range` are all static and none has a neighbour: then nothing of theirs can
+/// change in a step (δ is the own body's rest sum, no pair reads their terms: a static j is listed by a
+/// moving i exactly when i is listed by j, and static pairs are never listed).
+#[inline(always)]
+pub(crate) fn quiet_static(model: &Model, grid: &NeighborGrid, range: std::ops::Range<usize>) -> bool {
+    model.particle_state[range.clone()].iter().all(|&s| s == MatterState::Static) && range.into_iter().all(|i| grid.neighbors(i).is_empty())
+}
+
 /// Σ_j W_ij over particle i's upper neighbours (`NeighborGrid::upper_neighbors`); for a fluid particle, the
 /// W_ij of the pairs shared with its block are also added to `delta[j − start]`.
 #[inline(always)]
-fn particle_sum(model: &Model, grid: &crate::solver::neighbors::NeighborGrid, pos: &[Vec3], i: usize, start: usize, delta: &mut [f32]) -> f32 {
+fn particle_sum(model: &Model, grid: &NeighborGrid, pos: &[Vec3], i: usize, start: usize, delta: &mut [f32]) -> f32 {
     let k = &model.solver.kernel;
     let (xi, (nb, shared)) = (pos[i], grid.upper_neighbors(i));
     let mut sum = 0.0;
@@ -121,7 +144,7 @@ fn particle_sum(model: &Model, grid: &crate::solver::neighbors::NeighborGrid, po
 #[inline(always)]
 fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
     let mut acc = Vec4::ZERO;
-    for (j, n) in lane_groups(nb, i) {
+    for_lane_groups(nb, i, |j, n| {
         let x = j.map(|j| pos[j]);
         let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
         let w = k.w4(sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
@@ -132,6 +155,6 @@ fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shar
                 delta[j - *start] += w[l];
             }
         }
-    }
+    });
     acc.element_sum()
 }

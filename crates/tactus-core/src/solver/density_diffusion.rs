@@ -44,11 +44,12 @@
 //! condition P = 0 of the summation is kept); d_i counts again, and diffuses, once the particle is back in
 //! a full neighbourhood. d_i is never changed outside the pair terms, so the conservation above holds.
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
 use crate::model::Model;
+use crate::solver::fluid::PairTerm;
 use crate::state::State;
 
 const FLUID: MatterState = MatterState::Fluid;
@@ -77,35 +78,30 @@ pub(crate) fn active(model: &Model, dt: f32) -> bool {
     dt > 0.0 && model.solver.density_diffusion > 0.0 && model.bodies.iter().any(|b| b.state == FLUID)
 }
 
-/// What the force pass reads of particle i for the diffusion, filled with its pair terms when [`active`]:
-/// (s_i, key_i), key_i the body index where i takes part (fluid with a full neighbourhood), −1 otherwise,
-/// so that a pair takes part where the two keys are equal and i's is not −1.
-pub(crate) fn pack(model: &Model, state: &mut State) {
-    let inv_d0 = 1.0 / model.solver.rest_number_density;
-    let (kind, body) = (&model.particle_state, &model.particle_body);
-    let (delta, d) = (&state.number_density, &state.density_diffusion);
-    state.diffusion_terms.par_iter_mut().enumerate().with_min_len(2048).for_each(|(i, t)| {
-        let own = delta[i] * inv_d0;
-        let key = if kind[i] == FLUID && own >= FULL_NEIGHBOURHOOD { body[i] as f32 } else { -1.0 };
-        *t = Vec2::new(ratio(own, d[i]), key);
-    });
+/// What the force pass reads of particle i for the diffusion, packed with its pair terms
+/// (`fluid::PairTerm::sm`) when [`active`]: (s_i, key_i) from its summed ratio `own` = δ_i/δ0 and
+/// diffused part `d`, key_i the body index where i takes part (fluid with a full neighbourhood), −1
+/// otherwise, so that a pair takes part where the two keys are equal and i's is not −1.
+#[inline(always)]
+pub(crate) fn pack_terms(model: &Model, i: usize, own: f32, d: f32) -> (f32, f32) {
+    let key = if model.particle_state[i] == FLUID && own >= FULL_NEIGHBOURHOOD { model.particle_body[i] as f32 } else { -1.0 };
+    (ratio(own, d), key)
 }
 
-/// The diffusion of fluid particle i in the force pass: its (s, key) and ρ0 g / B (the hydrostatic ratio
-/// gradient of its fluid). None where i takes no part.
-pub(crate) fn of_particle(model: &Model, state: &State, i: usize) -> Option<(Vec2, Vec3)> {
-    let t = state.diffusion_terms[i];
-    (t.y >= 0.0).then(|| (t, model.solver.gravity * (model.rest_density[i] / model.solver.stiffness)))
+/// The diffusion of fluid particle i in the force pass, from its packed terms `ti`: ρ0 g / B (the
+/// hydrostatic ratio gradient of its fluid). None where i takes no part.
+#[inline(always)]
+pub(crate) fn of_particle(model: &Model, ti: &PairTerm, i: usize) -> Option<Vec3> {
+    (ti.sm.y >= 0.0).then(|| model.solver.gravity * (model.rest_density[i] / model.solver.stiffness))
 }
 
 /// The diffusion terms u_ij V_j of four pairs of i (lanes), u_ij = 2 (s_j − s_i − s^H_ji) (−W'(r)/r) with
-/// s^H_ji = ρ0 g·(x_j − x_i)/B: `x_ij` = x_i − x_j, `gs` = W'(r)/r, `vj` the volumes; zero where j is of
-/// another body, takes no part, or the lane is not `real`. Returns (u V_j, u): j gets −u V_i.
+/// s^H_ji = ρ0 g·(x_j − x_i)/B: `ti` = (i's packed (s, key, ..), ρ0 g/B), `sj`, `kj` the neighbours' s and
+/// keys, `x_ij` = x_i − x_j, `gs` = W'(r)/r, `vj` the volumes; zero where j is of another body, takes no
+/// part, or the lane is not `real`. Returns (u V_j, u): j gets −u V_i.
 #[inline(always)]
-pub(crate) fn pair_terms4(ti: (Vec2, Vec3), tj: [Vec2; 4], x_ij: &[Vec4; 3], gs: Vec4, vj: Vec4, real: glam::BVec4A) -> (Vec4, Vec4) {
+pub(crate) fn pair_terms4(ti: (Vec4, Vec3), sj: Vec4, kj: Vec4, x_ij: &[Vec4; 3], gs: Vec4, vj: Vec4, real: glam::BVec4A) -> (Vec4, Vec4) {
     let (si, gh) = ti;
-    let sj = Vec4::new(tj[0].x, tj[1].x, tj[2].x, tj[3].x);
-    let kj = Vec4::new(tj[0].y, tj[1].y, tj[2].y, tj[3].y);
     // −s^H_ji = ρ0 g·(x_i − x_j)/B.
     let hydro = x_ij[0] * gh.x + x_ij[1] * gh.y + x_ij[2] * gh.z;
     let u = Vec4::splat(2.0) * (sj - Vec4::splat(si.x) + hydro) * -gs;

@@ -9,50 +9,73 @@
 //! not derive from an energy; with it, a tank at rest compresses twice as much and a soft body in contact
 //! keeps ringing. Viscosity on i from j: μ V_i V_j (v_j − v_i) ∇²W(r), exactly antisymmetric too.
 
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use glam::{Mat4, Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::math::sqrt4;
+use crate::model::{Model, PAIR_BLOCK};
+use crate::solver::density_diffusion;
 use crate::solver::kernel::Kernel;
 use crate::state::State;
 
-/// What the force pass reads of a neighbour j, packed so that one pair costs one 32-byte load (plus its
-/// body id) and four neighbours transpose into lanes: position and P V², velocity and volume V = 1/δ.
+/// What the force pass reads of a neighbour j, packed so that one pair costs three 16-byte loads and four
+/// neighbours transpose into lanes: position and P V², velocity and volume V = 1/δ, and what the pair's
+/// viscosity and density diffusion need of j (its viscosity μ, its diffusion ratio s and body key).
 /// Filled after the density pass.
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(32))]
+#[repr(C, align(16))]
 pub struct PairTerm {
     /// (x, P V²).
     pub xp: Vec4,
     /// (v, V).
     pub vv: Vec4,
+    /// (s, key, μ, 0): the density diffusion's ratio s and key (`density_diffusion::pack_terms`; s = 0,
+    /// key = −1 when the step does not diffuse), and the viscosity μ.
+    pub sm: Vec4,
 }
 
-/// Pack the per-particle terms of the force pass.
+/// Pack the per-particle terms of the force pass, with the density diffusion's when `diffusion`. A range of
+/// static particles none of which has a neighbour is left as it is: no pair reads its terms (a static j
+/// is listed by a moving i exactly when i is listed by j, and static pairs are never listed).
 #[inline(never)]
-pub fn pack_pair_terms(state: &mut State) {
+pub fn pack_pair_terms(model: &Model, state: &mut State, diffusion: bool) {
     let (pos, vel, delta, pres) = (&state.position, &state.velocity, &state.number_density, &state.pressure);
-    let inputs = pos.par_iter().zip(vel.par_iter()).zip(delta.par_iter()).zip(pres.par_iter());
-    state.pair_terms.par_iter_mut().zip(inputs).with_min_len(2048).for_each(|(t, (((x, v), d), p))| {
-        let vol = 1.0 / *d;
-        *t = PairTerm { xp: x.extend(*p * (vol * vol)), vv: v.extend(vol) };
+    let (visc, grid) = (&model.viscosity, &state.grid);
+    let diffused = &state.density_diffusion;
+    let inv_d0 = 1.0 / model.solver.rest_number_density;
+    state.pair_terms.par_chunks_mut(PAIR_BLOCK).enumerate().for_each(|(c, terms)| {
+        let start = c * PAIR_BLOCK;
+        if crate::solver::density::quiet_static(model, grid, start..start + terms.len()) {
+            return;
+        }
+        for (m, t) in terms.iter_mut().enumerate() {
+            let i = start + m;
+            let vol = 1.0 / delta[i];
+            let (s, key) = if diffusion { density_diffusion::pack_terms(model, i, delta[i] * inv_d0, diffused[i]) } else { (0.0, -1.0) };
+            *t = PairTerm { xp: pos[i].extend(pres[i] * (vol * vol)), vv: vel[i].extend(vol), sm: Vec4::new(s, key, visc[i], 0.0) };
+        }
     });
 }
 
 /// Neighbours evaluated together in the pair loops, one per lane of a 4-wide vector.
 pub(crate) const LANES: usize = 4;
 
-/// The neighbours `nb` of i in groups of `LANES`, with how many of each group are real: the last group is
-/// padded with i itself.
+/// Call `f(j, n)` for the neighbours `nb` of i in groups of `LANES`, `n` of each group real: the full
+/// groups with `n` = `LANES` (a constant where `f` is inlined, so their lane masks fold away), then the last
+/// one, padded with i itself.
 #[inline(always)]
-pub(crate) fn lane_groups(nb: &[u32], i: usize) -> impl Iterator<Item = ([usize; LANES], usize)> + '_ {
-    nb.chunks(LANES).map(move |c| {
+pub(crate) fn for_lane_groups(nb: &[u32], i: usize, mut f: impl FnMut([usize; LANES], usize)) {
+    let (full, rest) = nb.as_chunks::<LANES>();
+    for c in full {
+        f(c.map(|n| n as usize), LANES);
+    }
+    if !rest.is_empty() {
         let mut j = [i; LANES];
-        for (l, &n) in c.iter().enumerate() {
+        for (l, &n) in rest.iter().enumerate() {
             j[l] = n as usize;
         }
-        (j, c.len())
-    })
+        f(j, rest.len());
+    }
 }
 
 /// Lanes `0..n` of a 4-wide vector.
@@ -67,15 +90,32 @@ pub(crate) fn first_lanes(n: usize) -> glam::BVec4A {
 /// from the kernels.
 #[cfg(test)]
 pub(crate) fn pair_forces4(k: &Kernel, ti: &PairTerm, tj: [&PairTerm; LANES], mu: Vec4, n: usize) -> [Vec4; 3] {
-    pair_lanes4(k, ti, tj, mu, n).0
+    pair_lanes4(k, ti, &Lanes::of(tj), mu, n).0
 }
 
-/// [`pair_forces4`], with what the density diffusion reuses: x_i − x_j, W'(r)/r, V_j and the real lanes.
+/// Four neighbours' packed terms in lanes: `a` the x, y, z, P V² lanes, `b` the velocities and V, `c`
+/// s, key and μ (the columns of the terms, transposed).
+pub(crate) struct Lanes {
+    a: Mat4,
+    b: Mat4,
+    c: Mat4,
+}
+
+impl Lanes {
+    #[inline(always)]
+    fn of(tj: [&PairTerm; LANES]) -> Self {
+        Lanes {
+            a: Mat4::from_cols(tj[0].xp, tj[1].xp, tj[2].xp, tj[3].xp).transpose(),
+            b: Mat4::from_cols(tj[0].vv, tj[1].vv, tj[2].vv, tj[3].vv).transpose(),
+            c: Mat4::from_cols(tj[0].sm, tj[1].sm, tj[2].sm, tj[3].sm).transpose(),
+        }
+    }
+}
+
+/// [`pair_forces4`], with what the density diffusion reuses: x_i − x_j, W'(r)/r and the real lanes.
 #[inline(always)]
-fn pair_lanes4(k: &Kernel, ti: &PairTerm, tj: [&PairTerm; LANES], mu: Vec4, n: usize) -> ([Vec4; 3], [Vec4; 3], Vec4, Vec4, glam::BVec4A) {
-    // Columns to lanes: a.x_axis holds the four x, ..., a.w_axis the four P V²; b the velocities and V.
-    let a = Mat4::from_cols(tj[0].xp, tj[1].xp, tj[2].xp, tj[3].xp).transpose();
-    let b = Mat4::from_cols(tj[0].vv, tj[1].vv, tj[2].vv, tj[3].vv).transpose();
+fn pair_lanes4(k: &Kernel, ti: &PairTerm, t: &Lanes, mu: Vec4, n: usize) -> ([Vec4; 3], [Vec4; 3], Vec4, glam::BVec4A) {
+    let (a, b) = (&t.a, &t.b);
     let d = [Vec4::splat(ti.xp.x) - a.x_axis, Vec4::splat(ti.xp.y) - a.y_axis, Vec4::splat(ti.xp.z) - a.z_axis];
     let r = sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     // −(P_i V_i² + P_j V_j²) ∇W and μ V_i V_j (v_j − v_i) ∇²W (where μ > 0).
@@ -85,57 +125,55 @@ fn pair_lanes4(k: &Kernel, ti: &PairTerm, tj: [&PairTerm; LANES], mu: Vec4, n: u
     let s = Vec4::select(mu.cmpgt(Vec4::ZERO), s, Vec4::ZERO);
     let dv = [b.x_axis - ti.vv.x, b.y_axis - ti.vv.y, b.z_axis - ti.vv.z];
     let real = first_lanes(n);
-    ([0, 1, 2].map(|c| Vec4::select(real, d[c] * gs * p + dv[c] * s, Vec4::ZERO)), d, gs, b.w_axis, real)
+    ([0, 1, 2].map(|c| Vec4::select(real, d[c] * gs * p + dv[c] * s, Vec4::ZERO)), d, gs, real)
 }
 
-/// Σ_j of the pair forces on i over the neighbours `nb` (four at a time), `mu(j)` giving the viscosity of
-/// each pair. With `shared`, each j also gets the opposite force, added to `out[j − start]`. The lane sums
+/// Σ_j of the pair forces on i over the neighbours `nb` (four at a time). `SHARED`: the pairs shared with
+/// i's block (one body: the viscosity is i's own), each j also getting the opposite force, subtracted from
+/// `acc[j − start]`'s x, y, z; else the viscosity of each pair is the mean of the two bodies'. The lane sums
 /// are another summation order of the same terms.
 ///
-/// With `diffusion` = (the diffusion terms of every particle, i's (s, key) and ρ0 g/B), the same pairs'
-/// density diffusion sum Σ_j u_ij V_j is returned too (`density_diffusion.rs`), and with `shared` each j
-/// gets −u_ij V_i in `dout[j − start]`; `DIFF` is whether it is given (the pass without it is unchanged).
+/// With `DIFF` (the step diffuses density), `gh` = ρ0 g/B of i's fluid: the same pairs' density diffusion
+/// sum Σ_j u_ij V_j is returned too (`density_diffusion.rs`), and with `SHARED` each j gets −u_ij V_i in
+/// `acc[j − start].w` (the pass without it is unchanged).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn pair_force_sum<const DIFF: bool>(
+pub(crate) fn pair_force_sum<const DIFF: bool, const SHARED: bool>(
     k: &Kernel,
     terms: &[PairTerm],
     i: usize,
     nb: &[u32],
-    mu: impl Fn(usize) -> f32,
-    shared: bool,
     start: usize,
-    out: &mut [Vec3],
-    diffusion: (&[Vec2], (Vec2, Vec3)),
-    dout: &mut [f32],
+    acc: &mut [Vec4],
+    gh: Vec3,
 ) -> (Vec3, f32) {
     let ti = &terms[i];
-    let mut acc = [Vec4::ZERO; 3];
-    let mut dacc = Vec4::ZERO;
-    for (j, n) in lane_groups(nb, i) {
-        let (f, x, gs, vj, real) = pair_lanes4(k, ti, j.map(|j| &terms[j]), Vec4::from_array(j.map(&mu)), n);
+    let mui = Vec4::splat(ti.sm.z);
+    let mut sum = [Vec4::ZERO; 3];
+    let mut dsum = Vec4::ZERO;
+    for_lane_groups(nb, i, |j, n| {
+        let t = Lanes::of(j.map(|j| &terms[j]));
+        // The mean of the two viscosities; for a pair of one body that is μ_i itself.
+        let mu = if SHARED { mui } else { Vec4::splat(0.5) * (mui + t.c.z_axis) };
+        let (f, x, gs, real) = pair_lanes4(k, ti, &t, mu, n);
         for c in 0..3 {
-            acc[c] += f[c];
+            sum[c] += f[c];
         }
-        let u = if DIFF {
-            let (uv, u) = crate::solver::density_diffusion::pair_terms4(diffusion.1, j.map(|j| diffusion.0[j]), &x, gs, vj, real);
-            dacc += uv;
-            u
+        let uvi = if DIFF {
+            let (uv, u) = density_diffusion::pair_terms4((ti.sm, gh), t.c.x_axis, t.c.y_axis, &x, gs, t.b.w_axis, real);
+            dsum += uv;
+            u * Vec4::splat(ti.vv.w)
         } else {
             Vec4::ZERO
         };
-        if shared {
-            // Lanes back to vectors: column l is (f_x, f_y, f_z, 0) of lane l.
-            let per_lane = Mat4::from_cols(f[0], f[1], f[2], Vec4::ZERO).transpose();
+        if SHARED {
+            // Lanes back to vectors: column l is (f_x, f_y, f_z, u V_i) of lane l.
+            let per_lane = Mat4::from_cols(f[0], f[1], f[2], uvi).transpose();
             for (l, &j) in j.iter().enumerate().take(n) {
-                out[j - start] -= per_lane.col(l).truncate();
-                if DIFF {
-                    dout[j - start] -= u[l] * ti.vv.w;
-                }
+                acc[j - start] -= per_lane.col(l);
             }
         }
-    }
-    (Vec3::new(acc[0].element_sum(), acc[1].element_sum(), acc[2].element_sum()), dacc.element_sum())
+    });
+    (Vec3::new(sum[0].element_sum(), sum[1].element_sum(), sum[2].element_sum()), dsum.element_sum())
 }
 
 #[cfg(test)]
@@ -167,6 +205,7 @@ pub(crate) mod tests {
         let term = |rnd: &mut dyn FnMut() -> f32| PairTerm {
             xp: Vec4::new(rnd() * 0.05, rnd() * 0.05, rnd() * 0.05, rnd() * 1e5),
             vv: Vec4::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5, 8000.0 + rnd() * 4000.0),
+            sm: Vec4::ZERO,
         };
         for _ in 0..200 {
             let ti = term(&mut rnd);

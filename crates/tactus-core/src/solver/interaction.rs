@@ -10,7 +10,7 @@
 //! Between two solid bodies (deformable, rigid, static) with friction, a Coulomb friction term is added
 //! (beyond the paper; `friction.rs`). Fluid pairs never have it.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
@@ -25,12 +25,12 @@ const DEFORMABLE: MatterState = MatterState::Deformable;
 const FLUID: MatterState = MatterState::Fluid;
 
 /// The force on particle i (stage 3) from its upper neighbours; the shared ones (in i's block) also get
-/// the opposite pair force, added to `out[j − start]`. With `diffusion` (the step advances the density
-/// diffusion), also i's diffusion sum Σ_j u_ij V_j over the same fluid pairs (`density_diffusion.rs`),
-/// the shared j getting −u_ij V_i in `dout[j − start]`; 0 where i takes no part.
+/// the opposite pair force, subtracted from `acc[j − start]`'s x, y, z. With `diffusion` (the step advances
+/// the density diffusion), also i's diffusion sum Σ_j u_ij V_j over the same fluid pairs
+/// (`density_diffusion.rs`), the shared j getting −u_ij V_i in `acc[j − start].w`; 0 where i takes no part.
 #[inline(always)]
-fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec3], diffusion: bool, dout: &mut [f32]) -> (Vec3, f32) {
-    let (body, kind, visc) = (&model.particle_body, &model.particle_state, &model.viscosity);
+fn force_on(model: &Model, state: &State, i: usize, start: usize, acc: &mut [Vec4], diffusion: bool) -> (Vec3, f32) {
+    let (body, kind) = (&model.particle_body, &model.particle_state);
     let (k, terms) = (&model.solver.kernel, &state.pair_terms);
     let (bi, si) = (body[i], kind[i]);
     if si == STATIC && !model.static_force[bi as usize] {
@@ -39,23 +39,19 @@ fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec
     }
     // Only fluid particles have neighbours of their own body in the lists (pair groups): the pair is then
     // internal pressure + viscosity; every other listed pair is an interaction (eq. 7).
-    let mui = visc[i];
     let (nb, shared) = state.grid.upper_neighbors(i);
-    // The mean of the two viscosities; for a pair of one body (a particle freed by tearing) that is μ_i
-    // itself, exactly (a body's particles share its viscosity, and ½ (μ + μ) = μ in floating point).
-    let mu = |j: usize| 0.5 * (mui + visc[j]);
-    let dt = &state.diffusion_terms[..];
-    // Pairs shared with the block (same body), then the others.
-    let (mut f, d) = match diffusion.then(|| density_diffusion::of_particle(model, state, i)).flatten() {
-        Some(ti) => {
-            let (f, d0) = pair_force_sum::<true>(k, terms, i, &nb[..shared], |_| mui, true, start, out, (dt, ti), dout);
-            let (f1, d1) = pair_force_sum::<true>(k, terms, i, &nb[shared..], mu, false, start, out, (dt, ti), dout);
+    // Pairs shared with the block (same body, i's viscosity), then the others (the mean of the two
+    // viscosities; for a pair of one body, a particle freed by tearing, that is μ_i itself, exactly: a
+    // body's particles share its viscosity, and ½ (μ + μ) = μ in floating point).
+    let (mut f, d) = match diffusion.then(|| density_diffusion::of_particle(model, &terms[i], i)).flatten() {
+        Some(gh) => {
+            let (f, d0) = pair_force_sum::<true, true>(k, terms, i, &nb[..shared], start, acc, gh);
+            let (f1, d1) = pair_force_sum::<true, false>(k, terms, i, &nb[shared..], start, &mut [], gh);
             (f + f1, d0 + d1)
         }
         None => {
-            let none = (dt, Default::default());
-            let (f, _) = pair_force_sum::<false>(k, terms, i, &nb[..shared], |_| mui, true, start, out, none, dout);
-            (f + pair_force_sum::<false>(k, terms, i, &nb[shared..], mu, false, start, out, none, dout).0, 0.0)
+            let (f, _) = pair_force_sum::<false, true>(k, terms, i, &nb[..shared], start, acc, Vec3::ZERO);
+            (f + pair_force_sum::<false, false>(k, terms, i, &nb[shared..], start, &mut [], Vec3::ZERO).0, 0.0)
         }
     };
     if si == DEFORMABLE {
@@ -75,11 +71,8 @@ fn force_on(model: &Model, state: &State, i: usize, start: usize, out: &mut [Vec
 /// One task per pair block range, as the density pass: a pair inside a block is evaluated once and
 /// applied to both particles with opposite signs.
 pub fn compute_forces(model: &Model, state: &mut State, diffusion_dt: f32) {
-    pack_pair_terms(state);
     let diffusion = density_diffusion::active(model, diffusion_dt);
-    if diffusion {
-        density_diffusion::pack(model, state);
-    }
+    pack_pair_terms(model, state, diffusion);
     if model.friction_active {
         crate::solver::friction::prepare_friction(model, state);
     }
@@ -99,33 +92,28 @@ pub fn compute_forces(model: &Model, state: &mut State, diffusion_dt: f32) {
             // Particles that are blocks of their own (no fluid) share nothing: these go in parallel too
             // (a deformable particle's elastic force is costly).
             out.par_iter_mut().zip(dout.par_iter_mut()).enumerate().with_min_len(128).for_each(|(m, (o, d))| {
-                (*o, *d) = force_on(model, st, start + m, start, &mut [], diffusion, &mut []);
+                (*o, *d) = force_on(model, st, start + m, start, &mut [], diffusion);
             });
         } else {
             // A chunk with a fluid block: its other particles (blocks of their own) in parallel, then the
-            // block's particles on one thread, in index order (a pair inside the block writes both ends).
-            // Each particle's force is the same sum, from zero, as on one thread over the whole chunk.
+            // block's particles on one thread, in index order (a pair inside the block subtracts its force
+            // and diffusion from the other end's accumulator, (f, u V) in 4 lanes, before that end's own
+            // sum is added). Each particle's force is the same sum, from zero, as on one thread over the
+            // whole chunk.
             let blocks = &model.pair_block[start..start + out.len()];
             let own = |m: usize| blocks[m] == ((start + m) as u32, (start + m + 1) as u32);
             out.par_iter_mut().zip(dout.par_iter_mut()).enumerate().with_min_len(128).for_each(|(m, (o, d))| {
                 if own(m) {
-                    let (f, s) = force_on(model, st, start + m, start, &mut [], diffusion, &mut []);
+                    let (f, s) = force_on(model, st, start + m, start, &mut [], diffusion);
                     (*o, *d) = (Vec3::ZERO + f, 0.0 + s);
                 }
             });
+            let mut acc = [Vec4::ZERO; PAIR_BLOCK];
             for m in (0..out.len()).filter(|&m| !own(m)) {
-                out[m] = Vec3::ZERO;
-            }
-            if diffusion {
-                for m in (0..out.len()).filter(|&m| !own(m)) {
-                    dout[m] = 0.0;
-                }
-            }
-            for m in (0..out.len()).filter(|&m| !own(m)) {
-                let (f, s) = force_on(model, st, start + m, start, out, diffusion, dout);
-                out[m] += f;
+                let (f, s) = force_on(model, st, start + m, start, &mut acc, diffusion);
+                out[m] = acc[m].truncate() + f;
                 if diffusion {
-                    dout[m] += s;
+                    dout[m] = acc[m].w + s;
                 }
             }
         }

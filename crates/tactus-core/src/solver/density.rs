@@ -144,7 +144,7 @@ fn particle_sum(model: &Model, grid: &NeighborGrid, pos: &[Vec3], i: usize, star
 #[inline(always)]
 fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
     let mut acc = Vec4::ZERO;
-    for_lane_groups(nb, i, |j, n| {
+    for_lane_groups!(nb, i, |j, n| {
         let x = j.map(|j| pos[j]);
         let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
         let w = k.w4(sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
@@ -157,4 +157,68 @@ fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shar
         }
     });
     acc.element_sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::*;
+
+    /// A static plate of several pair block ranges, a fluid blob leaving it: while they touch, the plate's
+    /// particles under the blob sum the fluid (their density and pressure rise); once the blob is gone,
+    /// the ranges are left alone by the density pass (`quiet_static`), and every plate particle must hold
+    /// exactly what the full computation gives a static particle without neighbours (its own body's rest
+    /// sum and that sum's pressure), not what it held in contact.
+    #[test]
+    fn static_ranges_that_lose_their_neighbours_return_to_their_rest_values() {
+        let s = 0.02;
+        let plate = BodyDesc::new(
+            "plate",
+            MatterState::Static,
+            Shape::Box { half_extents: glam::Vec3::new(0.4, 0.02, 0.4) },
+            glam::Vec3::ZERO,
+            MaterialDesc::default(),
+        );
+        let blob = BodyDesc::new(
+            "blob",
+            MatterState::Fluid,
+            Shape::Box { half_extents: glam::Vec3::splat(0.06) },
+            glam::Vec3::new(0.0, 0.08, 0.0),
+            MaterialDesc::default(),
+        );
+        let world = WorldDesc { spacing: s, gravity: glam::Vec3::ZERO, domain_min: glam::Vec3::splat(-2.0), domain_max: glam::Vec3::splat(2.0), ..Default::default() };
+        let (model, mut state) = build(&SceneDesc { world, bodies: vec![plate, blob] }).unwrap();
+        let plate = model.bodies[0].particles.clone();
+        assert!(plate.len() > 2 * crate::model::PAIR_BLOCK, "the plate spans several ranges");
+        // The blob pressed onto the plate, then sent off upwards.
+        for v in &mut state.velocity[model.bodies[1].particles.clone()] {
+            *v = glam::Vec3::new(0.0, -0.3, 0.0);
+        }
+        for _ in 0..10 {
+            step(&model, &mut state, &Inputs::default()).unwrap();
+        }
+        let rest = |state: &State, i: usize| {
+            let d = state.bonds.own_number_density[i];
+            let ratio = crate::solver::density_diffusion::ratio(d * (1.0 / model.solver.rest_number_density), 0.0);
+            (d, model.rest_density[i] * ratio, (model.solver.stiffness * (ratio - 1.0)).max(0.0))
+        };
+        let touched: Vec<usize> = plate.clone().filter(|&i| !state.neighbors().neighbors(i).is_empty()).collect();
+        assert!(!touched.is_empty(), "the blob touches the plate");
+        assert!(touched.iter().any(|&i| state.pressure[i] > rest(&state, i).2 && state.number_density[i] > rest(&state, i).0), "contact raises the plate's density and pressure");
+        for v in &mut state.velocity[model.bodies[1].particles.clone()] {
+            *v = glam::Vec3::new(0.0, 0.6, 0.0);
+        }
+        let mut quiet_seen = false;
+        for _ in 0..400 {
+            step(&model, &mut state, &Inputs::default()).unwrap();
+            quiet_seen |= state.quiet_static.iter().any(|&q| q);
+            if state.position[model.bodies[1].particles.clone()].iter().all(|x| x.y > 0.2) {
+                break;
+            }
+        }
+        assert!(plate.clone().all(|i| state.neighbors().neighbors(i).is_empty()), "the blob has left the plate");
+        assert!(quiet_seen && state.quiet_static.iter().take(2).all(|&q| q), "the plate's ranges are left alone: {:?}", state.quiet_static);
+        for i in plate {
+            assert_eq!((state.number_density[i], state.density[i], state.pressure[i]), rest(&state, i), "plate particle {i}");
+        }
+    }
 }

@@ -79,12 +79,12 @@ pub(crate) fn active(model: &Model, dt: f32) -> bool {
 }
 
 /// What the force pass reads of particle i for the diffusion, packed with its pair terms
-/// (`fluid::PairTerm::sm`) when [`active`]: (s_i, key_i) from its summed ratio `own` = δ_i/δ0 and
+/// (`fluid::PairTerm::sm`) when [`active`]: (s_i, key_i) from its matter state, body, summed ratio `own` = δ_i/δ0 and
 /// diffused part `d`, key_i the body index where i takes part (fluid with a full neighbourhood), −1
 /// otherwise, so that a pair takes part where the two keys are equal and i's is not −1.
 #[inline(always)]
-pub(crate) fn pack_terms(model: &Model, i: usize, own: f32, d: f32) -> (f32, f32) {
-    let key = if model.particle_state[i] == FLUID && own >= FULL_NEIGHBOURHOOD { model.particle_body[i] as f32 } else { -1.0 };
+pub(crate) fn pack_terms(kind: MatterState, body: u32, own: f32, d: f32) -> (f32, f32) {
+    let key = if kind == FLUID && own >= FULL_NEIGHBOURHOOD { body as f32 } else { -1.0 };
     (ratio(own, d), key)
 }
 

@@ -35,24 +35,34 @@ pub struct PairTerm {
 }
 
 /// Pack the per-particle terms of the force pass, with the density diffusion's when `diffusion`. A range of
-/// static particles none of which has a neighbour is left as it is: no pair reads its terms (a static j
-/// is listed by a moving i exactly when i is listed by j, and static pairs are never listed).
+/// static particles none of which has a neighbour (`State::quiet_static`, as the density pass just found
+/// it) is left as it is: no pair reads its terms (a static j is listed by a moving i exactly when i is
+/// listed by j, and static pairs are never listed).
 #[inline(never)]
 pub fn pack_pair_terms(model: &Model, state: &mut State, diffusion: bool) {
-    let (pos, vel, delta, pres) = (&state.position, &state.velocity, &state.number_density, &state.pressure);
-    let (visc, grid) = (&model.viscosity, &state.grid);
-    let diffused = &state.density_diffusion;
+    let (pos, vel, delta, pres, diffused) = (&state.position, &state.velocity, &state.number_density, &state.pressure, &state.density_diffusion);
     let inv_d0 = 1.0 / model.solver.rest_number_density;
+    let quiet = &state.quiet_static;
     state.pair_terms.par_chunks_mut(PAIR_BLOCK).enumerate().for_each(|(c, terms)| {
-        let start = c * PAIR_BLOCK;
-        if crate::solver::density::quiet_static(model, grid, start..start + terms.len()) {
+        if quiet[c] {
             return;
         }
-        for (m, t) in terms.iter_mut().enumerate() {
-            let i = start + m;
-            let vol = 1.0 / delta[i];
-            let (s, key) = if diffusion { density_diffusion::pack_terms(model, i, delta[i] * inv_d0, diffused[i]) } else { (0.0, -1.0) };
-            *t = PairTerm { xp: pos[i].extend(pres[i] * (vol * vol)), vv: vel[i].extend(vol), sm: Vec4::new(s, key, visc[i], 0.0) };
+        let r = c * PAIR_BLOCK..c * PAIR_BLOCK + terms.len();
+        let inputs = pos[r.clone()].iter().zip(&vel[r.clone()]).zip(&delta[r.clone()]).zip(&pres[r.clone()]).zip(&model.viscosity[r.clone()]);
+        let pack = |t: &mut PairTerm, ((((x, v), d), p), mu): ((((&Vec3, &Vec3), &f32), &f32), &f32), (s, key): (f32, f32)| {
+            let vol = 1.0 / *d;
+            *t = PairTerm { xp: x.extend(*p * (vol * vol)), vv: v.extend(vol), sm: Vec4::new(s, key, *mu, 0.0) };
+        };
+        if diffusion {
+            let more = model.particle_state[r.clone()].iter().zip(&model.particle_body[r.clone()]).zip(&diffused[r]);
+            for ((t, input), ((kind, body), dd)) in terms.iter_mut().zip(inputs).zip(more) {
+                let own = *input.0.0.1 * inv_d0;
+                pack(t, input, density_diffusion::pack_terms(*kind, *body, own, *dd));
+            }
+        } else {
+            for (t, input) in terms.iter_mut().zip(inputs) {
+                pack(t, input, (0.0, -1.0));
+            }
         }
     });
 }
@@ -60,23 +70,29 @@ pub fn pack_pair_terms(model: &Model, state: &mut State, diffusion: bool) {
 /// Neighbours evaluated together in the pair loops, one per lane of a 4-wide vector.
 pub(crate) const LANES: usize = 4;
 
-/// Call `f(j, n)` for the neighbours `nb` of i in groups of `LANES`, `n` of each group real: the full
-/// groups with `n` = `LANES` (a constant where `f` is inlined, so their lane masks fold away), then the last
-/// one, padded with i itself.
-#[inline(always)]
-pub(crate) fn for_lane_groups(nb: &[u32], i: usize, mut f: impl FnMut([usize; LANES], usize)) {
-    let (full, rest) = nb.as_chunks::<LANES>();
-    for c in full {
-        f(c.map(|n| n as usize), LANES);
-    }
-    if !rest.is_empty() {
-        let mut j = [i; LANES];
-        for (l, &n) in rest.iter().enumerate() {
-            j[l] = n as usize;
+/// Run `body` with `j`, `n` for the neighbours `nb` of i in groups of `LANES`, `n` of each group real: the
+/// full groups with `n` = `LANES` (a constant, so their lane masks fold away), then the last one, padded
+/// with i itself. A macro, so that the body is inlined in both loops (a closure called twice is not).
+macro_rules! for_lane_groups {
+    ($nb:expr, $i:expr, |$j:ident, $n:ident| $body:block) => {{
+        const L: usize = $crate::solver::fluid::LANES;
+        let (full, rest) = $nb.as_chunks::<L>();
+        for c in full {
+            let $j: [usize; L] = c.map(|n| n as usize);
+            let $n = L;
+            $body
         }
-        f(j, rest.len());
-    }
+        if !rest.is_empty() {
+            let mut $j = [$i; L];
+            for (l, &n) in rest.iter().enumerate() {
+                $j[l] = n as usize;
+            }
+            let $n = rest.len();
+            $body
+        }
+    }};
 }
+pub(crate) use for_lane_groups;
 
 /// Lanes `0..n` of a 4-wide vector.
 #[inline(always)]
@@ -150,7 +166,7 @@ pub(crate) fn pair_force_sum<const DIFF: bool, const SHARED: bool>(
     let mui = Vec4::splat(ti.sm.z);
     let mut sum = [Vec4::ZERO; 3];
     let mut dsum = Vec4::ZERO;
-    for_lane_groups(nb, i, |j, n| {
+    for_lane_groups!(nb, i, |j, n| {
         let t = Lanes::of(j.map(|j| &terms[j]));
         // The mean of the two viscosities; for a pair of one body that is μ_i itself.
         let mu = if SHARED { mui } else { Vec4::splat(0.5) * (mui + t.c.z_axis) };

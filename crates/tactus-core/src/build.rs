@@ -445,7 +445,7 @@ fn initial_state(model: &Model, position: Vec<Vec3>, velocity: Vec<Vec3>, rigids
         pressure: vec![0.0; n],
         density_diffusion: vec![0.0; n],
         diffusion_scratch: vec![0.0; n],
-        quiet_static: vec![false; n.div_ceil(crate::model::PAIR_BLOCK)],
+        quiet_static: vec![false; n],
         dfsph: crate::solver::dfsph::Solver::new(if model.solver.dfsph.is_some() { n } else { 0 }),
         rotation: vec![Quat::IDENTITY; n],
         stress: vec![glam::Mat3A::ZERO; n],

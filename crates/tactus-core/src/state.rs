@@ -56,9 +56,9 @@ pub struct State {
     pub density_diffusion: Vec<f32>,
     /// Scratch of the density diffusion and of its reordering (kept to avoid allocation per step).
     pub(crate) diffusion_scratch: Vec<f32>,
-    /// Per pair block range (`PAIR_BLOCK` particles): whether its δ, ρ and P hold what the density pass
-    /// gives static particles without neighbours (their own body's rest density), so that the pass can
-    /// leave the range alone while its lists stay empty (`density::compute_density`).
+    /// Whether a static particle without neighbours holds what the density pass gives it (its own body's
+    /// rest density), so that the pass and the pair-term packing leave it alone while its list stays
+    /// empty (`density::compute_density`; false elsewhere).
     pub(crate) quiet_static: Vec<bool>,
     /// DFSPH's warm-start pressures, scratch and last report (empty without DFSPH).
     pub dfsph: crate::solver::dfsph::Solver,

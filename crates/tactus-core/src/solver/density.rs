@@ -55,32 +55,32 @@ pub fn compute_density(model: &Model, state: &mut State) {
         .par_chunks_mut(PAIR_BLOCK)
         .zip(state.density.par_chunks_mut(PAIR_BLOCK))
         .zip(state.pressure.par_chunks_mut(PAIR_BLOCK))
-        .zip(state.quiet_static.par_iter_mut())
+        .zip(state.quiet_static.par_chunks_mut(PAIR_BLOCK))
         .enumerate()
         .for_each(|(c, (((delta, rho), p), quiet))| {
             let start = c * PAIR_BLOCK;
             let first = |m: usize| if kind[start + m] == FLUID { w0 } else { own[start + m] };
-            if quiet_static(model, grid, start..start + delta.len()) {
-                // Static particles without neighbours: δ_i is their own body's rest sum, which the range
-                // already holds if the last pass found it so.
-                if !*quiet {
-                    for (m, ((d, rho), p)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
-                        *d = first(m);
-                        eos(start + m, *d, rho, p);
-                    }
-                    *quiet = true;
-                }
-                return;
-            }
-            *quiet = false;
             if !kind[start..start + delta.len()].contains(&FLUID) {
-                // Solid particles only, each a block of its own (nothing shared): δ_i, ρ_i, P_i in turn.
-                for (m, ((d, rho), p)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
-                    *d = first(m) + particle_sum(model, grid, pos, start + m, start, &mut []);
-                    eos(start + m, *d, rho, p);
+                // Solid particles only, each a block of its own (nothing shared): δ_i, ρ_i, P_i in turn. A
+                // static particle without neighbours has its own body's rest sum, which it already holds if
+                // the last pass found it so (`State::quiet_static`).
+                for (m, (((d, rho), p), q)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).zip(quiet.iter_mut()).enumerate() {
+                    let i = start + m;
+                    if kind[i] == MatterState::Static && grid.neighbors(i).is_empty() {
+                        if !*q {
+                            *d = own[i];
+                            eos(i, *d, rho, p);
+                            *q = true;
+                        }
+                        continue;
+                    }
+                    *q = false;
+                    *d = first(m) + particle_sum(model, grid, pos, i, start, &mut []);
+                    eos(i, *d, rho, p);
                 }
                 return;
             }
+            // (A range with fluid has no quiet particle: its flags stay false.)
             // With fluid: the particles that are blocks of their own in parallel, then the fluid blocks' on
             // one thread in index order (each pair inside a block adds W_ij to both sums).
             let blocks = &model.pair_block[start..start + delta.len()];
@@ -104,14 +104,6 @@ pub fn compute_density(model: &Model, state: &mut State) {
                 eos(start + m, delta[m], &mut rho[m], &mut p[m]);
             }
         });
-}
-
-/// Whether the particles `range` are all static and none has a neighbour: then nothing of theirs can
-/// change in a step (δ is the own body's rest sum, no pair reads their terms: a static j is listed by a
-/// moving i exactly when i is listed by j, and static pairs are never listed).
-#[inline(always)]
-pub(crate) fn quiet_static(model: &Model, grid: &NeighborGrid, range: std::ops::Range<usize>) -> bool {
-    model.particle_state[range.clone()].iter().all(|&s| s == MatterState::Static) && range.into_iter().all(|i| grid.neighbors(i).is_empty())
 }
 
 /// Σ_j W_ij over particle i's upper neighbours (`NeighborGrid::upper_neighbors`); for a fluid particle, the
@@ -165,7 +157,7 @@ mod tests {
 
     /// A static plate of several pair block ranges, a fluid blob leaving it: while they touch, the plate's
     /// particles under the blob sum the fluid (their density and pressure rise); once the blob is gone,
-    /// the ranges are left alone by the density pass (`quiet_static`), and every plate particle must hold
+    /// they are left alone by the density pass (`State::quiet_static`), and every plate particle must hold
     /// exactly what the full computation gives a static particle without neighbours (its own body's rest
     /// sum and that sum's pressure), not what it held in contact.
     #[test]
@@ -216,7 +208,10 @@ mod tests {
             }
         }
         assert!(plate.clone().all(|i| state.neighbors().neighbors(i).is_empty()), "the blob has left the plate");
-        assert!(quiet_seen && state.quiet_static.iter().take(2).all(|&q| q), "the plate's ranges are left alone: {:?}", state.quiet_static);
+        // The ranges of plate alone (the last one shares its range with the blob: computed in full).
+        let alone = 0..plate.end / crate::model::PAIR_BLOCK * crate::model::PAIR_BLOCK;
+        assert!(quiet_seen && alone.clone().all(|i| state.quiet_static[i]), "the plate's particles are left alone");
+        assert!(touched.iter().any(|i| alone.contains(i)), "some of them were touched");
         for i in plate {
             assert_eq!((state.number_density[i], state.density[i], state.pressure[i]), rest(&state, i), "plate particle {i}");
         }

@@ -12,6 +12,7 @@
 use glam::{Mat4, Vec3, Vec4};
 use rayon::prelude::*;
 
+use crate::desc::MatterState;
 use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
 use crate::solver::density_diffusion;
@@ -34,35 +35,30 @@ pub struct PairTerm {
     pub sm: Vec4,
 }
 
-/// Pack the per-particle terms of the force pass, with the density diffusion's when `diffusion`. A range of
-/// static particles none of which has a neighbour (`State::quiet_static`, as the density pass just found
-/// it) is left as it is: no pair reads its terms (a static j is listed by a moving i exactly when i is
-/// listed by j, and static pairs are never listed).
+/// Pack the per-particle terms of the force pass, with the density diffusion's when `diffusion`. A static
+/// particle without neighbours (`State::quiet_static`, as the density pass just found it) is left as it
+/// is: no pair reads its terms (a static j is listed by a moving i exactly when i is listed by j, and
+/// static pairs are never listed).
 #[inline(never)]
 pub fn pack_pair_terms(model: &Model, state: &mut State, diffusion: bool) {
     let (pos, vel, delta, pres, diffused) = (&state.position, &state.velocity, &state.number_density, &state.pressure, &state.density_diffusion);
     let inv_d0 = 1.0 / model.solver.rest_number_density;
     let quiet = &state.quiet_static;
     state.pair_terms.par_chunks_mut(PAIR_BLOCK).enumerate().for_each(|(c, terms)| {
-        if quiet[c] {
+        let r = c * PAIR_BLOCK..c * PAIR_BLOCK + terms.len();
+        if quiet[r.clone()].iter().all(|&q| q) {
             return;
         }
-        let r = c * PAIR_BLOCK..c * PAIR_BLOCK + terms.len();
         let inputs = pos[r.clone()].iter().zip(&vel[r.clone()]).zip(&delta[r.clone()]).zip(&pres[r.clone()]).zip(&model.viscosity[r.clone()]);
-        let pack = |t: &mut PairTerm, ((((x, v), d), p), mu): ((((&Vec3, &Vec3), &f32), &f32), &f32), (s, key): (f32, f32)| {
+        let inputs = inputs.zip(model.particle_state[r.clone()].iter().zip(&model.particle_body[r.clone()]).zip(&diffused[r.clone()]));
+        for ((t, (((((x, v), d), p), mu), ((&kind, &body), dd))), &q) in terms.iter_mut().zip(inputs).zip(&quiet[r]) {
+            if q {
+                continue;
+            }
             let vol = 1.0 / *d;
+            // The diffusion's (s, key) of a fluid particle; a solid's key is −1 (its s is never read).
+            let (s, key) = if diffusion && kind == MatterState::Fluid { density_diffusion::pack_terms(kind, body, *d * inv_d0, *dd) } else { (0.0, -1.0) };
             *t = PairTerm { xp: x.extend(*p * (vol * vol)), vv: v.extend(vol), sm: Vec4::new(s, key, *mu, 0.0) };
-        };
-        if diffusion {
-            let more = model.particle_state[r.clone()].iter().zip(&model.particle_body[r.clone()]).zip(&diffused[r]);
-            for ((t, input), ((kind, body), dd)) in terms.iter_mut().zip(inputs).zip(more) {
-                let own = *input.0.0.1 * inv_d0;
-                pack(t, input, density_diffusion::pack_terms(*kind, *body, own, *dd));
-            }
-        } else {
-            for (t, input) in terms.iter_mut().zip(inputs) {
-                pack(t, input, (0.0, -1.0));
-            }
         }
     });
 }

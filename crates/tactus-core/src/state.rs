@@ -57,8 +57,10 @@ pub struct State {
     pub density_diffusion: Vec<f32>,
     /// Scratch of the density diffusion and of its reordering (kept to avoid allocation per step).
     pub(crate) diffusion_scratch: Vec<f32>,
-    /// (s, body or −1) of each particle for the density diffusion in the force pass (scratch).
-    pub(crate) diffusion_terms: Vec<glam::Vec2>,
+    /// Whether a static particle without neighbours holds what the density pass gives it (its own body's
+    /// rest density), so that the pass and the pair-term packing leave it alone while its list stays
+    /// empty (`density::compute_density`; false elsewhere).
+    pub(crate) quiet_static: Vec<bool>,
     /// DFSPH's warm-start pressures, scratch and last report (empty without DFSPH).
     pub dfsph: crate::solver::dfsph::Solver,
     /// Corotation R_i of deformable particles (identity elsewhere), warm start for the next step.

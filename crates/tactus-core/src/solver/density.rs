@@ -16,7 +16,8 @@ use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::desc::MatterState;
-use crate::solver::fluid::{first_lanes, lane_groups};
+use crate::solver::fluid::{first_lanes, for_lane_groups};
+use crate::solver::neighbors::NeighborGrid;
 use crate::solver::kernel::Kernel;
 use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
@@ -54,18 +55,32 @@ pub fn compute_density(model: &Model, state: &mut State) {
         .par_chunks_mut(PAIR_BLOCK)
         .zip(state.density.par_chunks_mut(PAIR_BLOCK))
         .zip(state.pressure.par_chunks_mut(PAIR_BLOCK))
+        .zip(state.quiet_static.par_chunks_mut(PAIR_BLOCK))
         .enumerate()
-        .for_each(|(c, ((delta, rho), p))| {
+        .for_each(|(c, (((delta, rho), p), quiet))| {
             let start = c * PAIR_BLOCK;
             let first = |m: usize| if kind[start + m] == FLUID { w0 } else { own[start + m] };
             if !kind[start..start + delta.len()].contains(&FLUID) {
-                // Solid particles only, each a block of its own (nothing shared): δ_i, ρ_i, P_i in turn.
-                for (m, ((d, rho), p)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).enumerate() {
-                    *d = first(m) + particle_sum(model, grid, pos, start + m, start, &mut []);
-                    eos(start + m, *d, rho, p);
+                // Solid particles only, each a block of its own (nothing shared): δ_i, ρ_i, P_i in turn. A
+                // static particle without neighbours has its own body's rest sum, which it already holds if
+                // the last pass found it so (`State::quiet_static`).
+                for (m, (((d, rho), p), q)) in delta.iter_mut().zip(rho.iter_mut()).zip(p.iter_mut()).zip(quiet.iter_mut()).enumerate() {
+                    let i = start + m;
+                    if kind[i] == MatterState::Static && grid.neighbors(i).is_empty() {
+                        if !*q {
+                            *d = own[i];
+                            eos(i, *d, rho, p);
+                            *q = true;
+                        }
+                        continue;
+                    }
+                    *q = false;
+                    *d = first(m) + particle_sum(model, grid, pos, i, start, &mut []);
+                    eos(i, *d, rho, p);
                 }
                 return;
             }
+            // (A range with fluid has no quiet particle: its flags stay false.)
             // With fluid: the particles that are blocks of their own in parallel, then the fluid blocks' on
             // one thread in index order (each pair inside a block adds W_ij to both sums).
             let blocks = &model.pair_block[start..start + delta.len()];
@@ -94,7 +109,7 @@ pub fn compute_density(model: &Model, state: &mut State) {
 /// Σ_j W_ij over particle i's upper neighbours (`NeighborGrid::upper_neighbors`); for a fluid particle, the
 /// W_ij of the pairs shared with its block are also added to `delta[j − start]`.
 #[inline(always)]
-fn particle_sum(model: &Model, grid: &crate::solver::neighbors::NeighborGrid, pos: &[Vec3], i: usize, start: usize, delta: &mut [f32]) -> f32 {
+fn particle_sum(model: &Model, grid: &NeighborGrid, pos: &[Vec3], i: usize, start: usize, delta: &mut [f32]) -> f32 {
     let k = &model.solver.kernel;
     let (xi, (nb, shared)) = (pos[i], grid.upper_neighbors(i));
     let mut sum = 0.0;
@@ -121,7 +136,7 @@ fn particle_sum(model: &Model, grid: &crate::solver::neighbors::NeighborGrid, po
 #[inline(always)]
 fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
     let mut acc = Vec4::ZERO;
-    for (j, n) in lane_groups(nb, i) {
+    for_lane_groups!(nb, i, |j, n| {
         let x = j.map(|j| pos[j]);
         let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
         let w = k.w4(sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
@@ -132,6 +147,73 @@ fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shar
                 delta[j - *start] += w[l];
             }
         }
-    }
+    });
     acc.element_sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::*;
+
+    /// A static plate of several pair block ranges, a fluid blob leaving it: while they touch, the plate's
+    /// particles under the blob sum the fluid (their density and pressure rise); once the blob is gone,
+    /// they are left alone by the density pass (`State::quiet_static`), and every plate particle must hold
+    /// exactly what the full computation gives a static particle without neighbours (its own body's rest
+    /// sum and that sum's pressure), not what it held in contact.
+    #[test]
+    fn static_ranges_that_lose_their_neighbours_return_to_their_rest_values() {
+        let s = 0.02;
+        let plate = BodyDesc::new(
+            "plate",
+            MatterState::Static,
+            Shape::Box { half_extents: glam::Vec3::new(0.4, 0.02, 0.4) },
+            glam::Vec3::ZERO,
+            MaterialDesc::default(),
+        );
+        let blob = BodyDesc::new(
+            "blob",
+            MatterState::Fluid,
+            Shape::Box { half_extents: glam::Vec3::splat(0.06) },
+            glam::Vec3::new(0.0, 0.08, 0.0),
+            MaterialDesc::default(),
+        );
+        let world = WorldDesc { spacing: s, gravity: glam::Vec3::ZERO, domain_min: glam::Vec3::splat(-2.0), domain_max: glam::Vec3::splat(2.0), ..Default::default() };
+        let (model, mut state) = build(&SceneDesc { world, bodies: vec![plate, blob] }).unwrap();
+        let plate = model.bodies[0].particles.clone();
+        assert!(plate.len() > 2 * crate::model::PAIR_BLOCK, "the plate spans several ranges");
+        // The blob pressed onto the plate, then sent off upwards.
+        for v in &mut state.velocity[model.bodies[1].particles.clone()] {
+            *v = glam::Vec3::new(0.0, -0.3, 0.0);
+        }
+        for _ in 0..10 {
+            step(&model, &mut state, &Inputs::default()).unwrap();
+        }
+        let rest = |state: &State, i: usize| {
+            let d = state.bonds.own_number_density[i];
+            let ratio = crate::solver::density_diffusion::ratio(d * (1.0 / model.solver.rest_number_density), 0.0);
+            (d, model.rest_density[i] * ratio, (model.solver.stiffness * (ratio - 1.0)).max(0.0))
+        };
+        let touched: Vec<usize> = plate.clone().filter(|&i| !state.neighbors().neighbors(i).is_empty()).collect();
+        assert!(!touched.is_empty(), "the blob touches the plate");
+        assert!(touched.iter().any(|&i| state.pressure[i] > rest(&state, i).2 && state.number_density[i] > rest(&state, i).0), "contact raises the plate's density and pressure");
+        for v in &mut state.velocity[model.bodies[1].particles.clone()] {
+            *v = glam::Vec3::new(0.0, 0.6, 0.0);
+        }
+        let mut quiet_seen = false;
+        for _ in 0..400 {
+            step(&model, &mut state, &Inputs::default()).unwrap();
+            quiet_seen |= state.quiet_static.iter().any(|&q| q);
+            if state.position[model.bodies[1].particles.clone()].iter().all(|x| x.y > 0.2) {
+                break;
+            }
+        }
+        assert!(plate.clone().all(|i| state.neighbors().neighbors(i).is_empty()), "the blob has left the plate");
+        // The ranges of plate alone (the last one shares its range with the blob: computed in full).
+        let alone = 0..plate.end / crate::model::PAIR_BLOCK * crate::model::PAIR_BLOCK;
+        assert!(quiet_seen && alone.clone().all(|i| state.quiet_static[i]), "the plate's particles are left alone");
+        assert!(touched.iter().any(|i| alone.contains(i)), "some of them were touched");
+        for i in plate {
+            assert_eq!((state.number_density[i], state.density[i], state.pressure[i]), rest(&state, i), "plate particle {i}");
+        }
+    }
 }

@@ -1,10 +1,11 @@
 //! A fixed number of steps of `tactus bench --mixed`'s haptic scene, for deterministic A/B profiles:
 //! `RAYON_NUM_THREADS=1 valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*timed_steps*'
 //! target/release/examples/mixed_steps 3000 100 200`. Arguments: moving particles, warm-up steps,
-//! measured steps. Prints the rebuild count and an FNV-1a hash of the final positions and velocities, so
+//! measured steps, and optionally `fluid` for `tactus bench`'s fluid cuboid in its tank instead (the
+//! Figure 2 case, e.g. `mixed_steps 20000 20 40 fluid`). Prints the rebuild count and an FNV-1a hash of the final positions and velocities, so
 //! two builds can be checked to step bit for bit alike.
 
-use tactus_core::{build, step, Inputs, Model, State};
+use tactus_core::{build, step, Inputs, MatterState, Model, State};
 
 #[inline(never)]
 fn timed_steps(model: &Model, state: &mut State, n: u64) {
@@ -15,9 +16,16 @@ fn timed_steps(model: &Model, state: &mut State, n: u64) {
 }
 
 fn main() {
-    let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("integer arguments")).collect();
+    let words: Vec<String> = std::env::args().skip(1).collect();
+    let fluid = words.get(3).is_some_and(|w| w == "fluid");
+    let args: Vec<u64> = words.iter().take(3).map(|a| a.parse().expect("integer arguments")).collect();
     let (particles, warmup, steps) = (args.first().copied().unwrap_or(3000), args.get(1).copied().unwrap_or(100), args.get(2).copied().unwrap_or(200));
-    let (model, mut state) = build(&tactus::bench::mixed_scene(particles as usize, 0.02)).expect("the mixed scene builds");
+    let desc = if fluid {
+        tactus::bench::scene(MatterState::Fluid, particles as usize, 0.02)
+    } else {
+        tactus::bench::mixed_scene(particles as usize, 0.02)
+    };
+    let (model, mut state) = build(&desc).expect("the scene builds");
     tactus::run::in_pool(|| {
         warm_up(&model, &mut state, warmup);
         let before = state.neighbor_rebuilds;

@@ -2,9 +2,12 @@
 //!
 //! Each update: bounding box of the particles, a cell key per particle, a counting sort of particle
 //! indices by cell (x-fastest keys, so the five cells of a row are one contiguous run), a copy of the
-//! positions in that cell order (coherent reads), then the neighbour lists, filled in one parallel pass
-//! into fixed-capacity slots per particle (the capacity grows, and the pass is redone, only if a particle
-//! has more neighbours than ever before). When the particles spread so far that a dense grid would be too
+//! positions in that cell order (coherent reads), then the neighbour lists in fixed-capacity slots per
+//! particle (the capacity grows, and the lists are redone, only if a particle has more neighbours than ever
+//! before). Each pair of particles is tested once, from the one earlier in cell order, which scans only the
+//! forward half of its query block, and written to both lists (a parallel scan, a serial pass in cell order
+//! that hands each pair to its later particle, a parallel pass that closes each list up): the lists come
+//! out entry for entry as a scan of every particle's whole block gives them. When the particles spread so far that a dense grid would be too
 //! large (a diverging run, a body far away), keys are hashed instead and candidates are filtered by their
 //! true cell, so the result is the same. Linear in N; buffers are reused between updates.
 //!
@@ -45,6 +48,12 @@ pub struct NeighborGrid {
     /// many of those are in its block (see [`NeighborGrid::upper_neighbors`]).
     upper: Vec<u32>,
     shared: Vec<u32>,
+    /// Per particle, while the lists are built (see `update_blocked`): its forward neighbours in the
+    /// moving table, all it found itself (those and its fixed neighbours), and its earlier neighbours
+    /// written to it by others.
+    forward: Vec<u32>,
+    found: Vec<u32>,
+    below: Vec<u32>,
     capacity: usize,
     list: Vec<u32>,
     pairs: usize,
@@ -61,6 +70,9 @@ struct CellTable {
     /// Particle indices in cell order, and their positions in that order.
     sorted: Vec<u32>,
     sorted_pos: Vec<Vec3>,
+    /// Per particle index (of all particles, not only this table's): its place in `sorted` (set for the
+    /// members only).
+    rank: Vec<u32>,
     scatter: Vec<u32>,
     /// Per cell of a dense table built with `reach` (empty otherwise): bit `5 (dz + 2) + (dy + 2)` is set
     /// when the row of the query block at (dy, dz) holds a particle of this table. A query skips the other
@@ -117,15 +129,6 @@ impl GridFrame {
         } else {
             self.table as u32
         }
-    }
-}
-
-/// `CellTable::scan` of the moving particles, then of the fixed ones; nothing for a non-finite position.
-#[inline(always)]
-fn scan_all(moving: &CellTable, fixed: &CellTable, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
-    if p.is_finite() {
-        moving.scan(p, i, gi, groups, f);
-        fixed.scan(p, i, gi, groups, f);
     }
 }
 
@@ -212,11 +215,13 @@ impl CellTable {
             self.cell_start[c] += self.cell_start[c - 1];
         }
         self.sorted.resize(n, 0);
+        self.rank.resize(positions.len(), u32::MAX);
         self.scatter.clear();
         self.scatter.extend_from_slice(&self.cell_start[..table + 1]);
         for (&k, &i) in self.keys.iter().zip(idx) {
             let slot = &mut self.scatter[k as usize];
             self.sorted[*slot as usize] = i;
+            self.rank[i as usize] = *slot;
             *slot += 1;
         }
         self.sorted_pos.resize(n, Vec3::ZERO);
@@ -252,10 +257,14 @@ impl CellTable {
     /// Calls `f(j, keep)` for candidates j of this table near `p` (the position of i), with `keep` true
     /// exactly for the j ≠ i within the radius that are not in i's group `gi` (every such j is passed
     /// once). Rejected candidates may be passed too, so that the caller can write without a branch.
+    /// With `after = Some(a)` (a dense table holding i at `sorted[a]`), only the candidates after i in
+    /// `sorted` (the forward half of the query block: the rows after i's row, and i's row from i on),
+    /// so that each pair of the table is tested once, from its earlier particle. Either way the kept j
+    /// come in the order of `sorted` (the rows are visited in key order, which is the order of `sorted`).
     // Not inlined into the list pass: with it inlined, the rebuild of the haptic case took 7% more
     // instructions (callgrind).
     #[inline(never)]
-    fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
+    fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, after: Option<usize>, f: &mut impl FnMut(u32, bool)) {
         if self.sorted.is_empty() {
             return;
         }
@@ -265,6 +274,7 @@ impl CellTable {
         let grouped = gi != NO_GROUP;
         let other = |j: u32| !grouped || groups.is_none_or(|g| g[j as usize] != gi);
         if fr.hashed {
+            debug_assert!(after.is_none(), "the forward half needs the dense table's key order");
             for dz in -SUB..=SUB {
                 for dy in -SUB..=SUB {
                     for dx in -SUB..=SUB {
@@ -328,8 +338,11 @@ impl CellTable {
             let centred = c[0] >= 0 && c[0] < fr.dims[0];
             // Pair groups matter only for a grouped particle (fluid particles pair with everything).
             let groups = if grouped { groups } else { None };
-            for (dz, &ez) in (-SUB..=SUB).zip(&gz) {
-                for (dy, &ey) in (-SUB..=SUB).zip(&gy) {
+            // The forward half starts at i's own row (dy = dz = 0), and there at i's successor in `sorted`.
+            let half = after.is_some() as usize * SUB as usize;
+            for (dz, &ez) in (half as i64 - SUB..=SUB).zip(&gz[half..]) {
+                let from_y = if dz == 0 { half } else { 0 };
+                for (dy, &ey) in (from_y as i64 - SUB..=SUB).zip(&gy[from_y..]) {
                     let left = rc2 - (ey + ez);
                     if !(left > 0.0) || rows & 1 << ((dz + SUB) * ROW as i64 + dy + SUB) == 0 {
                         continue;
@@ -349,7 +362,10 @@ impl CellTable {
                     // The row of cells x0..=x1 is one contiguous run of the sorted array.
                     let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
                     let k1 = k0 + (x1 - x0) as usize;
-                    let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
+                    let (mut s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
+                    if let (Some(a), 0, 0) = (after, dy, dz) {
+                        s = a + 1;
+                    }
                     if s == e || grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
@@ -475,13 +491,29 @@ impl NeighborGrid {
         self.moving.build(positions, &self.moving_idx, radius, groups, false);
         let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
 
-        // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
+        // Neighbour lists in fixed-capacity slots; grow and redo on overflow. Each pair of moving particles
+        // is tested once (issue 11: the scan of the moving table was most of a rebuild), from the one of
+        // the two that comes first in the moving table's cell order, and written to both lists:
+        // 1. (parallel) each moving particle i scans the forward half of its query block in the moving table
+        //    (`CellTable::scan` with `after`) and the fixed table; its slots hold these neighbours, moved to
+        //    the end of its slots;
+        // 2. (serial, in cell order) each i is written into the front of the slots of its forward
+        //    neighbours, which so receive their earlier neighbours in cell order;
+        // 3. (parallel) each list is closed up and ordered by block.
+        // A list is then its moving neighbours in cell order, then its fixed ones, as a scan of the whole
+        // block gives them: the lists (and so every pass's summation order) are those of the full scan,
+        // entry for entry. A hashed moving table (a run spread too far for a dense grid) keeps the full
+        // scan (its keys are not in cell order).
         self.counts.resize(n, 0);
         self.upper.resize(n, 0);
         self.shared.resize(n, 0);
+        for v in [&mut self.forward, &mut self.found, &mut self.below] {
+            v.resize(n, 0);
+        }
         if self.capacity == 0 {
             self.capacity = INITIAL_CAPACITY;
         }
+        let half = !self.moving.frame.hashed;
         loop {
             // Each particle owns cap + 1 slots, so that the branch-free writes of rejected candidates (and
             // of accepted ones past the capacity) stay in them.
@@ -495,42 +527,91 @@ impl NeighborGrid {
             let (moving, fixed_table) = (&self.moving, &self.fixed);
             let needed = self.list[..n * stride]
                 .par_chunks_mut(stride)
-                .zip(self.counts.par_iter_mut())
-                .zip(self.upper.par_iter_mut())
-                .zip(self.shared.par_iter_mut())
+                .zip(self.forward.par_iter_mut())
+                .zip(self.found.par_iter_mut())
+                .zip(self.below.par_iter_mut())
                 .enumerate()
                 .with_min_len(256)
-                .map(|(i, (((slots, count), upper), shared))| {
-                    let (p, gi) = (positions[i], groups.map_or(NO_GROUP, |g| g[i]));
-                    let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
-                    // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
-                    // below i when j − lo < i − lo.
-                    let (above, below) = (hi - i as u32 - 1, i as u32 - lo);
-                    let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
-                    let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= below);
-                    let mut total = 0usize;
-                    if is_fixed(i) {
-                        // Listed below from the moving particles' lists (the pairs are symmetric).
-                        (*count, *upper, *shared) = (0, 0, 0);
+                .map(|(i, (((slots, forward), found), below))| {
+                    (*forward, *found, *below) = (0, 0, 0);
+                    let p = positions[i];
+                    if is_fixed(i) || !p.is_finite() {
+                        // A fixed particle is listed from the moving particles' lists (the pairs are symmetric).
                         return 0;
                     }
+                    let gi = groups.map_or(NO_GROUP, |g| g[i]);
                     // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
                     let slots = &mut slots[..=cap];
-                    scan_all(moving, fixed_table, p, i, gi, groups, &mut |j: u32, keep: bool| {
+                    let mut total = 0usize;
+                    moving.scan(p, i, gi, groups, half.then(|| moving.rank[i] as usize), &mut |j: u32, keep: bool| {
                         slots[total.min(cap)] = j;
                         total += keep as usize;
                     });
-                    // Order by block: in i's block above i, outside it, below i in it.
-                    let (mut shared_n, mut upper_n) = (0, total.min(cap));
-                    if total <= cap && (above > 0 || below > 0) {
-                        shared_n = partition(&mut slots[..total], in_block_above);
-                        upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
+                    let ahead = total;
+                    fixed_table.scan(p, i, gi, groups, None, &mut |j: u32, keep: bool| {
+                        slots[total.min(cap)] = j;
+                        total += keep as usize;
+                    });
+                    if total <= cap {
+                        slots.copy_within(..total, cap - total);
+                        (*forward, *found) = (if half { ahead as u32 } else { 0 }, total as u32);
                     }
-                    (*count, *upper, *shared) = (total.min(cap) as u32, upper_n as u32, shared_n as u32);
                     total
                 })
                 .max()
                 .unwrap_or(0);
+            if needed <= cap && half {
+                // Each i into the lists of its forward neighbours, in cell order: a list's earlier
+                // neighbours arrive in the order of `sorted`, in front of its own forward ones.
+                for &i in &self.moving.sorted {
+                    let i = i as usize;
+                    let from = i * stride + cap - self.found[i] as usize;
+                    for k in from..from + self.forward[i] as usize {
+                        let j = self.list[k] as usize;
+                        let c = self.below[j] as usize;
+                        if c + (self.found[j] as usize) < cap {
+                            self.list[j * stride + c] = i as u32;
+                        }
+                        self.below[j] = c as u32 + 1;
+                    }
+                }
+            }
+            let needed = if needed > cap {
+                needed
+            } else {
+                self.list[..n * stride]
+                    .par_chunks_mut(stride)
+                    .zip(self.counts.par_iter_mut())
+                    .zip(self.upper.par_iter_mut())
+                    .zip(self.shared.par_iter_mut())
+                    .zip(self.found.par_iter().zip(self.below.par_iter()))
+                    .enumerate()
+                    .with_min_len(256)
+                    .map(|(i, ((((slots, count), upper), shared), (&found, &below)))| {
+                        let (found, total) = (found as usize, (below + found) as usize);
+                        (*count, *upper, *shared) = (0, 0, 0);
+                        if total > cap {
+                            return total;
+                        }
+                        slots.copy_within(cap - found..cap, below as usize);
+                        let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
+                        // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
+                        // below i when j − lo < i − lo.
+                        let (above, under) = (hi - i as u32 - 1, i as u32 - lo);
+                        let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
+                        let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= under);
+                        // Order by block: in i's block above i, outside it, below i in it.
+                        let (mut shared_n, mut upper_n) = (0, total);
+                        if above > 0 || under > 0 {
+                            shared_n = partition(&mut slots[..total], in_block_above);
+                            upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
+                        }
+                        (*count, *upper, *shared) = (total as u32, upper_n as u32, shared_n as u32);
+                        total
+                    })
+                    .max()
+                    .unwrap_or(0)
+            };
             let needed = match (needed <= cap, fixed) {
                 (true, Some(f)) => needed.max(self.transpose_to_fixed(f)),
                 _ => needed,
@@ -751,6 +832,65 @@ mod tests {
             got.sort();
             let want: Vec<u32> = e.iter().copied().filter(|&j| !(fixed[i] && fixed[j as usize])).collect();
             assert_eq!(got, want, "particle {i} at {}", pts[i]);
+        }
+    }
+
+    #[test]
+    fn each_pair_found_once_gives_the_lists_of_the_full_scan_entry_for_entry() {
+        // The lists are built from the forward half of each query block (each moving pair tested once,
+        // written to both particles). Their order must be the full scan's, which every pass's summation
+        // order (and so every output hash) follows: moving neighbours in the moving table's cell order,
+        // then fixed ones in the fixed table's, then ordered by block; a fixed particle's list is the
+        // moving particles that list it, in index order. Checked against that order built from brute
+        // force, for a tank of fixed particles, a moving cloud in and around it in random index order
+        // (so that index order is not cell order), a grouped (rigid-like) part of the cloud, and blocks.
+        let (r, s) = (0.04f32, 0.02f32);
+        let mut rng = Rng(97);
+        let (mut pts, mut fixed) = (Vec::new(), Vec::new());
+        for i in 0..14 {
+            for j in 0..8 {
+                for k in 0..14 {
+                    if i < 2 || i >= 12 || k < 2 || k >= 12 || j < 2 {
+                        pts.push(Vec3::new(i as f32, j as f32, k as f32) * s);
+                        fixed.push(true);
+                    }
+                }
+            }
+        }
+        let first_moving = pts.len() as u32;
+        for _ in 0..2400 {
+            pts.push(Vec3::new(rng.f() * 0.34 - 0.03, rng.f() * 0.2 - 0.03, rng.f() * 0.34 - 0.03));
+            fixed.push(false);
+        }
+        let n = pts.len() as u32;
+        let groups: Vec<u32> = (0..n).map(|i| if fixed[i as usize] { 7 } else if i % 5 == 0 { 3 } else { NO_GROUP }).collect();
+        let blocks: Vec<(u32, u32)> = (0..n)
+            .map(|i| if i < first_moving { (i, i + 1) } else { let lo = first_moving + (i - first_moving) / 64 * 64; (lo, (lo + 64).min(n)) })
+            .collect();
+        let mut g = NeighborGrid::new();
+        for round in 0..2 {
+            g.update_blocked(&pts, r, Some(&groups), Some(&fixed), Some(&blocks));
+            assert!(!g.moving.frame.hashed);
+            let pairs = |i: usize| -> Vec<u32> {
+                let keep = |j: usize| j != i && (pts[j] - pts[i]).length_squared() < r * r && !(fixed[i] && fixed[j]) && (groups[i] == NO_GROUP || groups[i] != groups[j]);
+                (0..n).filter(|&j| keep(j as usize)).collect()
+            };
+            for i in 0..n as usize {
+                let mut want = pairs(i);
+                if !fixed[i] {
+                    want.sort_by_key(|&j| (fixed[j as usize], if fixed[j as usize] { g.fixed.rank[j as usize] } else { g.moving.rank[j as usize] }));
+                    let (lo, hi) = blocks[i];
+                    let above = |j: u32| j as usize > i && j < hi;
+                    let shared = partition(&mut want, above);
+                    partition(&mut want[shared..], |j| !above(j) && !(lo..i as u32).contains(&j));
+                }
+                assert_eq!(g.neighbors(i), &want[..], "round {round}, particle {i} (fixed: {})", fixed[i]);
+            }
+            for (p, &f) in pts.iter_mut().zip(&fixed) {
+                if !f {
+                    *p += Vec3::new(rng.f() - 0.5, rng.f() - 0.5, rng.f() - 0.5) * 0.01;
+                }
+            }
         }
     }
 

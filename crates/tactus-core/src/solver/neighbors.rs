@@ -41,6 +41,9 @@ pub struct NeighborGrid {
     /// Indices of the moving / fixed particles (all particles are moving when none is declared fixed).
     moving_idx: Vec<u32>,
     fixed_idx: Vec<u32>,
+    /// The index ranges of the moving particles (a static body is a range of fixed ones): the passes over
+    /// the lists run over these only (a tank of 11,000 static particles costs nothing there).
+    moving_runs: Vec<(usize, usize)>,
     /// Radius and particle count the fixed table was built for.
     fixed_for: Option<(f32, usize)>,
     counts: Vec<u32>,
@@ -424,6 +427,9 @@ impl NeighborGrid {
     fn transpose_to_fixed(&mut self, fixed: &[bool]) -> usize {
         let stride = self.capacity + 1;
         let cap = self.capacity;
+        for &j in &self.fixed_idx {
+            self.counts[j as usize] = 0;
+        }
         for &i in &self.moving_idx {
             let i = i as usize;
             let at = i * stride;
@@ -443,6 +449,7 @@ impl NeighborGrid {
             longest = longest.max(c);
             self.counts[j] = c.min(cap) as u32;
             self.upper[j] = c.min(cap) as u32;
+            self.shared[j] = 0;
         }
         longest
     }
@@ -478,18 +485,22 @@ impl NeighborGrid {
         if self.fixed_for != Some(key) || fixed.is_none() && !self.fixed_idx.is_empty() {
             self.moving_idx.clear();
             self.fixed_idx.clear();
+            self.moving_runs.clear();
             for i in 0..n {
                 if fixed.is_some_and(|f| f[i]) {
                     self.fixed_idx.push(i as u32);
                 } else {
                     self.moving_idx.push(i as u32);
+                    match self.moving_runs.last_mut() {
+                        Some(run) if run.1 == i => run.1 = i + 1,
+                        _ => self.moving_runs.push((i, i + 1)),
+                    }
                 }
             }
             self.fixed.build(positions, &self.fixed_idx, radius, groups, true);
             self.fixed_for = Some(key);
         }
         self.moving.build(positions, &self.moving_idx, radius, groups, false);
-        let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
 
         // Neighbour lists in fixed-capacity slots; grow and redo on overflow. Each pair of moving particles
         // is tested once (issue 11: the scan of the moving table was most of a rebuild), from the one of
@@ -524,42 +535,46 @@ impl NeighborGrid {
             }
             // Safe split borrows: each task gets particle i's own slots of the lists and its own entries of
             // the counts (the chunks of `list` are disjoint, one per particle), and reads the cell tables.
+            // Fixed particles are listed from the moving particles' lists (`transpose_to_fixed`).
             let (moving, fixed_table) = (&self.moving, &self.fixed);
-            let needed = self.list[..n * stride]
-                .par_chunks_mut(stride)
-                .zip(self.forward.par_iter_mut())
-                .zip(self.found.par_iter_mut())
-                .zip(self.below.par_iter_mut())
-                .enumerate()
-                .with_min_len(256)
-                .map(|(i, (((slots, forward), found), below))| {
-                    (*forward, *found, *below) = (0, 0, 0);
-                    let p = positions[i];
-                    if is_fixed(i) || !p.is_finite() {
-                        // A fixed particle is listed from the moving particles' lists (the pairs are symmetric).
-                        return 0;
-                    }
-                    let gi = groups.map_or(NO_GROUP, |g| g[i]);
-                    // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
-                    let slots = &mut slots[..=cap];
-                    let mut total = 0usize;
-                    moving.scan(p, i, gi, groups, half.then(|| moving.rank[i] as usize), &mut |j: u32, keep: bool| {
-                        slots[total.min(cap)] = j;
-                        total += keep as usize;
-                    });
-                    let ahead = total;
-                    fixed_table.scan(p, i, gi, groups, None, &mut |j: u32, keep: bool| {
-                        slots[total.min(cap)] = j;
-                        total += keep as usize;
-                    });
-                    if total <= cap {
-                        slots.copy_within(..total, cap - total);
-                        (*forward, *found) = (if half { ahead as u32 } else { 0 }, total as u32);
-                    }
-                    total
-                })
-                .max()
-                .unwrap_or(0);
+            let mut needed = 0;
+            for &(lo, hi) in &self.moving_runs {
+                let run = self.list[lo * stride..hi * stride]
+                    .par_chunks_mut(stride)
+                    .zip(self.forward[lo..hi].par_iter_mut())
+                    .zip(self.found[lo..hi].par_iter_mut())
+                    .zip(self.below[lo..hi].par_iter_mut())
+                    .enumerate()
+                    .with_min_len(256)
+                    .map(|(k, (((slots, forward), found), below))| {
+                        let i = lo + k;
+                        (*forward, *found, *below) = (0, 0, 0);
+                        let p = positions[i];
+                        if !p.is_finite() {
+                            return 0;
+                        }
+                        let gi = groups.map_or(NO_GROUP, |g| g[i]);
+                        // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
+                        let slots = &mut slots[..=cap];
+                        let mut total = 0usize;
+                        moving.scan(p, i, gi, groups, half.then(|| moving.rank[i] as usize), &mut |j: u32, keep: bool| {
+                            slots[total.min(cap)] = j;
+                            total += keep as usize;
+                        });
+                        let ahead = total;
+                        fixed_table.scan(p, i, gi, groups, None, &mut |j: u32, keep: bool| {
+                            slots[total.min(cap)] = j;
+                            total += keep as usize;
+                        });
+                        if total <= cap {
+                            slots.copy_within(..total, cap - total);
+                            (*forward, *found) = (if half { ahead as u32 } else { 0 }, total as u32);
+                        }
+                        total
+                    })
+                    .max();
+                needed = needed.max(run.unwrap_or(0));
+            }
             if needed <= cap && half {
                 // Each i into the lists of its forward neighbours, in cell order: a list's earlier
                 // neighbours arrive in the order of `sorted`, in front of its own forward ones.
@@ -576,42 +591,43 @@ impl NeighborGrid {
                     }
                 }
             }
-            let needed = if needed > cap {
-                needed
-            } else {
-                self.list[..n * stride]
-                    .par_chunks_mut(stride)
-                    .zip(self.counts.par_iter_mut())
-                    .zip(self.upper.par_iter_mut())
-                    .zip(self.shared.par_iter_mut())
-                    .zip(self.found.par_iter().zip(self.below.par_iter()))
-                    .enumerate()
-                    .with_min_len(256)
-                    .map(|(i, ((((slots, count), upper), shared), (&found, &below)))| {
-                        let (found, total) = (found as usize, (below + found) as usize);
-                        (*count, *upper, *shared) = (0, 0, 0);
-                        if total > cap {
-                            return total;
-                        }
-                        slots.copy_within(cap - found..cap, below as usize);
-                        let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
-                        // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
-                        // below i when j − lo < i − lo.
-                        let (above, under) = (hi - i as u32 - 1, i as u32 - lo);
-                        let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
-                        let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= under);
-                        // Order by block: in i's block above i, outside it, below i in it.
-                        let (mut shared_n, mut upper_n) = (0, total);
-                        if above > 0 || under > 0 {
-                            shared_n = partition(&mut slots[..total], in_block_above);
-                            upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
-                        }
-                        (*count, *upper, *shared) = (total as u32, upper_n as u32, shared_n as u32);
-                        total
-                    })
-                    .max()
-                    .unwrap_or(0)
-            };
+            if needed <= cap {
+                for &(lo, hi) in &self.moving_runs {
+                    let run = self.list[lo * stride..hi * stride]
+                        .par_chunks_mut(stride)
+                        .zip(self.counts[lo..hi].par_iter_mut())
+                        .zip(self.upper[lo..hi].par_iter_mut())
+                        .zip(self.shared[lo..hi].par_iter_mut())
+                        .zip(self.found[lo..hi].par_iter().zip(self.below[lo..hi].par_iter()))
+                        .enumerate()
+                        .with_min_len(256)
+                        .map(|(k, ((((slots, count), upper), shared), (&found, &below)))| {
+                            let i = lo + k;
+                            let (found, total) = (found as usize, (below + found) as usize);
+                            (*count, *upper, *shared) = (0, 0, 0);
+                            if total > cap {
+                                return total;
+                            }
+                            slots.copy_within(cap - found..cap, below as usize);
+                            let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
+                            // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned),
+                            // and below i when j − lo < i − lo.
+                            let (above, under) = (hi - i as u32 - 1, i as u32 - lo);
+                            let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
+                            let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= under);
+                            // Order by block: in i's block above i, outside it, below i in it.
+                            let (mut shared_n, mut upper_n) = (0, total);
+                            if above > 0 || under > 0 {
+                                shared_n = partition(&mut slots[..total], in_block_above);
+                                upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
+                            }
+                            (*count, *upper, *shared) = (total as u32, upper_n as u32, shared_n as u32);
+                            total
+                        })
+                        .max();
+                    needed = needed.max(run.unwrap_or(0));
+                }
+            }
             let needed = match (needed <= cap, fixed) {
                 (true, Some(f)) => needed.max(self.transpose_to_fixed(f)),
                 _ => needed,

@@ -422,9 +422,11 @@ impl NeighborGrid {
     /// i exactly when i is one of j's (the same distance test; fixed-fixed pairs are never listed), so j's
     /// list is the moving particles that list j, in index order. Scanning the cells around every fixed
     /// particle instead costs most of a rebuild in a scene whose walls dwarf what moves (a tank of 11,000
-    /// static particles around 1,000 moving ones), almost all of it on empty cells. Returns the longest
-    /// list (the caller grows the capacity and rebuilds when it exceeds it).
-    fn transpose_to_fixed(&mut self, fixed: &[bool]) -> usize {
+    /// static particles around 1,000 moving ones), almost all of it on empty cells. Reads each moving
+    /// particle's fixed neighbours where the scan left them (the end of its slots, see `update_blocked`),
+    /// so a fluid particle away from the walls costs nothing here. Returns the longest list (the caller
+    /// grows the capacity and rebuilds when it exceeds it).
+    fn transpose_to_fixed(&mut self) -> usize {
         let stride = self.capacity + 1;
         let cap = self.capacity;
         for &j in &self.fixed_idx {
@@ -432,14 +434,12 @@ impl NeighborGrid {
         }
         for &i in &self.moving_idx {
             let i = i as usize;
-            let at = i * stride;
-            for k in 0..self.counts[i] as usize {
-                let j = self.list[at + k] as usize;
-                if fixed[j] {
-                    let c = self.counts[j] as usize;
-                    self.list[j * stride + c.min(cap)] = i as u32;
-                    self.counts[j] = c as u32 + 1;
-                }
+            let at = i * stride + cap - self.found[i] as usize + self.forward[i] as usize;
+            for k in at..(i + 1) * stride - 1 {
+                let j = self.list[k] as usize;
+                let c = self.counts[j] as usize;
+                self.list[j * stride + c.min(cap)] = i as u32;
+                self.counts[j] = c as u32 + 1;
             }
         }
         let mut longest = 0usize;
@@ -509,8 +509,9 @@ impl NeighborGrid {
         //    (`CellTable::scan` with `after`) and the fixed table; its slots hold these neighbours, moved to
         //    the end of its slots;
         // 2. (serial, in cell order) each i is written into the front of the slots of its forward
-        //    neighbours, which so receive their earlier neighbours in cell order;
-        // 3. (parallel) each list is closed up and ordered by block.
+        //    neighbours, which so receive their earlier neighbours in cell order; then (serial, in index
+        //    order) each i into the lists of its fixed neighbours (`transpose_to_fixed`);
+        // 3. (parallel) each moving list is closed up and ordered by block.
         // A list is then its moving neighbours in cell order, then its fixed ones, as a scan of the whole
         // block gives them: the lists (and so every pass's summation order) are those of the full scan,
         // entry for entry. A hashed moving table (a run spread too far for a dense grid) keeps the full
@@ -568,7 +569,7 @@ impl NeighborGrid {
                         });
                         if total <= cap {
                             slots.copy_within(..total, cap - total);
-                            (*forward, *found) = (if half { ahead as u32 } else { 0 }, total as u32);
+                            (*forward, *found) = (ahead as u32, total as u32);
                         }
                         total
                     })
@@ -590,6 +591,9 @@ impl NeighborGrid {
                         self.below[j] = c as u32 + 1;
                     }
                 }
+            }
+            if needed <= cap && fixed.is_some() {
+                needed = needed.max(self.transpose_to_fixed());
             }
             if needed <= cap {
                 for &(lo, hi) in &self.moving_runs {
@@ -628,10 +632,6 @@ impl NeighborGrid {
                     needed = needed.max(run.unwrap_or(0));
                 }
             }
-            let needed = match (needed <= cap, fixed) {
-                (true, Some(f)) => needed.max(self.transpose_to_fixed(f)),
-                _ => needed,
-            };
             if needed <= cap {
                 break;
             }

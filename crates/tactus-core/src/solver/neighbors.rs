@@ -111,7 +111,7 @@ impl GridFrame {
     #[inline(always)]
     fn coords(&self, p: Vec3) -> [i64; 3] {
         let c = (p - self.origin) / self.cell;
-        [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
+        [floor(c.x), floor(c.y), floor(c.z)]
     }
 
     #[inline(always)]
@@ -133,6 +133,16 @@ impl GridFrame {
             self.table as u32
         }
     }
+}
+
+/// `x.floor() as i64` without the library call `floor` is on x86-64 without SSE4.1 (1% of the haptic
+/// case's instructions, three a query): the truncation, one less where it rounded a negative x up. Exact:
+/// a non-integer x has |x| < 2²³, so its truncation converts back to f32 exactly, and an integer x is its
+/// own truncation; NaN gives 0 and ±∞ the saturated bounds, as the cast of `floor` does.
+#[inline(always)]
+fn floor(x: f32) -> i64 {
+    let t = x as i64;
+    t.saturating_sub((t as f32 > x) as i64)
 }
 
 /// Move the elements with `first` to the front of `v` (branch-free, not stable); returns their count.
@@ -907,6 +917,17 @@ mod tests {
                     *p += Vec3::new(rng.f() - 0.5, rng.f() - 0.5, rng.f() - 0.5) * 0.01;
                 }
             }
+        }
+    }
+
+    #[test]
+    fn floor_without_the_library_call_is_the_library_floor() {
+        let mut rng = Rng(13);
+        let mut xs = vec![0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, -1.5, 8388607.5, -8388607.5, 8388608.0, -8388609.0, 3.0e9, -3.0e9, f32::MAX, f32::MIN, f32::INFINITY, f32::NEG_INFINITY, f32::NAN];
+        xs.extend((0..100_000).map(|k| (rng.f() - 0.5) * 10f32.powi(k % 9 - 2)));
+        xs.extend([f32::EPSILON, -f32::EPSILON, 1.0 - f32::EPSILON / 2.0, -1.0 + f32::EPSILON / 2.0, -1.0e-30]);
+        for x in xs {
+            assert_eq!(floor(x), x.floor() as i64, "x = {x:e}");
         }
     }
 

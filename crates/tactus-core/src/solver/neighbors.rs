@@ -2,9 +2,12 @@
 //!
 //! Each update: bounding box of the particles, a cell key per particle, a counting sort of particle
 //! indices by cell (x-fastest keys, so the five cells of a row are one contiguous run), a copy of the
-//! positions in that cell order (coherent reads), then the neighbour lists, filled in one parallel pass
-//! into fixed-capacity slots per particle (the capacity grows, and the pass is redone, only if a particle
-//! has more neighbours than ever before). When the particles spread so far that a dense grid would be too
+//! positions in that cell order (coherent reads), then the neighbour lists in fixed-capacity slots per
+//! particle (the capacity grows, and the lists are redone, only if a particle has more neighbours than ever
+//! before). Each pair of particles is tested once, from the one earlier in cell order, which scans only the
+//! forward half of its query block, and written to both lists (a parallel scan, a serial pass in cell order
+//! that hands each pair to its later particle, a parallel pass that closes each list up): the lists come
+//! out entry for entry as a scan of every particle's whole block gives them. When the particles spread so far that a dense grid would be too
 //! large (a diverging run, a body far away), keys are hashed instead and candidates are filtered by their
 //! true cell, so the result is the same. Linear in N; buffers are reused between updates.
 //!
@@ -38,6 +41,9 @@ pub struct NeighborGrid {
     /// Indices of the moving / fixed particles (all particles are moving when none is declared fixed).
     moving_idx: Vec<u32>,
     fixed_idx: Vec<u32>,
+    /// The index ranges of the moving particles (a static body is a range of fixed ones): the passes over
+    /// the lists run over these only (a tank of 11,000 static particles costs nothing there).
+    moving_runs: Vec<(usize, usize)>,
     /// Radius and particle count the fixed table was built for.
     fixed_for: Option<(f32, usize)>,
     counts: Vec<u32>,
@@ -45,6 +51,12 @@ pub struct NeighborGrid {
     /// many of those are in its block (see [`NeighborGrid::upper_neighbors`]).
     upper: Vec<u32>,
     shared: Vec<u32>,
+    /// Per particle, while the lists are built (see `update_blocked`): its forward neighbours in the
+    /// moving table, all it found itself (those and its fixed neighbours), and its earlier neighbours
+    /// written to it by others.
+    forward: Vec<u32>,
+    found: Vec<u32>,
+    below: Vec<u32>,
     capacity: usize,
     list: Vec<u32>,
     pairs: usize,
@@ -61,6 +73,9 @@ struct CellTable {
     /// Particle indices in cell order, and their positions in that order.
     sorted: Vec<u32>,
     sorted_pos: Vec<Vec3>,
+    /// Per particle index (of all particles, not only this table's): its place in `sorted` (set for the
+    /// members only).
+    rank: Vec<u32>,
     scatter: Vec<u32>,
     /// Per cell of a dense table built with `reach` (empty otherwise): bit `5 (dz + 2) + (dy + 2)` is set
     /// when the row of the query block at (dy, dz) holds a particle of this table. A query skips the other
@@ -96,7 +111,7 @@ impl GridFrame {
     #[inline(always)]
     fn coords(&self, p: Vec3) -> [i64; 3] {
         let c = (p - self.origin) / self.cell;
-        [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
+        [floor(c.x), floor(c.y), floor(c.z)]
     }
 
     #[inline(always)]
@@ -120,13 +135,14 @@ impl GridFrame {
     }
 }
 
-/// `CellTable::scan` of the moving particles, then of the fixed ones; nothing for a non-finite position.
+/// `x.floor() as i64` without the library call `floor` is on x86-64 without SSE4.1 (1% of the haptic
+/// case's instructions, three a query): the truncation, one less where it rounded a negative x up. Exact:
+/// a non-integer x has |x| < 2²³, so its truncation converts back to f32 exactly, and an integer x is its
+/// own truncation; NaN gives 0 and ±∞ the saturated bounds, as the cast of `floor` does.
 #[inline(always)]
-fn scan_all(moving: &CellTable, fixed: &CellTable, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
-    if p.is_finite() {
-        moving.scan(p, i, gi, groups, f);
-        fixed.scan(p, i, gi, groups, f);
-    }
+fn floor(x: f32) -> i64 {
+    let t = x as i64;
+    t.saturating_sub((t as f32 > x) as i64)
 }
 
 /// Move the elements with `first` to the front of `v` (branch-free, not stable); returns their count.
@@ -212,11 +228,13 @@ impl CellTable {
             self.cell_start[c] += self.cell_start[c - 1];
         }
         self.sorted.resize(n, 0);
+        self.rank.resize(positions.len(), u32::MAX);
         self.scatter.clear();
         self.scatter.extend_from_slice(&self.cell_start[..table + 1]);
         for (&k, &i) in self.keys.iter().zip(idx) {
             let slot = &mut self.scatter[k as usize];
             self.sorted[*slot as usize] = i;
+            self.rank[i as usize] = *slot;
             *slot += 1;
         }
         self.sorted_pos.resize(n, Vec3::ZERO);
@@ -252,10 +270,14 @@ impl CellTable {
     /// Calls `f(j, keep)` for candidates j of this table near `p` (the position of i), with `keep` true
     /// exactly for the j ≠ i within the radius that are not in i's group `gi` (every such j is passed
     /// once). Rejected candidates may be passed too, so that the caller can write without a branch.
+    /// With `after = Some(a)` (a dense table holding i at `sorted[a]`), only the candidates after i in
+    /// `sorted` (the forward half of the query block: the rows after i's row, and i's row from i on),
+    /// so that each pair of the table is tested once, from its earlier particle. Either way the kept j
+    /// come in the order of `sorted` (the rows are visited in key order, which is the order of `sorted`).
     // Not inlined into the list pass: with it inlined, the rebuild of the haptic case took 7% more
     // instructions (callgrind).
     #[inline(never)]
-    fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, f: &mut impl FnMut(u32, bool)) {
+    fn scan(&self, p: Vec3, i: usize, gi: u32, groups: Option<&[u32]>, after: Option<usize>, f: &mut impl FnMut(u32, bool)) {
         if self.sorted.is_empty() {
             return;
         }
@@ -265,6 +287,7 @@ impl CellTable {
         let grouped = gi != NO_GROUP;
         let other = |j: u32| !grouped || groups.is_none_or(|g| g[j as usize] != gi);
         if fr.hashed {
+            debug_assert!(after.is_none(), "the forward half needs the dense table's key order");
             for dz in -SUB..=SUB {
                 for dy in -SUB..=SUB {
                     for dx in -SUB..=SUB {
@@ -328,8 +351,11 @@ impl CellTable {
             let centred = c[0] >= 0 && c[0] < fr.dims[0];
             // Pair groups matter only for a grouped particle (fluid particles pair with everything).
             let groups = if grouped { groups } else { None };
-            for (dz, &ez) in (-SUB..=SUB).zip(&gz) {
-                for (dy, &ey) in (-SUB..=SUB).zip(&gy) {
+            // The forward half starts at i's own row (dy = dz = 0), and there at i's successor in `sorted`.
+            let half = after.is_some() as usize * SUB as usize;
+            for (dz, &ez) in (half as i64 - SUB..=SUB).zip(&gz[half..]) {
+                let from_y = if dz == 0 { half } else { 0 };
+                for (dy, &ey) in (from_y as i64 - SUB..=SUB).zip(&gy[from_y..]) {
                     let left = rc2 - (ey + ez);
                     if !(left > 0.0) || rows & 1 << ((dz + SUB) * ROW as i64 + dy + SUB) == 0 {
                         continue;
@@ -349,7 +375,10 @@ impl CellTable {
                     // The row of cells x0..=x1 is one contiguous run of the sorted array.
                     let k0 = fr.key([x0, c[1] + dy, c[2] + dz]);
                     let k1 = k0 + (x1 - x0) as usize;
-                    let (s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
+                    let (mut s, e) = (self.cell_start[k0] as usize, self.cell_start[k1 + 1] as usize);
+                    if let (Some(a), 0, 0) = (after, dy, dz) {
+                        s = a + 1;
+                    }
                     if s == e || grouped && (k0..=k1).all(|k| self.cell_group[k] == gi || self.cell_start[k] == self.cell_start[k + 1]) {
                         continue;
                     }
@@ -403,21 +432,24 @@ impl NeighborGrid {
     /// i exactly when i is one of j's (the same distance test; fixed-fixed pairs are never listed), so j's
     /// list is the moving particles that list j, in index order. Scanning the cells around every fixed
     /// particle instead costs most of a rebuild in a scene whose walls dwarf what moves (a tank of 11,000
-    /// static particles around 1,000 moving ones), almost all of it on empty cells. Returns the longest
-    /// list (the caller grows the capacity and rebuilds when it exceeds it).
-    fn transpose_to_fixed(&mut self, fixed: &[bool]) -> usize {
+    /// static particles around 1,000 moving ones), almost all of it on empty cells. Reads each moving
+    /// particle's fixed neighbours where the scan left them (the end of its slots, see `update_blocked`),
+    /// so a fluid particle away from the walls costs nothing here. Returns the longest list (the caller
+    /// grows the capacity and rebuilds when it exceeds it).
+    fn transpose_to_fixed(&mut self) -> usize {
         let stride = self.capacity + 1;
         let cap = self.capacity;
+        for &j in &self.fixed_idx {
+            self.counts[j as usize] = 0;
+        }
         for &i in &self.moving_idx {
             let i = i as usize;
-            let at = i * stride;
-            for k in 0..self.counts[i] as usize {
-                let j = self.list[at + k] as usize;
-                if fixed[j] {
-                    let c = self.counts[j] as usize;
-                    self.list[j * stride + c.min(cap)] = i as u32;
-                    self.counts[j] = c as u32 + 1;
-                }
+            let at = i * stride + cap - self.found[i] as usize + self.forward[i] as usize;
+            for k in at..(i + 1) * stride - 1 {
+                let j = self.list[k] as usize;
+                let c = self.counts[j] as usize;
+                self.list[j * stride + c.min(cap)] = i as u32;
+                self.counts[j] = c as u32 + 1;
             }
         }
         let mut longest = 0usize;
@@ -427,6 +459,7 @@ impl NeighborGrid {
             longest = longest.max(c);
             self.counts[j] = c.min(cap) as u32;
             self.upper[j] = c.min(cap) as u32;
+            self.shared[j] = 0;
         }
         longest
     }
@@ -462,26 +495,47 @@ impl NeighborGrid {
         if self.fixed_for != Some(key) || fixed.is_none() && !self.fixed_idx.is_empty() {
             self.moving_idx.clear();
             self.fixed_idx.clear();
+            self.moving_runs.clear();
             for i in 0..n {
                 if fixed.is_some_and(|f| f[i]) {
                     self.fixed_idx.push(i as u32);
                 } else {
                     self.moving_idx.push(i as u32);
+                    match self.moving_runs.last_mut() {
+                        Some(run) if run.1 == i => run.1 = i + 1,
+                        _ => self.moving_runs.push((i, i + 1)),
+                    }
                 }
             }
             self.fixed.build(positions, &self.fixed_idx, radius, groups, true);
             self.fixed_for = Some(key);
         }
         self.moving.build(positions, &self.moving_idx, radius, groups, false);
-        let is_fixed = |i: usize| fixed.is_some_and(|f| f[i]);
 
-        // Neighbour lists in one pass into fixed-capacity slots; grow and redo on overflow.
+        // Neighbour lists in fixed-capacity slots; grow and redo on overflow. Each pair of moving particles
+        // is tested once (issue 11: the scan of the moving table was most of a rebuild), from the one of
+        // the two that comes first in the moving table's cell order, and written to both lists:
+        // 1. (parallel) each moving particle i scans the forward half of its query block in the moving table
+        //    (`CellTable::scan` with `after`) and the fixed table; its slots hold these neighbours, moved to
+        //    the end of its slots;
+        // 2. (serial, in cell order) each i is written into the front of the slots of its forward
+        //    neighbours, which so receive their earlier neighbours in cell order; then (serial, in index
+        //    order) each i into the lists of its fixed neighbours (`transpose_to_fixed`);
+        // 3. (parallel) each moving list is closed up and ordered by block.
+        // A list is then its moving neighbours in cell order, then its fixed ones, as a scan of the whole
+        // block gives them: the lists (and so every pass's summation order) are those of the full scan,
+        // entry for entry. A hashed moving table (a run spread too far for a dense grid) keeps the full
+        // scan (its keys are not in cell order).
         self.counts.resize(n, 0);
         self.upper.resize(n, 0);
         self.shared.resize(n, 0);
+        for v in [&mut self.forward, &mut self.found, &mut self.below] {
+            v.resize(n, 0);
+        }
         if self.capacity == 0 {
             self.capacity = INITIAL_CAPACITY;
         }
+        let half = !self.moving.frame.hashed;
         loop {
             // Each particle owns cap + 1 slots, so that the branch-free writes of rejected candidates (and
             // of accepted ones past the capacity) stay in them.
@@ -492,49 +546,102 @@ impl NeighborGrid {
             }
             // Safe split borrows: each task gets particle i's own slots of the lists and its own entries of
             // the counts (the chunks of `list` are disjoint, one per particle), and reads the cell tables.
+            // Fixed particles are listed from the moving particles' lists (`transpose_to_fixed`).
             let (moving, fixed_table) = (&self.moving, &self.fixed);
-            let needed = self.list[..n * stride]
-                .par_chunks_mut(stride)
-                .zip(self.counts.par_iter_mut())
-                .zip(self.upper.par_iter_mut())
-                .zip(self.shared.par_iter_mut())
-                .enumerate()
-                .with_min_len(256)
-                .map(|(i, (((slots, count), upper), shared))| {
-                    let (p, gi) = (positions[i], groups.map_or(NO_GROUP, |g| g[i]));
-                    let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
-                    // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned), and
-                    // below i when j − lo < i − lo.
-                    let (above, below) = (hi - i as u32 - 1, i as u32 - lo);
-                    let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
-                    let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= below);
-                    let mut total = 0usize;
-                    if is_fixed(i) {
-                        // Listed below from the moving particles' lists (the pairs are symmetric).
-                        (*count, *upper, *shared) = (0, 0, 0);
-                        return 0;
+            let mut needed = 0;
+            for &(lo, hi) in &self.moving_runs {
+                let run = self.list[lo * stride..hi * stride]
+                    .par_chunks_mut(stride)
+                    .zip(self.forward[lo..hi].par_iter_mut())
+                    .zip(self.found[lo..hi].par_iter_mut())
+                    .zip(self.below[lo..hi].par_iter_mut())
+                    .enumerate()
+                    .with_min_len(256)
+                    .map(|(k, (((slots, forward), found), below))| {
+                        let i = lo + k;
+                        (*forward, *found, *below) = (0, 0, 0);
+                        let p = positions[i];
+                        if !p.is_finite() {
+                            return 0;
+                        }
+                        let gi = groups.map_or(NO_GROUP, |g| g[i]);
+                        // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
+                        let slots = &mut slots[..=cap];
+                        let mut total = 0usize;
+                        moving.scan(p, i, gi, groups, half.then(|| moving.rank[i] as usize), &mut |j: u32, keep: bool| {
+                            slots[total.min(cap)] = j;
+                            total += keep as usize;
+                        });
+                        let ahead = total;
+                        fixed_table.scan(p, i, gi, groups, None, &mut |j: u32, keep: bool| {
+                            slots[total.min(cap)] = j;
+                            total += keep as usize;
+                        });
+                        if total <= cap {
+                            slots.copy_within(..total, cap - total);
+                            (*forward, *found) = (ahead as u32, total as u32);
+                        }
+                        total
+                    })
+                    .max();
+                needed = needed.max(run.unwrap_or(0));
+            }
+            if needed <= cap && half {
+                // Each i into the lists of its forward neighbours, in cell order: a list's earlier
+                // neighbours arrive in the order of `sorted`, in front of its own forward ones.
+                for &i in &self.moving.sorted {
+                    let i = i as usize;
+                    let from = i * stride + cap - self.found[i] as usize;
+                    for k in from..from + self.forward[i] as usize {
+                        let j = self.list[k] as usize;
+                        let c = self.below[j] as usize;
+                        if c + (self.found[j] as usize) < cap {
+                            self.list[j * stride + c] = i as u32;
+                        }
+                        self.below[j] = c as u32 + 1;
                     }
-                    // Exactly cap + 1 slots (the chunks are of that length): the writes need no bounds check.
-                    let slots = &mut slots[..=cap];
-                    scan_all(moving, fixed_table, p, i, gi, groups, &mut |j: u32, keep: bool| {
-                        slots[total.min(cap)] = j;
-                        total += keep as usize;
-                    });
-                    // Order by block: in i's block above i, outside it, below i in it.
-                    let (mut shared_n, mut upper_n) = (0, total.min(cap));
-                    if total <= cap && (above > 0 || below > 0) {
-                        shared_n = partition(&mut slots[..total], in_block_above);
-                        upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
-                    }
-                    (*count, *upper, *shared) = (total.min(cap) as u32, upper_n as u32, shared_n as u32);
-                    total
-                })
-                .max()
-                .unwrap_or(0);
-            let needed = match (needed <= cap, fixed) {
-                (true, Some(f)) => needed.max(self.transpose_to_fixed(f)),
-                _ => needed,
-            };
+                }
+            }
+            if needed <= cap && fixed.is_some() {
+                needed = needed.max(self.transpose_to_fixed());
+            }
+            if needed <= cap {
+                for &(lo, hi) in &self.moving_runs {
+                    let run = self.list[lo * stride..hi * stride]
+                        .par_chunks_mut(stride)
+                        .zip(self.counts[lo..hi].par_iter_mut())
+                        .zip(self.upper[lo..hi].par_iter_mut())
+                        .zip(self.shared[lo..hi].par_iter_mut())
+                        .zip(self.found[lo..hi].par_iter().zip(self.below[lo..hi].par_iter()))
+                        .enumerate()
+                        .with_min_len(256)
+                        .map(|(k, ((((slots, count), upper), shared), (&found, &below)))| {
+                            let i = lo + k;
+                            let (found, total) = (found as usize, (below + found) as usize);
+                            (*count, *upper, *shared) = (0, 0, 0);
+                            if total > cap {
+                                return total;
+                            }
+                            slots.copy_within(cap - found..cap, below as usize);
+                            let (lo, hi) = blocks.map_or((i as u32, i as u32 + 1), |b| b[i]);
+                            // j is in i's block above i exactly when j − (i + 1) < hi − (i + 1) (unsigned),
+                            // and below i when j − lo < i − lo.
+                            let (above, under) = (hi - i as u32 - 1, i as u32 - lo);
+                            let in_block_above = |j: u32| j.wrapping_sub(i as u32 + 1) < above;
+                            let outside = |j: u32| !in_block_above(j) & (j.wrapping_sub(lo) >= under);
+                            // Order by block: in i's block above i, outside it, below i in it.
+                            let (mut shared_n, mut upper_n) = (0, total);
+                            if above > 0 || under > 0 {
+                                shared_n = partition(&mut slots[..total], in_block_above);
+                                upper_n = shared_n + partition(&mut slots[shared_n..total], outside);
+                            }
+                            (*count, *upper, *shared) = (total as u32, upper_n as u32, shared_n as u32);
+                            total
+                        })
+                        .max();
+                    needed = needed.max(run.unwrap_or(0));
+                }
+            }
             if needed <= cap {
                 break;
             }
@@ -545,277 +652,5 @@ impl NeighborGrid {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn brute(points: &[Vec3], r: f32) -> Vec<Vec<u32>> {
-        points
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let mut v: Vec<u32> = (0..points.len() as u32)
-                    .filter(|&j| j as usize != i && (points[j as usize] - *p).length_squared() < r * r)
-                    .collect();
-                v.sort();
-                v
-            })
-            .collect()
-    }
-
-    fn check(points: &[Vec3], r: f32) {
-        let mut g = NeighborGrid::new();
-        g.update(points, r);
-        let expect = brute(points, r);
-        for (i, e) in expect.iter().enumerate() {
-            let mut got = g.neighbors(i).to_vec();
-            got.sort();
-            assert_eq!(&got, e, "particle {i} at {}", points[i]);
-        }
-    }
-
-    struct Rng(u64);
-    impl Rng {
-        fn f(&mut self) -> f32 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
-
-    #[test]
-    fn matches_brute_force_on_random_clouds() {
-        let mut rng = Rng(0x9E3779B97F4A7C15);
-        for n in [1usize, 2, 50, 700, 3000] {
-            let pts: Vec<Vec3> = (0..n).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.6 - 0.3).collect();
-            check(&pts, 0.04);
-        }
-    }
-
-    #[test]
-    fn points_on_cell_borders() {
-        // A lattice whose points sit exactly on cell boundaries and at exactly the radius.
-        let r = 0.04f32;
-        let mut pts = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for k in 0..6 {
-                    pts.push(Vec3::new(i as f32, j as f32, k as f32) * (r * 0.5));
-                }
-            }
-        }
-        check(&pts, r);
-    }
-
-    #[test]
-    fn far_outside_the_initial_bounds_uses_hashing_and_stays_exact() {
-        let mut rng = Rng(77);
-        let mut pts: Vec<Vec3> = (0..2000).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.3).collect();
-        // Particles far away (as after a blow-up) and a cluster there.
-        for k in 0..50 {
-            pts.push(Vec3::new(1.0e4, -3.0e4, 2.0e4) + Vec3::new(rng.f(), rng.f(), rng.f()) * 0.05 + Vec3::X * k as f32 * 1e-3);
-        }
-        pts.push(Vec3::new(-5.0e5, 0.0, 0.0));
-        let mut g = NeighborGrid::new();
-        g.update(&pts, 0.04);
-        assert!(g.moving.frame.hashed, "a huge bounding box should switch to hashing");
-        check(&pts, 0.04);
-        // Re-using the same grid for a compact cloud goes back to dense and is still exact.
-        let compact: Vec<Vec3> = pts[..2000].to_vec();
-        g.update(&compact, 0.04);
-        assert!(!g.moving.frame.hashed);
-        check(&compact, 0.04);
-    }
-
-    #[test]
-    fn grouped_lists_leave_out_exactly_the_same_group_pairs() {
-        let mut rng = Rng(5);
-        let pts: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.3).collect();
-        let groups: Vec<u32> = (0..pts.len()).map(|i| if i % 3 == 0 { NO_GROUP } else { (i % 2) as u32 }).collect();
-        let keep = |i: usize, j: usize| groups[i] == NO_GROUP || groups[i] != groups[j];
-        let mut g = NeighborGrid::new();
-        g.update_grouped(&pts, 0.04, Some(&groups), None);
-        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
-            let mut got = g.neighbors(i).to_vec();
-            got.sort();
-            let want: Vec<u32> = e.iter().copied().filter(|&j| keep(i, j as usize)).collect();
-            assert_eq!(got, want);
-        }
-    }
-
-    #[test]
-    fn non_finite_points_have_no_neighbours() {
-        let pts = vec![Vec3::ZERO, Vec3::splat(f32::NAN), Vec3::new(0.01, 0.0, 0.0)];
-        let mut g = NeighborGrid::new();
-        g.update(&pts, 0.04);
-        assert_eq!(g.neighbors(0), &[2]);
-        assert!(g.neighbors(1).is_empty());
-    }
-
-    #[test]
-    fn uniform_group_cells_are_skipped_but_other_groups_are_found() {
-        // Two touching lattice blocks, each one group: only pairs across the interface remain.
-        let mut pts = Vec::new();
-        let mut groups = Vec::new();
-        for i in 0..16 {
-            for j in 0..8 {
-                for k in 0..8 {
-                    pts.push(Vec3::new(i as f32, j as f32, k as f32) * 0.02);
-                    groups.push(if i < 8 { 0 } else { 1 });
-                }
-            }
-        }
-        let mut g = NeighborGrid::new();
-        g.update_grouped(&pts, 0.04, Some(&groups), None);
-        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
-            let mut got = g.neighbors(i).to_vec();
-            got.sort();
-            let want: Vec<u32> = e.iter().copied().filter(|&j| groups[j as usize] != groups[i]).collect();
-            assert_eq!(got, want, "particle {i}");
-        }
-    }
-
-    #[test]
-    fn fixed_particles_are_found_and_find_only_moving_ones() {
-        // A fixed floor (one group) under a moving cloud; the floor is sorted once and reused while the
-        // cloud moves.
-        let mut rng = Rng(11);
-        let mut pts = Vec::new();
-        let mut fixed = Vec::new();
-        for i in 0..20 {
-            for k in 0..20 {
-                for j in 0..3 {
-                    pts.push(Vec3::new(i as f32 * 0.02, -(j as f32) * 0.02, k as f32 * 0.02));
-                    fixed.push(true);
-                }
-            }
-        }
-        for _ in 0..800 {
-            pts.push(Vec3::new(rng.f() * 0.4, rng.f() * 0.1 + 0.005, rng.f() * 0.4));
-            fixed.push(false);
-        }
-        let groups: Vec<u32> = fixed.iter().map(|&f| if f { 7 } else { NO_GROUP }).collect();
-        let mut g = NeighborGrid::new();
-        for round in 0..3 {
-            g.update_grouped(&pts, 0.04, Some(&groups), Some(&fixed));
-            for (i, e) in brute(&pts, 0.04).iter().enumerate() {
-                let mut got = g.neighbors(i).to_vec();
-                got.sort();
-                let want: Vec<u32> = e.iter().copied().filter(|&j| !(fixed[i] && fixed[j as usize])).collect();
-                assert_eq!(got, want, "round {round}, particle {i}");
-            }
-            // Move the cloud (only the moving particles).
-            for (p, &f) in pts.iter_mut().zip(&fixed) {
-                if !f {
-                    *p += Vec3::new(0.003, -0.002, 0.001) * (round + 1) as f32;
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn moving_particles_around_and_beyond_a_fixed_tank_find_exactly_their_wall_neighbours() {
-        // An open tank of fixed particles (floor and four walls, two layers) and a moving cloud that fills
-        // it and spills past it on every side, up to three radii beyond the fixed table's cells: queries
-        // from inside the fixed table (its row masks), from beside it (x cell outside it: the chord path)
-        // and from far outside must all give exactly the brute-force lists.
-        let (r, s) = (0.04f32, 0.02f32);
-        let mut rng = Rng(41);
-        let (mut pts, mut fixed) = (Vec::new(), Vec::new());
-        for i in 0..16 {
-            for j in 0..10 {
-                for k in 0..16 {
-                    let wall = i < 2 || i >= 14 || k < 2 || k >= 14 || j < 2;
-                    if wall {
-                        pts.push(Vec3::new(i as f32, j as f32, k as f32) * s);
-                        fixed.push(true);
-                    }
-                }
-            }
-        }
-        for _ in 0..2500 {
-            pts.push(Vec3::new(rng.f() * 0.6 - 0.15, rng.f() * 0.45 - 0.12, rng.f() * 0.6 - 0.15));
-            fixed.push(false);
-        }
-        let groups: Vec<u32> = fixed.iter().map(|&f| if f { 7 } else { NO_GROUP }).collect();
-        let mut g = NeighborGrid::new();
-        g.update_grouped(&pts, r, Some(&groups), Some(&fixed));
-        assert!(!g.fixed.rows.is_empty() && !g.fixed.frame.hashed, "the fixed table should be dense, with row masks");
-        let beside = pts.iter().zip(&fixed).filter(|&(p, &f)| {
-            let c = g.fixed.frame.coords(*p);
-            !f && (c[0] < 0 || c[0] >= g.fixed.frame.dims[0]) && (0..3).all(|a| c[a] + SUB >= 0 && c[a] - SUB < g.fixed.frame.dims[a])
-        });
-        assert!(beside.count() > 10, "some moving particles should query the fixed table from beside it");
-        for (i, e) in brute(&pts, r).iter().enumerate() {
-            let mut got = g.neighbors(i).to_vec();
-            got.sort();
-            let want: Vec<u32> = e.iter().copied().filter(|&j| !(fixed[i] && fixed[j as usize])).collect();
-            assert_eq!(got, want, "particle {i} at {}", pts[i]);
-        }
-    }
-
-    #[test]
-    fn blocked_lists_give_each_block_pair_to_its_lower_particle() {
-        // Blocks of 64 consecutive indices over a random cloud: same neighbour sets as without blocks,
-        // ordered as (in block above i | outside block | in block below i).
-        let mut rng = Rng(21);
-        let pts: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.25).collect();
-        let blocks: Vec<(u32, u32)> = (0..pts.len() as u32).map(|i| (i / 64 * 64, (i / 64 * 64 + 64).min(pts.len() as u32))).collect();
-        let mut g = NeighborGrid::new();
-        g.update_blocked(&pts, 0.04, None, None, Some(&blocks));
-        let mut upper_pairs = std::collections::HashSet::new();
-        for (i, e) in brute(&pts, 0.04).iter().enumerate() {
-            let (lo, hi) = blocks[i];
-            let mut got = g.neighbors(i).to_vec();
-            got.sort();
-            assert_eq!(&got, e, "particle {i}");
-            let (upper, shared) = g.upper_neighbors(i);
-            assert_eq!(upper, &g.neighbors(i)[..upper.len()]);
-            let in_block = |j: u32| (lo..hi).contains(&j);
-            assert!(upper[..shared].iter().all(|&j| in_block(j) && j as usize > i));
-            assert!(upper[shared..].iter().all(|&j| !in_block(j)));
-            assert!(g.neighbors(i)[upper.len()..].iter().all(|&j| in_block(j) && (j as usize) < i));
-            for &j in &upper[..shared] {
-                assert!(upper_pairs.insert((i, j as usize)));
-            }
-        }
-        // Every pair inside a block is shared exactly once, from its lower particle.
-        let inside: usize = (0..pts.len()).map(|i| g.neighbors(i).iter().filter(|&&j| blocks[i] == blocks[j as usize]).count()).sum();
-        assert_eq!(2 * upper_pairs.len(), inside);
-    }
-
-    #[test]
-    fn a_spreading_cloud_keeps_its_buffers_and_its_list_order() {
-        // A cloud that spreads to 8 times its volume (a fluid leaving an open tank): past the room reserved
-        // at the first build the table is hashed at the same corner. The lists must equal brute force and,
-        // entry for entry, those of a fresh (dense) grid, with no buffer of the cell table reallocated.
-        let mut rng = Rng(31);
-        let start: Vec<Vec3> = (0..1500).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.2).collect();
-        let mut g = NeighborGrid::new();
-        g.update(&start, 0.04);
-        assert!(!g.moving.frame.hashed);
-        let buffers = |g: &NeighborGrid| (g.moving.cell_start.as_ptr(), g.moving.cell_group.as_ptr(), g.moving.scatter.as_ptr());
-        let before = buffers(&g);
-        for scale in [1.2f32, 1.5, 2.0] {
-            let pts: Vec<Vec3> = start.iter().map(|&p| p * scale).collect();
-            g.update(&pts, 0.04);
-            assert_eq!(buffers(&g), before, "scale {scale}: a cell table buffer moved");
-            check(&pts, 0.04);
-            let mut fresh = NeighborGrid::new();
-            fresh.update(&pts, 0.04);
-            assert!(!fresh.moving.frame.hashed);
-            for i in 0..pts.len() {
-                assert_eq!(g.neighbors(i), fresh.neighbors(i), "scale {scale}, particle {i}: order differs");
-            }
-        }
-        assert!(g.moving.frame.hashed, "the cloud should have outgrown the reserved cells");
-    }
-
-    #[test]
-    fn capacity_grows_for_dense_clusters() {
-        // 400 particles within one radius: everyone neighbours everyone.
-        let mut rng = Rng(3);
-        let pts: Vec<Vec3> = (0..400).map(|_| Vec3::new(rng.f(), rng.f(), rng.f()) * 0.02).collect();
-        check(&pts, 0.04);
-    }
-}
+#[path = "neighbors_tests.rs"]
+mod tests;

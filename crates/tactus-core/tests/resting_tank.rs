@@ -350,14 +350,12 @@ fn settling_refuses_bad_values_and_counts_in_the_step_bound() {
 }
 
 /// Issue 11, quiet pressure: in a settled resting tank DFSPH's mean fluid pressure must not change much
-/// from one step to the next (a probe would feel the change at 1/(2 dt), about 124 Hz here). Today it
-/// alternates 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, with the density solve stopping
-/// after 16 and 10 iterations alternately (docs/physics.md, "DFSPH's period-2 pressure mode"). Measured
-/// with a temporary switch: a density solve of at least 16 iterations gives 983.7 ± 0.02 Pa (and 3.9
-/// mm/s rms, against 5.4); the warm start is not the cause (none at all still gives 1030 / 932 Pa).
-/// Ignored until the solve is changed: it fails today.
+/// from one step to the next (a probe would feel the change at 1/(2 dt), about 124 Hz here). With the bare
+/// stop test it alternated 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, the density solve
+/// stopping after 16 and 10 iterations alternately; the density solve's count is now a ratchet (`solver/
+/// dfsph.rs`, "a ratchet"; docs/physics.md, "DFSPH"), so over 32 steps it does not change and the mean
+/// pressure changes by less than 1% of itself from step to step (measured 0.02%).
 #[test]
-#[ignore = "issue 11: DFSPH's period-2 pressure mode is not fixed yet (fails: 17% step to step)"]
 fn dfsph_pressure_does_not_alternate_between_steps() {
     let (model, mut state) = tank_world(|d| {
         d.world.settle = Some(SettleDesc { duration: 3.0 });
@@ -366,13 +364,19 @@ fn dfsph_pressure_does_not_alternate_between_steps() {
     });
     run(&model, &mut state, 0.5);
     let fluid = model.bodies()[0].particles.clone();
-    let mut means = Vec::new();
-    for _ in 0..4 {
+    let (mut means, mut counts) = (Vec::new(), Vec::new());
+    for _ in 0..32 {
         step(&model, &mut state, &Inputs::default()).unwrap();
         means.push(fluid.clone().map(|i| state.pressure[i] as f64).sum::<f64>() / fluid.len() as f64);
+        counts.push(state.dfsph.report.density_iterations);
     }
     let mean = means.iter().sum::<f64>() / means.len() as f64;
     let change = means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
-    println!("DFSPH mean fluid pressure on 4 consecutive steps: {means:.1?} Pa; largest change {:.2}% of the mean", change / mean * 100.0);
+    println!(
+        "DFSPH mean fluid pressure on 32 consecutive steps: {:.1?} ... Pa; largest change {:.3}% of the mean; density iterations {counts:?}",
+        &means[..4],
+        change / mean * 100.0
+    );
+    assert!(counts.iter().all(|&c| c == counts[0]), "the density solve's count changes between steps: {counts:?}");
     assert!(change < 0.01 * mean, "mean pressure changes by {:.2}% of its mean {mean:.1} Pa between steps", change / mean * 100.0);
 }

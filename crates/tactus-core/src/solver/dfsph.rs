@@ -55,6 +55,19 @@
 //! step). At least [`MIN_ITERATIONS`] and at most [`MAX_ITERATIONS`] iterations each; a solve stopped by the
 //! cap leaves its error above the bound and counts in [`Report::capped_solves`].
 //!
+//! # How many density iterations: a ratchet
+//! The constant-density solve does at least [`Report::density_floor`] iterations: the most that any
+//! earlier density solve of the run took in a full step and within its bound (the first evaluation, from
+//! no warm start, and a capped solve do not count; `world.settle` starts the run's count afresh). So the
+//! count rises to what the flow has needed and then stays. Why: after k Jacobi iterations the pressure's
+//! smooth (hydrostatic) part is not converged, and how far it is depends on k, so a count that changes
+//! from step to step changes the pressure with it. With the bare stop test the count follows the state the
+//! last pressure left and the two feed each other: in the settled resting tank it alternated 16 / 10
+//! iterations and the mean pressure 1065 / 895 Pa, a period-2 mode a probe would feel at half the step
+//! rate. Any count that follows the state, even one that only decays slowly or in fractions of an
+//! iteration, kept an oscillation of 0.7-3% there (each decrease by one iteration alone excites 2-3%);
+//! a count that does not change does not (docs/performance.md, "DFSPH's period-2 pressure mode, fixed").
+//!
 //! # Time step
 //! The pressure no longer limits dt through a speed of sound: dt ≤ cfl · spacing / v, v the fastest speed
 //! the scene is expected to reach (free fall over the height of the moving bodies, or the fastest initial
@@ -127,6 +140,9 @@ pub struct Report {
     pub worst_density_error: f64,
     /// Solves that stopped at [`MAX_ITERATIONS`] with their error above the bound (either kind).
     pub capped_solves: u64,
+    /// The fewest iterations the next density solve does (module doc, "a ratchet"): the most of any
+    /// density solve since the run began (or its settling ended) that was a full step's and met its bound.
+    pub density_floor: u32,
     /// Steps solved (force evaluations), and the iterations of all of them.
     pub solves: u64,
     pub total_divergence_iterations: u64,
@@ -284,7 +300,7 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
     factors(model, state, &mut sv);
     // 1. Divergence-free: v* = v + dt a_p(P^v).
     sv.predicted.copy_from_slice(&state.velocity);
-    let (div_it, div_err) = iterate(model, state, &mut sv, Constraint::Divergence, settings.max_divergence_error, fluid_count, kick_dt);
+    let (div_it, div_err) = iterate(model, state, &mut sv, Constraint::Divergence, settings.max_divergence_error, fluid_count, kick_dt, MIN_ITERATIONS);
     // 2. Constant density: v* += dt (a_np + g), then + dt a_p(P^ρ).
     let (kind, mass, force, g) = (&model.particle_state, &model.mass, &state.force, model.solver.gravity);
     sv.predicted.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
@@ -292,7 +308,8 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
             *v += (force[i] / mass[i] + g) * kick_dt;
         }
     });
-    let (den_it, den_err) = iterate(model, state, &mut sv, Constraint::Density, settings.max_density_error, fluid_count, kick_dt);
+    let least = sv.report.density_floor.max(MIN_ITERATIONS);
+    let (den_it, den_err) = iterate(model, state, &mut sv, Constraint::Density, settings.max_density_error, fluid_count, kick_dt, least);
     // The κ = P V² that acts, P = P^v + P^ρ (fluid and boundary), and its pair forces.
     let (pv, pr, delta) = (&sv.divergence_pressure, &sv.density_pressure, &state.number_density);
     state.pressure.par_iter_mut().zip(sv.kappa.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (p, kp))| {
@@ -311,6 +328,9 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
     r.worst_density_error = r.worst_density_error.max(den_err);
     r.capped_solves += (div_it >= MAX_ITERATIONS && div_err > settings.max_divergence_error as f64) as u64
         + (den_it >= MAX_ITERATIONS && den_err > settings.max_density_error as f64) as u64;
+    if kick == 1.0 && den_err <= settings.max_density_error as f64 {
+        r.density_floor = r.density_floor.max(den_it);
+    }
     r.solves += 1;
     r.total_divergence_iterations += div_it as u64;
     r.total_density_iterations += den_it as u64;
@@ -372,9 +392,9 @@ pub fn factor_floor(k: &crate::solver::kernel::Kernel, spacing: f32) -> f32 {
 }
 
 /// One projected Jacobi solve of `constraint` on `sv.predicted`, warm-started from the last step's
-/// pressures (which it then replaces). Returns (iterations, error at the end).
+/// pressures (which it then replaces), of at least `least` iterations. Returns (iterations, error at the end).
 #[allow(clippy::too_many_arguments)]
-fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint, bound: f32, fluid_count: usize, kick_dt: f32) -> (u32, f64) {
+fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint, bound: f32, fluid_count: usize, kick_dt: f32, least: u32) -> (u32, f64) {
     let dt = model.solver.dt;
     let (kind, delta) = (&model.particle_state, &state.number_density);
     let d0 = model.solver.rest_number_density;
@@ -417,7 +437,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
             violation(i, res).max(0.0) as f64
         };
         let error = tree_sum(0..state.particle_count(), 0.0f64, &err) / (d0 as f64 * fluid_count as f64);
-        if iterations >= MAX_ITERATIONS || (iterations >= MIN_ITERATIONS && error <= bound as f64) {
+        if iterations >= MAX_ITERATIONS || (iterations >= least && error <= bound as f64) {
             break error;
         }
         sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {

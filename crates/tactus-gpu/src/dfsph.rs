@@ -35,6 +35,8 @@ const REPORT_OFFSET: u64 = 32;
 /// cleared at the start of every submission: inside the report, so they come back with it.
 const SUBMISSION_OFFSET: u64 = 4 * 17;
 const SUBMISSION_BYTES: u64 = 12;
+/// The control word of the density solve's floor (dfsph.wgsl `R_FLOOR`), inside the report.
+const FLOOR_WORD: usize = 20;
 /// The rounds a solve needs at most: the CPU's rule stops it at `MAX_ITERATIONS`.
 pub(crate) const ALL_ROUNDS: u32 = MAX_ITERATIONS + 1;
 /// Submissions whose iteration counts set the rounds of the next one.
@@ -113,7 +115,9 @@ struct Params {
     min_neighbors: u32,
     partial_count: u32,
     rest: f32,
-    pad: u32,
+    /// 1 when the density solve's count raises the floor (a full step's kick; the CPU's ratchet,
+    /// `tactus_core::DfsphReport::density_floor`), 0 at the first evaluation.
+    ratchet: u32,
 }
 
 /// The buffers of the step that the DFSPH passes read or write (owned by the backend).
@@ -190,7 +194,7 @@ impl Dfsph {
             min_neighbors: MIN_DIVERGENCE_NEIGHBORS,
             partial_count: gx * gy,
             rest: s.rest_number_density,
-            pad: 0,
+            ratchet: 1,
         };
         let uniform = gpu.uniform("dfsph", &params);
         let vstar = gpu.storage_zeroed("dfsph_vstar", 16 * n);
@@ -274,15 +278,20 @@ impl Dfsph {
         gpu.queue.write_buffer(&self.warm, 0, bytemuck::cast_slice(&self.warm_host));
         let mut control = [0u32; 32];
         control[12] = (sv.report.worst_density_error as f32).to_bits();
+        control[FLOOR_WORD] = sv.report.density_floor;
         gpu.queue.write_buffer(&self.control, 0, bytemuck::cast_slice(&control));
         self.base = sv.report;
     }
 
-    /// The kick the pressure acts over: 1 in a step, ½ at the first evaluation (as the CPU's `solve`).
+    /// The kick the pressure acts over: 1 in a step, ½ at the first evaluation (as the CPU's `solve`,
+    /// whose density count raises the floor only in a step).
     pub(crate) fn set_kick(&self, gpu: &Gpu, kick: f32) {
         let kick_dt = kick * self.params.kick_dt;
         let offset = std::mem::offset_of!(Params, kick_dt) as u64;
         gpu.queue.write_buffer(&self.uniform, offset, bytemuck::bytes_of(&kick_dt));
+        let ratchet = (kick == 1.0) as u32;
+        let offset = std::mem::offset_of!(Params, ratchet) as u64;
+        gpu.queue.write_buffer(&self.uniform, offset, bytemuck::bytes_of(&ratchet));
     }
 
     fn run(&self, pass: &mut wgpu::ComputePass, (pipe, bind): &(wgpu::ComputePipeline, wgpu::BindGroup), indirect: Option<u64>) {
@@ -392,6 +401,7 @@ impl Dfsph {
             solves: b.solves + words[6] as u64,
             total_divergence_iterations: b.total_divergence_iterations + words[7] as u64,
             total_density_iterations: b.total_density_iterations + words[8] as u64,
+            density_floor: words[(FLOOR_WORD - 8) as usize],
         }
     }
 

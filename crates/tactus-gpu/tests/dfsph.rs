@@ -36,7 +36,7 @@ fn dfsph_sloshing_tank_keeps_its_bound_and_agrees_with_the_cpu() {
     let mut gpu = backend(model.clone(), state.clone());
     let inputs = Inputs::default();
     let steps = 24;
-    let (mut worst, mut it_diff) = (0.0f64, 0i64);
+    let (mut worst, mut it_diff, mut floor) = (0.0f64, 0i64, 0u32);
     for k in 0..steps {
         cpu.step(&inputs, &mut no_stages).unwrap_or_else(|e| panic!("cpu step {k}: {e}"));
         gpu.step(&inputs, &mut no_stages).unwrap_or_else(|e| panic!("gpu step {k}: {e}"));
@@ -45,6 +45,10 @@ fn dfsph_sloshing_tank_keeps_its_bound_and_agrees_with_the_cpu() {
         assert!(rg.density_error <= bound, "step {k}: GPU density error {} above {bound}", rg.density_error);
         assert_eq!(rg.capped_solves, 0, "step {k}: a GPU solve stopped at the cap");
         assert!(rg.density_iterations >= 2 && rg.divergence_iterations >= 2, "step {k}: {rg:?}");
+        // The density count is a ratchet on the device too: at least the floor the last step left, which
+        // only rises.
+        assert!(rg.density_iterations >= floor && rg.density_floor >= floor, "step {k}: floor {floor} before, {rg:?}");
+        floor = rg.density_floor;
         worst = worst.max(rg.density_error);
         it_diff = it_diff.max((rg.density_iterations as i64 - rc.density_iterations as i64).abs());
         it_diff = it_diff.max((rg.divergence_iterations as i64 - rc.divergence_iterations as i64).abs());
@@ -54,6 +58,9 @@ fn dfsph_sloshing_tank_keeps_its_bound_and_agrees_with_the_cpu() {
     let (rc, rg) = (c.dfsph.report, g.dfsph.report);
     let per = |t: u64, r: &DfsphReport| t as f64 / r.solves as f64;
     println!("cpu {rc}\ngpu {rg}");
+    println!("density floor: cpu {}, gpu {}", rc.density_floor, rg.density_floor);
+    assert!(rc.density_floor > 2, "the sloshing raised the CPU's floor: {rc:?}");
+    assert!((rg.density_floor as i64 - rc.density_floor as i64).abs() <= it_diff, "floors: cpu {} gpu {}", rc.density_floor, rg.density_floor);
     println!(
         "iterations per step: divergence cpu {:.2} gpu {:.2}, density cpu {:.2} gpu {:.2}; largest difference in one step {it_diff}; worst GPU density error {:.4}%",
         per(rc.total_divergence_iterations, &rc),

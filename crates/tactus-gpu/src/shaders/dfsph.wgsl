@@ -25,7 +25,8 @@ struct Dfsph {
     partial_count: u32,
     // δ0, the rest number density.
     rest: f32,
-    pad: u32,
+    // 1 when the density solve's count raises the floor (a full step), 0 at the first evaluation.
+    ratchet: u32,
 }
 
 @group(0) @binding(1) var<storage, read> sorted_xp: array<vec4<f32>>;
@@ -49,7 +50,7 @@ struct Dfsph {
 @group(0) @binding(27) var<storage, read_write> warm: array<vec2<f32>>;
 // Per workgroup of the residual pass: Σ max(violation, 0).
 @group(0) @binding(28) var<storage, read_write> partial: array<f32>;
-// Word 6 the iteration, 7 whether the solve has stopped, 8-23 the report (17-19: the submission's own
+// Word 6 the iteration, 7 whether the solve has stopped, 8-23 the report (20: the density floor; 17-19: the submission's own
 // record, cleared at its start).
 @group(0) @binding(29) var<storage, read_write> control: array<u32>;
 // The particle passes' indirect dispatch (x, y, 1), or (0, 0, 0) once the solve has stopped.
@@ -71,6 +72,9 @@ const R_TOTAL_DEN: u32 = 16u;
 const S_MAX_DIV: u32 = 17u;
 const S_MAX_DEN: u32 = 18u;
 const S_INCOMPLETE: u32 = 19u;
+// The fewest iterations of a density solve: the most of any earlier one in a full step that met its bound
+// (the CPU's `Report::density_floor`, a ratchet; dfsph.rs module doc).
+const R_FLOOR: u32 = 20u;
 
 var<workgroup> tree: array<f32, 256>;
 
@@ -272,7 +276,8 @@ fn error_impl(lid: u32, density: bool) {
     let error = tree[0] / (D.rest * D.fluid_count);
     let it = control[C_ITER];
     let bound = select(D.divergence_bound, D.density_bound, density);
-    if !(it >= D.max_iterations || (it >= D.min_iterations && error <= bound)) {
+    let least = select(D.min_iterations, max(D.min_iterations, control[R_FLOOR]), density);
+    if !(it >= D.max_iterations || (it >= least && error <= bound)) {
         control[C_ITER] = it + 1u;
         return;
     }
@@ -287,6 +292,9 @@ fn error_impl(lid: u32, density: bool) {
         control[R_TOTAL_DEN] += it;
         control[R_SOLVES] += 1u;
         control[S_MAX_DEN] = max(control[S_MAX_DEN], it);
+        if D.ratchet != 0u && error <= bound {
+            control[R_FLOOR] = max(control[R_FLOOR], it);
+        }
     } else {
         control[R_DIV_IT] = it;
         control[R_DIV_ERR] = bitcast<u32>(error);

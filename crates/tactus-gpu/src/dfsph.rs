@@ -20,7 +20,7 @@
 //! its starting state, with all rounds (`retry.rs`): the results are those of the full encoding, bit
 //! for bit, since every pass is deterministic and a stopped solve's later rounds change nothing.
 
-use tactus_core::dfsph::{factor_floor, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
+use tactus_core::dfsph::{factor_floor, RECENT, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
 use tactus_core::{DfsphReport, MatterState, Model, State};
 
 use crate::gpu::{groups, Gpu};
@@ -35,8 +35,11 @@ const REPORT_OFFSET: u64 = 32;
 /// cleared at the start of every submission: inside the report, so they come back with it.
 const SUBMISSION_OFFSET: u64 = 4 * 17;
 const SUBMISSION_BYTES: u64 = 12;
-/// The control word of the density solve's floor (dfsph.wgsl `R_FLOOR`), inside the report.
+/// The control word of the density solve's floor (dfsph.wgsl `R_FLOOR`), inside the report, and of the
+/// last `RECENT` full-step density counts it is taken from (`H_RECENT`), outside it: they come back only
+/// with the whole state (`download`).
 const FLOOR_WORD: usize = 20;
+const RECENT_WORD: usize = 24;
 /// The rounds a solve needs at most: the CPU's rule stops it at `MAX_ITERATIONS`.
 pub(crate) const ALL_ROUNDS: u32 = MAX_ITERATIONS + 1;
 /// Submissions whose iteration counts set the rounds of the next one.
@@ -279,6 +282,7 @@ impl Dfsph {
         let mut control = [0u32; 32];
         control[12] = (sv.report.worst_density_error as f32).to_bits();
         control[FLOOR_WORD] = sv.report.density_floor;
+        control[RECENT_WORD..RECENT_WORD + RECENT].copy_from_slice(&sv.report.recent_density_iterations);
         gpu.queue.write_buffer(&self.control, 0, bytemuck::cast_slice(&control));
         self.base = sv.report;
     }
@@ -401,14 +405,19 @@ impl Dfsph {
             solves: b.solves + words[6] as u64,
             total_divergence_iterations: b.total_divergence_iterations + words[7] as u64,
             total_density_iterations: b.total_density_iterations + words[8] as u64,
-            density_floor: words[(FLOOR_WORD - 8) as usize],
+            density_floor: words[FLOOR_WORD - 8],
+            // Read back with the whole state (`download`); the caller keeps the host's until then.
+            recent_density_iterations: b.recent_density_iterations,
         }
     }
 
     /// The device's warm-start pressures into the host state (for a read-back of the whole state).
     pub(crate) fn download(&mut self, gpu: &Gpu, state: &mut State) -> Result<(), crate::GpuError> {
         gpu.read_buffer(&self.warm, &mut self.warm_host)?;
+        let mut control = [0u32; 32];
+        gpu.read_buffer(&self.control, &mut control)?;
         let sv = &mut state.dfsph;
+        sv.report.recent_density_iterations.copy_from_slice(&control[RECENT_WORD..RECENT_WORD + RECENT]);
         for (i, w) in self.warm_host.iter().enumerate() {
             sv.divergence_pressure[i] = w[0];
             sv.density_pressure[i] = w[1];

@@ -102,7 +102,10 @@ impl GpuBackend {
         if let Some(d) = &self.dfsph {
             let at = 3 * self.c.chunks.len() + 2 + 4 * self.c.rigid_count;
             let words: &[u32] = bytemuck::cast_slice(&self.partials[at..at + 4]);
+            let recent = self.state.dfsph.report.recent_density_iterations;
             self.state.dfsph.report = d.report(words);
+            // The density counts behind the floor come back with the whole state only (`download`).
+            self.state.dfsph.report.recent_density_iterations = recent;
         }
         let partials = &self.partials[..3 * self.c.chunks.len()];
         upload::finish_body_sums(&self.c, &mut self.state, partials, &self.refs[slot], &mut self.centroids, &mut self.sums);

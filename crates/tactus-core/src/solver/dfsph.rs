@@ -56,10 +56,11 @@
 //! cap leaves its error above the bound and counts in [`Report::capped_solves`].
 //!
 //! # How many density iterations: a ratchet
-//! The constant-density solve does at least [`Report::density_floor`] iterations: the most that any
-//! earlier density solve of the run took in a full step and within its bound (the first evaluation, from
-//! no warm start, and a capped solve do not count; `world.settle` starts the run's count afresh). So the
-//! count rises to what the flow has needed and then stays. Why: after k Jacobi iterations the pressure's
+//! The constant-density solve does at least [`Report::density_floor`] iterations: the largest upper median
+//! (the 5th smallest) of the counts of [`RECENT`] consecutive full-step density solves seen in the run
+//! (the first evaluation, from no warm start, does not count; `world.settle` starts the run's count
+//! afresh). So the count rises to what the flow has needed, a start-up spike left out (the bench cuboid's
+//! first solves under its whole column take 100 and 76 iterations, then 2), and then stays. Why: after k Jacobi iterations the pressure's
 //! smooth (hydrostatic) part is not converged, and how far it is depends on k, so a count that changes
 //! from step to step changes the pressure with it. With the bare stop test the count follows the state the
 //! last pressure left and the two feed each other: in the settled resting tank it alternated 16 / 10
@@ -85,6 +86,9 @@ use crate::state::State;
 
 const FLUID: MatterState = MatterState::Fluid;
 const STATIC: MatterState = MatterState::Static;
+
+/// Full-step density solves whose counts' upper median can raise [`Report::density_floor`].
+pub const RECENT: usize = 8;
 
 /// Fewest iterations of each solve (Bender and Koschier 2017).
 pub const MIN_ITERATIONS: u32 = 2;
@@ -140,9 +144,11 @@ pub struct Report {
     pub worst_density_error: f64,
     /// Solves that stopped at [`MAX_ITERATIONS`] with their error above the bound (either kind).
     pub capped_solves: u64,
-    /// The fewest iterations the next density solve does (module doc, "a ratchet"): the most of any
-    /// density solve since the run began (or its settling ended) that was a full step's and met its bound.
+    /// The fewest iterations the next density solve does (module doc, "a ratchet"): the largest upper
+    /// median of [`RECENT`] consecutive full-step density counts since the run began (or its settling ended).
     pub density_floor: u32,
+    /// The last [`RECENT`] full-step density counts, newest first.
+    pub recent_density_iterations: [u32; RECENT],
     /// Steps solved (force evaluations), and the iterations of all of them.
     pub solves: u64,
     pub total_divergence_iterations: u64,
@@ -328,13 +334,21 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
     r.worst_density_error = r.worst_density_error.max(den_err);
     r.capped_solves += (div_it >= MAX_ITERATIONS && div_err > settings.max_divergence_error as f64) as u64
         + (den_it >= MAX_ITERATIONS && den_err > settings.max_density_error as f64) as u64;
-    if kick == 1.0 && den_err <= settings.max_density_error as f64 {
-        r.density_floor = r.density_floor.max(den_it);
+    if kick == 1.0 {
+        r.recent_density_iterations.copy_within(0..RECENT - 1, 1);
+        r.recent_density_iterations[0] = den_it;
+        r.density_floor = r.density_floor.max(upper_median(r.recent_density_iterations));
     }
     r.solves += 1;
     r.total_divergence_iterations += div_it as u64;
     r.total_density_iterations += den_it as u64;
     state.dfsph = sv;
+}
+
+/// The 5th smallest of 8 counts (the ratchet's statistic; the GPU's `upper_median` in dfsph.wgsl).
+pub fn upper_median(mut counts: [u32; RECENT]) -> u32 {
+    counts.sort_unstable();
+    counts[RECENT / 2]
 }
 
 /// 1/D_i of every particle with a constraint (module doc), 0 elsewhere. Fluid:

@@ -50,7 +50,7 @@ struct Dfsph {
 @group(0) @binding(27) var<storage, read_write> warm: array<vec2<f32>>;
 // Per workgroup of the residual pass: Σ max(violation, 0).
 @group(0) @binding(28) var<storage, read_write> partial: array<f32>;
-// Word 6 the iteration, 7 whether the solve has stopped, 8-23 the report (20: the density floor; 17-19: the submission's own
+// Word 6 the iteration, 7 whether the solve has stopped, 8-23 the report (20: the density floor; 24-31 its last counts; 17-19: the submission's own
 // record, cleared at its start).
 @group(0) @binding(29) var<storage, read_write> control: array<u32>;
 // The particle passes' indirect dispatch (x, y, 1), or (0, 0, 0) once the solve has stopped.
@@ -72,9 +72,12 @@ const R_TOTAL_DEN: u32 = 16u;
 const S_MAX_DIV: u32 = 17u;
 const S_MAX_DEN: u32 = 18u;
 const S_INCOMPLETE: u32 = 19u;
-// The fewest iterations of a density solve: the most of any earlier one in a full step that met its bound
-// (the CPU's `Report::density_floor`, a ratchet; dfsph.rs module doc).
+// The fewest iterations of a density solve: the largest upper median of 8 consecutive full-step density
+// counts (the CPU's `Report::density_floor`, a ratchet; tactus-core solver/dfsph.rs module doc), and
+// those last 8 counts, newest first (words 24-31).
 const R_FLOOR: u32 = 20u;
+const H_RECENT: u32 = 24u;
+const RECENT: u32 = 8u;
 
 var<workgroup> tree: array<f32, 256>;
 
@@ -292,8 +295,23 @@ fn error_impl(lid: u32, density: bool) {
         control[R_TOTAL_DEN] += it;
         control[R_SOLVES] += 1u;
         control[S_MAX_DEN] = max(control[S_MAX_DEN], it);
-        if D.ratchet != 0u && error <= bound {
-            control[R_FLOOR] = max(control[R_FLOOR], it);
+        if D.ratchet != 0u {
+            var sorted: array<u32, 8>;
+            for (var k = RECENT - 1u; k > 0u; k--) {
+                control[H_RECENT + k] = control[H_RECENT + k - 1u];
+            }
+            control[H_RECENT] = it;
+            for (var k = 0u; k < RECENT; k++) {
+                // Insertion sort, ascending.
+                var j = k;
+                let v = control[H_RECENT + k];
+                while j > 0u && sorted[j - 1u] > v {
+                    sorted[j] = sorted[j - 1u];
+                    j--;
+                }
+                sorted[j] = v;
+            }
+            control[R_FLOOR] = max(control[R_FLOOR], sorted[RECENT / 2u]);
         }
     } else {
         control[R_DIV_IT] = it;

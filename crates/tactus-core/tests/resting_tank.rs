@@ -242,9 +242,10 @@ fn dfsph_resting_tank_settles_and_is_hydrostatic() {
 /// Hydrostatics, dP/dy = −ρ g with ρ the fluid's own density: the weakly compressible column at c = 8 m/s
 /// is compressed by P/B (3% at the floor, ρ̄ = 1.019 ρ0 over the fitted particles), which is the whole of
 /// its slope's +2.9% against ρ0 g: against ρ̄ g it is +0.97%; the rest is the discrete gradient's moment
-/// A_yy = 0.998 and the fit. DFSPH's pressure alternates between consecutive steps (slope −7.0% and
-/// +7.5%, floor pressure 0.92 and 1.08 of the weight per area: a period-2 mode of its solve), so its slope
-/// is read as the mean of two consecutive steps: +0.3%. Within a layer, δ-SPH's pressure is hydrostatic to
+/// A_yy = 0.998 and the fit. DFSPH's slope is read as the mean of two consecutive steps: its pressure
+/// alternated between them with the bare stop test (slope −7.0% and +7.5%, floor pressure 0.92 and 1.08 of
+/// the weight per area, mean +0.3%); with the density count's ratchet both steps read +1.67% of ρ̄ g and
+/// 1.007 of the weight per area. Within a layer, δ-SPH's pressure is hydrostatic to
 /// 0.33% of the floor pressure about the fit (3.21% without subtracting it, of which 2.9% is the hydrostatic
 /// pressure across a layer one spacing thick).
 #[test]
@@ -354,7 +355,7 @@ fn settling_refuses_bad_values_and_counts_in_the_step_bound() {
 /// stop test it alternated 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, the density solve
 /// stopping after 16 and 10 iterations alternately; the density solve's count is now a ratchet (`solver/
 /// dfsph.rs`, "a ratchet"; docs/physics.md, "DFSPH"), so over 32 steps it does not change and the mean
-/// pressure changes by less than 1% of itself from step to step (measured 0.02%).
+/// pressure changes by less than 1% of itself from step to step (measured 0.002%, at 14 iterations).
 #[test]
 fn dfsph_pressure_does_not_alternate_between_steps() {
     let (model, mut state) = tank_world(|d| {

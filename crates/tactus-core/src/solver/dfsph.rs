@@ -60,13 +60,13 @@
 //! (the 5th smallest) of the counts of [`RECENT`] consecutive full-step density solves seen in the run
 //! (the first evaluation, from no warm start, does not count; `world.settle` starts the run's count
 //! afresh). So the count rises to what the flow has needed, a start-up spike left out (the bench cuboid's
-//! first solves under its whole column take 100 and 76 iterations, then 2), and then stays. Why: after k Jacobi iterations the pressure's
-//! smooth (hydrostatic) part is not converged, and how far it is depends on k, so a count that changes
+//! first solves under its whole column take 100 and 76 iterations, then 2), and then stays. Why: after k
+//! Jacobi iterations the pressure's smooth (hydrostatic) part is not converged, and how far it is depends on k, so a count that changes
 //! from step to step changes the pressure with it. With the bare stop test the count follows the state the
 //! last pressure left and the two feed each other: in the settled resting tank it alternated 16 / 10
 //! iterations and the mean pressure 1065 / 895 Pa, a period-2 mode a probe would feel at half the step
 //! rate. Any count that follows the state, even one that only decays slowly or in fractions of an
-//! iteration, kept an oscillation of 0.7-3% there (each decrease by one iteration alone excites 2-3%);
+//! iteration, kept an oscillation of 0.6-4.4% there (a single drop by one iteration excites about 2%);
 //! a count that does not change does not (docs/performance.md, "DFSPH's period-2 pressure mode, fixed").
 //!
 //! # Time step

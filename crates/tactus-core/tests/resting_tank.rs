@@ -242,9 +242,10 @@ fn dfsph_resting_tank_settles_and_is_hydrostatic() {
 /// Hydrostatics, dP/dy = −ρ g with ρ the fluid's own density: the weakly compressible column at c = 8 m/s
 /// is compressed by P/B (3% at the floor, ρ̄ = 1.019 ρ0 over the fitted particles), which is the whole of
 /// its slope's +2.9% against ρ0 g: against ρ̄ g it is +0.97%; the rest is the discrete gradient's moment
-/// A_yy = 0.998 and the fit. DFSPH's pressure alternates between consecutive steps (slope −7.0% and
-/// +7.5%, floor pressure 0.92 and 1.08 of the weight per area: a period-2 mode of its solve), so its slope
-/// is read as the mean of two consecutive steps: +0.3%. Within a layer, δ-SPH's pressure is hydrostatic to
+/// A_yy = 0.998 and the fit. DFSPH's slope is read as the mean of two consecutive steps: its pressure
+/// alternated between them with the bare stop test (slope −7.0% and +7.5%, floor pressure 0.92 and 1.08 of
+/// the weight per area, mean +0.3%); with the density count's ratchet both steps read +1.67% of ρ̄ g and
+/// 1.007 of the weight per area. Within a layer, δ-SPH's pressure is hydrostatic to
 /// 0.33% of the floor pressure about the fit (3.21% without subtracting it, of which 2.9% is the hydrostatic
 /// pressure across a layer one spacing thick).
 #[test]
@@ -350,14 +351,12 @@ fn settling_refuses_bad_values_and_counts_in_the_step_bound() {
 }
 
 /// Issue 11, quiet pressure: in a settled resting tank DFSPH's mean fluid pressure must not change much
-/// from one step to the next (a probe would feel the change at 1/(2 dt), about 124 Hz here). Today it
-/// alternates 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, with the density solve stopping
-/// after 16 and 10 iterations alternately (docs/physics.md, "DFSPH's period-2 pressure mode"). Measured
-/// with a temporary switch: a density solve of at least 16 iterations gives 983.7 ± 0.02 Pa (and 3.9
-/// mm/s rms, against 5.4); the warm start is not the cause (none at all still gives 1030 / 932 Pa).
-/// Ignored until the solve is changed: it fails today.
+/// from one step to the next (a probe would feel the change at 1/(2 dt), about 124 Hz here). With the bare
+/// stop test it alternated 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, the density solve
+/// stopping after 16 and 10 iterations alternately; the density solve's count is now a ratchet (`solver/
+/// dfsph.rs`, "a ratchet"; docs/physics.md, "DFSPH"), so over 32 steps it does not change and the mean
+/// pressure changes by less than 1% of itself from step to step (measured 0.002%, at 14 iterations).
 #[test]
-#[ignore = "issue 11: DFSPH's period-2 pressure mode is not fixed yet (fails: 17% step to step)"]
 fn dfsph_pressure_does_not_alternate_between_steps() {
     let (model, mut state) = tank_world(|d| {
         d.world.settle = Some(SettleDesc { duration: 3.0 });
@@ -366,13 +365,19 @@ fn dfsph_pressure_does_not_alternate_between_steps() {
     });
     run(&model, &mut state, 0.5);
     let fluid = model.bodies()[0].particles.clone();
-    let mut means = Vec::new();
-    for _ in 0..4 {
+    let (mut means, mut counts) = (Vec::new(), Vec::new());
+    for _ in 0..32 {
         step(&model, &mut state, &Inputs::default()).unwrap();
         means.push(fluid.clone().map(|i| state.pressure[i] as f64).sum::<f64>() / fluid.len() as f64);
+        counts.push(state.dfsph.report.density_iterations);
     }
     let mean = means.iter().sum::<f64>() / means.len() as f64;
     let change = means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
-    println!("DFSPH mean fluid pressure on 4 consecutive steps: {means:.1?} Pa; largest change {:.2}% of the mean", change / mean * 100.0);
+    println!(
+        "DFSPH mean fluid pressure on 32 consecutive steps: {:.1?} ... Pa; largest change {:.3}% of the mean; density iterations {counts:?}",
+        &means[..4],
+        change / mean * 100.0
+    );
+    assert!(counts.iter().all(|&c| c == counts[0]), "the density solve's count changes between steps: {counts:?}");
     assert!(change < 0.01 * mean, "mean pressure changes by {:.2}% of its mean {mean:.1} Pa between steps", change / mean * 100.0);
 }

@@ -20,7 +20,7 @@
 //! its starting state, with all rounds (`retry.rs`): the results are those of the full encoding, bit
 //! for bit, since every pass is deterministic and a stopped solve's later rounds change nothing.
 
-use tactus_core::dfsph::{factor_floor, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
+use tactus_core::dfsph::{factor_floor, RECENT, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
 use tactus_core::{DfsphReport, MatterState, Model, State};
 
 use crate::gpu::{groups, Gpu};
@@ -35,6 +35,11 @@ const REPORT_OFFSET: u64 = 32;
 /// cleared at the start of every submission: inside the report, so they come back with it.
 const SUBMISSION_OFFSET: u64 = 4 * 17;
 const SUBMISSION_BYTES: u64 = 12;
+/// The control word of the density solve's floor (dfsph.wgsl `R_FLOOR`), inside the report, and of the
+/// last `RECENT` full-step density counts it is taken from (`H_RECENT`), outside it: they come back only
+/// with the whole state (`download`).
+const FLOOR_WORD: usize = 20;
+const RECENT_WORD: usize = 24;
 /// The rounds a solve needs at most: the CPU's rule stops it at `MAX_ITERATIONS`.
 pub(crate) const ALL_ROUNDS: u32 = MAX_ITERATIONS + 1;
 /// Submissions whose iteration counts set the rounds of the next one.
@@ -113,7 +118,9 @@ struct Params {
     min_neighbors: u32,
     partial_count: u32,
     rest: f32,
-    pad: u32,
+    /// 1 when the density solve's count raises the floor (a full step's kick; the CPU's ratchet,
+    /// `tactus_core::DfsphReport::density_floor`), 0 at the first evaluation.
+    ratchet: u32,
 }
 
 /// The buffers of the step that the DFSPH passes read or write (owned by the backend).
@@ -190,7 +197,7 @@ impl Dfsph {
             min_neighbors: MIN_DIVERGENCE_NEIGHBORS,
             partial_count: gx * gy,
             rest: s.rest_number_density,
-            pad: 0,
+            ratchet: 1,
         };
         let uniform = gpu.uniform("dfsph", &params);
         let vstar = gpu.storage_zeroed("dfsph_vstar", 16 * n);
@@ -274,15 +281,21 @@ impl Dfsph {
         gpu.queue.write_buffer(&self.warm, 0, bytemuck::cast_slice(&self.warm_host));
         let mut control = [0u32; 32];
         control[12] = (sv.report.worst_density_error as f32).to_bits();
+        control[FLOOR_WORD] = sv.report.density_floor;
+        control[RECENT_WORD..RECENT_WORD + RECENT].copy_from_slice(&sv.report.recent_density_iterations);
         gpu.queue.write_buffer(&self.control, 0, bytemuck::cast_slice(&control));
         self.base = sv.report;
     }
 
-    /// The kick the pressure acts over: 1 in a step, ½ at the first evaluation (as the CPU's `solve`).
+    /// The kick the pressure acts over: 1 in a step, ½ at the first evaluation (as the CPU's `solve`,
+    /// whose density count raises the floor only in a step).
     pub(crate) fn set_kick(&self, gpu: &Gpu, kick: f32) {
         let kick_dt = kick * self.params.kick_dt;
         let offset = std::mem::offset_of!(Params, kick_dt) as u64;
         gpu.queue.write_buffer(&self.uniform, offset, bytemuck::bytes_of(&kick_dt));
+        let ratchet = (kick == 1.0) as u32;
+        let offset = std::mem::offset_of!(Params, ratchet) as u64;
+        gpu.queue.write_buffer(&self.uniform, offset, bytemuck::bytes_of(&ratchet));
     }
 
     fn run(&self, pass: &mut wgpu::ComputePass, (pipe, bind): &(wgpu::ComputePipeline, wgpu::BindGroup), indirect: Option<u64>) {
@@ -392,13 +405,19 @@ impl Dfsph {
             solves: b.solves + words[6] as u64,
             total_divergence_iterations: b.total_divergence_iterations + words[7] as u64,
             total_density_iterations: b.total_density_iterations + words[8] as u64,
+            density_floor: words[FLOOR_WORD - 8],
+            // Read back with the whole state (`download`); the caller keeps the host's until then.
+            recent_density_iterations: b.recent_density_iterations,
         }
     }
 
     /// The device's warm-start pressures into the host state (for a read-back of the whole state).
     pub(crate) fn download(&mut self, gpu: &Gpu, state: &mut State) -> Result<(), crate::GpuError> {
         gpu.read_buffer(&self.warm, &mut self.warm_host)?;
+        let mut control = [0u32; 32];
+        gpu.read_buffer(&self.control, &mut control)?;
         let sv = &mut state.dfsph;
+        sv.report.recent_density_iterations.copy_from_slice(&control[RECENT_WORD..RECENT_WORD + RECENT]);
         for (i, w) in self.warm_host.iter().enumerate() {
             sv.divergence_pressure[i] = w[0];
             sv.density_pressure[i] = w[1];

@@ -170,12 +170,17 @@ pub struct Solver {
     residual: Vec<f32>,
     /// Solid particles: the number density of their own body and the fluid (`prepare`).
     boundary_density: Vec<f32>,
-    /// ∇W_ij of each listed pair of the step (zero beyond h): particle i's at `i * stride + k` for its
-    /// k-th neighbour, `stride` the longest list. Positions do not move during the solves, so every
-    /// iteration reads them instead of evaluating the kernel again. Grown with the lists (rarely: the
-    /// lists themselves grow only when a particle gets more neighbours than ever before).
-    gradient: Vec<Vec3>,
-    stride: usize,
+    /// The step's pairs of the solves (`factors`): positions do not move during the solves, so every
+    /// iteration reads ∇W_ij and j here instead of evaluating the kernel and reading the neighbour list
+    /// again. Particle i's pairs are `pairs[pair_start[i]..][..pair_count[i]]`, in the order of its
+    /// neighbour list, only those closer than h (the others have ∇W = 0) and, for a solid particle, only
+    /// those with a fluid particle (the only ones any pass of a solid reads). `pair_start` is the prefix
+    /// sum of the list lengths, so each particle has room for its whole list. `pairs` is grown to the
+    /// particle count times the longest list (rarely: the lists themselves grow only when a particle gets
+    /// more neighbours than ever before).
+    pairs: Vec<Pair>,
+    pair_start: Vec<u32>,
+    pair_count: Vec<u32>,
     /// Scratch of `permute`.
     scratch: Vec<f32>,
 }
@@ -194,12 +199,31 @@ impl Solver {
             increment: vec![0.0; n],
             residual: vec![0.0; n],
             boundary_density: vec![0.0; n],
-            gradient: Vec::new(),
-            stride: 0,
+            pairs: Vec::new(),
+            pair_start: vec![0; if n > 0 { n + 1 } else { 0 }],
+            pair_count: vec![0; n],
             scratch: vec![0.0; n],
         }
     }
 }
+
+/// One pair of the solves: ∇W_ij (x_i − x_j within h) and the other particle j.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+struct Pair {
+    gradient: Vec3,
+    j: u32,
+}
+
+/// Particle i's pairs of the step (see [`Solver::pairs`]).
+#[inline(always)]
+fn pairs_of(sv_pairs: Pairs<'_>, i: usize) -> &[Pair] {
+    let (pairs, start, count) = sv_pairs;
+    &pairs[start[i] as usize..][..count[i] as usize]
+}
+
+/// The solver's pairs, their starts and counts, borrowed apart from the rest of the solver.
+type Pairs<'a> = (&'a [Pair], &'a [u32], &'a [u32]);
 
 /// `world.solver.max_density_error` and `max_divergence_error`: fractions in (0, 0.1]. Errors as (field,
 /// message). Density diffusion (a weakly compressible remedy, on by default) is not used with DFSPH
@@ -302,7 +326,7 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
             *p = pv[i] + pr[i];
         }
     });
-    add_pressure_forces(model, state, (&sv.gradient, sv.stride), &sv.kappa);
+    add_pressure_forces(model, state, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.kappa);
     let r = &mut sv.report;
     r.divergence_iterations = div_it;
     r.density_iterations = den_it;
@@ -323,39 +347,109 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
 /// for fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours and boundary particles at
 /// or above the rest density, else 0.
 fn factors(model: &Model, state: &State, sv: &mut Solver) {
-    let (k, kind, mass, d0) = (&model.solver.kernel, &model.particle_state, &model.mass, model.solver.rest_number_density);
-    let (pos, grid, bd) = (&state.position, &state.grid, &sv.boundary_density);
-    let floor = factor_floor(k, model.solver.spacing);
-    let stride = (0..pos.len()).into_par_iter().map(|i| grid.neighbors(i).len()).max().unwrap_or(0).max(1);
-    if sv.gradient.len() < stride * pos.len() {
-        sv.gradient.resize(stride * pos.len(), Vec3::ZERO);
+    let (pos, grid) = (&state.position, &state.grid);
+    let n = pos.len();
+    // Particle i's pairs start where its list would in the lists packed end to end.
+    let (mut total, mut longest) = (0usize, 0usize);
+    for (i, start) in sv.pair_start[..n].iter_mut().enumerate() {
+        *start = total as u32;
+        let len = grid.neighbors(i).len();
+        total += len;
+        longest = longest.max(len);
     }
-    sv.stride = stride;
-    let gradient = &mut sv.gradient[..stride * pos.len()];
-    gradient.par_chunks_mut(stride).zip(sv.factor.par_iter_mut().zip(sv.divergence_factor.par_iter_mut())).enumerate().with_min_len(512).for_each(|(i, (grad, (f, fd)))| {
-        let fluid = kind[i] == FLUID;
-        let xi = pos[i];
-        let (mut sum, mut squares, mut count) = (Vec3::ZERO, 0.0f32, 0u32);
-        for (slot, &j) in grad.iter_mut().zip(grid.neighbors(i)) {
-            let j = j as usize;
-            let d = xi - pos[j];
-            let r = d.length();
-            *slot = d * k.grad_scale(r);
-            if r >= k.h {
-                continue;
-            }
-            let gw = *slot;
-            sum += gw;
-            count += 1;
-            if kind[j] == FLUID {
-                squares += gw.length_squared() / mass[j];
-            }
+    sv.pair_start[n] = total as u32;
+    let room = (longest.max(1) * n).max(total);
+    if sv.pairs.len() < room {
+        sv.pairs.resize(room, Pair::default());
+    }
+    let ctx = FactorPass {
+        k: &model.solver.kernel,
+        kind: &model.particle_state,
+        mass: &model.mass,
+        d0: model.solver.rest_number_density,
+        pos,
+        grid,
+        bd: &sv.boundary_density,
+        start: &sv.pair_start,
+        floor: factor_floor(&model.solver.kernel, model.solver.spacing),
+    };
+    let out = FactorOut { pairs: &mut sv.pairs[..total], factor: &mut sv.factor, divergence_factor: &mut sv.divergence_factor, count: &mut sv.pair_count };
+    ctx.run(0..n, out);
+}
+
+/// What the factor pass reads.
+struct FactorPass<'a> {
+    k: &'a crate::solver::kernel::Kernel,
+    kind: &'a [MatterState],
+    mass: &'a [f32],
+    d0: f32,
+    pos: &'a [Vec3],
+    grid: &'a crate::solver::neighbors::NeighborGrid,
+    bd: &'a [f32],
+    start: &'a [u32],
+    floor: f32,
+}
+
+/// What the factor pass writes for a range of particles: their pairs (from the first one's start), 1/D_i,
+/// the divergence factor and the pair counts.
+struct FactorOut<'a> {
+    pairs: &'a mut [Pair],
+    factor: &'a mut [f32],
+    divergence_factor: &'a mut [f32],
+    count: &'a mut [u32],
+}
+
+impl FactorPass<'_> {
+    /// The particles of `range`, split in halves run in parallel down to 512 (safe split borrows: each
+    /// half gets its own particles' outputs and pairs, which lie between their starts).
+    fn run(&self, range: std::ops::Range<usize>, out: FactorOut<'_>) {
+        if range.len() > 512 {
+            let mid = range.start + range.len() / 2;
+            let at = (self.start[mid] - self.start[range.start]) as usize;
+            let (pa, pb) = out.pairs.split_at_mut(at);
+            let (fa, fb) = out.factor.split_at_mut(mid - range.start);
+            let (da, db) = out.divergence_factor.split_at_mut(mid - range.start);
+            let (ca, cb) = out.count.split_at_mut(mid - range.start);
+            rayon::join(
+                || self.run(range.start..mid, FactorOut { pairs: pa, factor: fa, divergence_factor: da, count: ca }),
+                || self.run(mid..range.end, FactorOut { pairs: pb, factor: fb, divergence_factor: db, count: cb }),
+            );
+            return;
         }
-        let den = if fluid { sum.length_squared() / mass[i] + squares } else { squares };
-        *f = if den * mass[i] > floor { 1.0 / den } else { 0.0 };
-        let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { bd[i] >= d0 };
-        *fd = if active { *f } else { 0.0 };
-    });
+        let (k, kind, mass) = (self.k, self.kind, self.mass);
+        let base = self.start[range.start] as usize;
+        for (o, i) in range.enumerate() {
+            let fluid = kind[i] == FLUID;
+            let xi = self.pos[i];
+            let run = &mut out.pairs[self.start[i] as usize - base..];
+            let (mut sum, mut squares, mut count, mut len) = (Vec3::ZERO, 0.0f32, 0u32, 0usize);
+            for &j in self.grid.neighbors(i) {
+                let j = j as usize;
+                let d = xi - self.pos[j];
+                let r = d.length();
+                if r >= k.h {
+                    continue;
+                }
+                let gw = d * k.grad_scale(r);
+                sum += gw;
+                count += 1;
+                let other_fluid = kind[j] == FLUID;
+                if other_fluid {
+                    squares += gw.length_squared() / mass[j];
+                }
+                if fluid || other_fluid {
+                    run[len] = Pair { gradient: gw, j: j as u32 };
+                    len += 1;
+                }
+            }
+            out.count[o] = len as u32;
+            let den = if fluid { sum.length_squared() / mass[i] + squares } else { squares };
+            let f = if den * mass[i] > self.floor { 1.0 / den } else { 0.0 };
+            out.factor[o] = f;
+            let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { self.bd[i] >= self.d0 };
+            out.divergence_factor[o] = if active { f } else { 0.0 };
+        }
+    }
 }
 
 /// The least D_i m_i of a particle that takes part in a solve: [`MIN_FACTOR_FRACTION`] of Σ |∇W|² over a
@@ -398,17 +492,17 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     };
     // Warm start (as Bender's implementation): part of the last step's κ = P V², where the constraint
     // is violated now (a fluid at rest under gravity needs the same pressure every step; a rebound does not).
-    divergence(model, state, (&sv.gradient, sv.stride), &sv.predicted, &mut sv.residual);
+    divergence((&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.predicted, &mut sv.residual);
     let res = &sv.residual;
     sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
         let v = 1.0 / delta[i];
         *kp = if factor[i] > 0.0 && violation(i, res) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
         *inc = *kp;
     });
-    apply_increment(model, state, (&sv.gradient, sv.stride), &sv.increment, &mut sv.predicted, kick_dt);
+    apply_increment(model, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.increment, &mut sv.predicted, kick_dt);
     let mut iterations = 0;
     let error = loop {
-        divergence(model, state, (&sv.gradient, sv.stride), &sv.predicted, &mut sv.residual);
+        divergence((&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.predicted, &mut sv.residual);
         let res = &sv.residual;
         let err = |i: usize| -> f64 {
             if kind[i] != FLUID || factor[i] == 0.0 {
@@ -431,7 +525,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
             *inc = next - *kp;
             *kp = next;
         });
-        apply_increment(model, state, (&sv.gradient, sv.stride), &sv.increment, &mut sv.predicted, kick_dt);
+        apply_increment(model, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.increment, &mut sv.predicted, kick_dt);
         iterations += 1;
     };
     let kappa = &sv.kappa;
@@ -440,18 +534,13 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
 }
 
 /// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
-/// particle over its fluid neighbours (the part of its boundary density that moves).
-fn divergence(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), v: &[Vec3], out: &mut [f32]) {
-    let (kind, grid) = (&model.particle_state, &state.grid);
-    let (gradient, stride) = sv_gradient;
+/// particle over its fluid neighbours (the part of its boundary density that moves): its pairs.
+fn divergence(sv_pairs: Pairs<'_>, v: &[Vec3], out: &mut [f32]) {
     out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
-        let (vi, fluid) = (v[i], kind[i] == FLUID);
+        let vi = v[i];
         let mut sum = 0.0f32;
-        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
-            let j = j as usize;
-            if fluid || kind[j] == FLUID {
-                sum += (vi - v[j]).dot(*g);
-            }
+        for p in pairs_of(sv_pairs, i) {
+            sum += (vi - v[p.j as usize]).dot(p.gradient);
         }
         *o = sum;
     });
@@ -460,17 +549,16 @@ fn divergence(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), v: &[
 /// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid
 /// ones with their boundary Δκ_j): the pressure acceleration of the change Δκ = `inc`. Solids keep their
 /// velocity.
-fn apply_increment(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
-    let (kind, mass, grid) = (&model.particle_state, &model.mass, &state.grid);
-    let (gradient, stride) = sv_gradient;
+fn apply_increment(model: &Model, sv_pairs: Pairs<'_>, inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
+    let (kind, mass) = (&model.particle_state, &model.mass);
     v.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, vi)| {
         if kind[i] != FLUID {
             return;
         }
         let ki = inc[i];
         let mut acc = Vec3::ZERO;
-        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
-            acc += *g * (ki + inc[j as usize]);
+        for p in pairs_of(sv_pairs, i) {
+            acc += p.gradient * (ki + inc[p.j as usize]);
         }
         *vi -= acc * (kick_dt / mass[i]);
     });
@@ -479,23 +567,17 @@ fn apply_increment(model: &Model, state: &State, sv_gradient: (&[Vec3], usize), 
 /// Add the pressure forces of κ = P V² to `State::force`: each pair of a fluid particle with any
 /// particle, −(κ_i + κ_j) ∇W_ij (eq. 2), with its negation on the other particle (for static ones only
 /// for a probe, as the force pass). Exactly antisymmetric.
-fn add_pressure_forces(model: &Model, state: &mut State, sv_gradient: (&[Vec3], usize), kappa: &[f32]) {
+fn add_pressure_forces(model: &Model, state: &mut State, sv_pairs: Pairs<'_>, kappa: &[f32]) {
     let (kind, body) = (&model.particle_state, &model.particle_body);
-    let grid = &state.grid;
-    let (gradient, stride) = sv_gradient;
     state.force.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, f)| {
-        let fluid = kind[i] == FLUID;
         if kind[i] == STATIC && !model.static_force[body[i] as usize] {
             return;
         }
         let ki = kappa[i];
         let mut acc = Vec3::ZERO;
-        for (g, &j) in gradient[i * stride..].iter().zip(grid.neighbors(i)) {
-            let j = j as usize;
-            if fluid || kind[j] == FLUID {
-                // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
-                acc -= *g * (ki + kappa[j]);
-            }
+        for p in pairs_of(sv_pairs, i) {
+            // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
+            acc -= p.gradient * (ki + kappa[p.j as usize]);
         }
         *f += acc;
     });

@@ -62,7 +62,7 @@
 //! cfl · spacing / c where a rigid or deformable body can touch another solid (their contact keeps the
 //! equation of state).
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::desc::{MatterState, PressureSolver, SolverDesc};
@@ -157,8 +157,9 @@ pub struct Solver {
     /// Last step's pressures of the divergence-free and constant-density solves, Pa (fluid particles).
     pub divergence_pressure: Vec<f32>,
     pub density_pressure: Vec<f32>,
-    /// Predicted velocities v* of every particle (solids: their velocity).
-    predicted: Vec<Vec3>,
+    /// Predicted velocities v* of every particle (solids: their velocity), 16-byte aligned (the pair
+    /// loops' SIMD loads; each lane's arithmetic is the same IEEE operation as with `Vec3`).
+    predicted: Vec<Vec3A>,
     /// 1/D_i (see the module doc), 0 for particles that take no part; the same or 0 for the
     /// divergence-free solve.
     factor: Vec<f32>,
@@ -170,17 +171,8 @@ pub struct Solver {
     residual: Vec<f32>,
     /// Solid particles: the number density of their own body and the fluid (`prepare`).
     boundary_density: Vec<f32>,
-    /// The step's pairs of the solves (`factors`): positions do not move during the solves, so every
-    /// iteration reads ∇W_ij and j here instead of evaluating the kernel and reading the neighbour list
-    /// again. Particle i's pairs are `pairs[pair_start[i]..][..pair_count[i]]`, in the order of its
-    /// neighbour list, only those closer than h (the others have ∇W = 0) and, for a solid particle, only
-    /// those with a fluid particle (the only ones any pass of a solid reads). `pair_start` is the prefix
-    /// sum of the list lengths, so each particle has room for its whole list. `pairs` is grown to the
-    /// particle count times the longest list (rarely: the lists themselves grow only when a particle gets
-    /// more neighbours than ever before).
-    pairs: Vec<Pair>,
-    pair_start: Vec<u32>,
-    pair_count: Vec<u32>,
+    /// The step's pairs of the solves (`factors`).
+    pairs: PairList,
     /// Scratch of `permute`.
     scratch: Vec<f32>,
 }
@@ -192,38 +184,45 @@ impl Solver {
             report: Report::default(),
             divergence_pressure: vec![0.0; n],
             density_pressure: vec![0.0; n],
-            predicted: vec![Vec3::ZERO; n],
+            predicted: vec![Vec3A::ZERO; n],
             factor: vec![0.0; n],
             divergence_factor: vec![0.0; n],
             kappa: vec![0.0; n],
             increment: vec![0.0; n],
             residual: vec![0.0; n],
             boundary_density: vec![0.0; n],
-            pairs: Vec::new(),
-            pair_start: vec![0; if n > 0 { n + 1 } else { 0 }],
-            pair_count: vec![0; n],
+            pairs: PairList { gradient: Vec::new(), other: Vec::new(), start: vec![0; if n > 0 { n + 1 } else { 0 }], count: vec![0; n] },
             scratch: vec![0.0; n],
         }
     }
 }
 
-/// One pair of the solves: ∇W_ij (x_i − x_j within h) and the other particle j.
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C)]
-struct Pair {
-    gradient: Vec3,
-    j: u32,
+/// The pairs of a step's solves: positions do not move during the solves, so every iteration reads
+/// ∇W_ij and j here instead of evaluating the kernel and reading the neighbour list again. Particle i's
+/// pairs are entries `start[i]..start[i] + count[i]`, in the order of its neighbour list, only those
+/// closer than h (the others have ∇W = 0, and add exactly nothing) and, for a solid particle, only those
+/// with a fluid particle (the only ones any pass of a solid reads). `start` is the prefix sum of the
+/// list lengths, so each particle has room for its whole list; the entries are grown to the particle
+/// count times the longest list (rarely: the lists themselves grow only when a particle gets more
+/// neighbours than ever before).
+#[derive(Clone, Debug, Default)]
+struct PairList {
+    /// ∇W_ij (x_i − x_j within h), 16-byte aligned for the SIMD loads of the pair loops.
+    gradient: Vec<Vec3A>,
+    /// j.
+    other: Vec<u32>,
+    start: Vec<u32>,
+    count: Vec<u32>,
 }
 
-/// Particle i's pairs of the step (see [`Solver::pairs`]).
-#[inline(always)]
-fn pairs_of(sv_pairs: Pairs<'_>, i: usize) -> &[Pair] {
-    let (pairs, start, count) = sv_pairs;
-    &pairs[start[i] as usize..][..count[i] as usize]
+impl PairList {
+    /// Particle i's pairs: (∇W_ij, j).
+    #[inline(always)]
+    fn of(&self, i: usize) -> impl Iterator<Item = (Vec3A, usize)> + '_ {
+        let (at, n) = (self.start[i] as usize, self.count[i] as usize);
+        self.gradient[at..at + n].iter().zip(&self.other[at..at + n]).map(|(g, &j)| (*g, j as usize))
+    }
 }
-
-/// The solver's pairs, their starts and counts, borrowed apart from the rest of the solver.
-type Pairs<'a> = (&'a [Pair], &'a [u32], &'a [u32]);
 
 /// `world.solver.max_density_error` and `max_divergence_error`: fractions in (0, 0.1]. Errors as (field,
 /// message). Density diffusion (a weakly compressible remedy, on by default) is not used with DFSPH
@@ -307,13 +306,13 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
     let kick_dt = kick * dt;
     factors(model, state, &mut sv);
     // 1. Divergence-free: v* = v + dt a_p(P^v).
-    sv.predicted.copy_from_slice(&state.velocity);
+    sv.predicted.par_iter_mut().zip(state.velocity.par_iter()).with_min_len(1024).for_each(|(p, v)| *p = Vec3A::from(*v));
     let (div_it, div_err) = iterate(model, state, &mut sv, Constraint::Divergence, settings.max_divergence_error, fluid_count, kick_dt);
     // 2. Constant density: v* += dt (a_np + g), then + dt a_p(P^ρ).
     let (kind, mass, force, g) = (&model.particle_state, &model.mass, &state.force, model.solver.gravity);
     sv.predicted.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, v)| {
         if kind[i] == FLUID {
-            *v += (force[i] / mass[i] + g) * kick_dt;
+            *v += Vec3A::from((force[i] / mass[i] + g) * kick_dt);
         }
     });
     let (den_it, den_err) = iterate(model, state, &mut sv, Constraint::Density, settings.max_density_error, fluid_count, kick_dt);
@@ -326,7 +325,7 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
             *p = pv[i] + pr[i];
         }
     });
-    add_pressure_forces(model, state, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.kappa);
+    add_pressure_forces(model, state, &sv.pairs, &sv.kappa);
     let r = &mut sv.report;
     r.divergence_iterations = div_it;
     r.density_iterations = den_it;
@@ -346,21 +345,23 @@ pub fn solve(model: &Model, state: &mut State, kick: f32) {
 /// which does not move in the solve: D_b = Σ_{j fluid} |∇W_bj|²/m_j. The divergence factor is the same
 /// for fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours and boundary particles at
 /// or above the rest density, else 0.
+#[inline(never)]
 fn factors(model: &Model, state: &State, sv: &mut Solver) {
     let (pos, grid) = (&state.position, &state.grid);
     let n = pos.len();
     // Particle i's pairs start where its list would in the lists packed end to end.
     let (mut total, mut longest) = (0usize, 0usize);
-    for (i, start) in sv.pair_start[..n].iter_mut().enumerate() {
+    for (i, start) in sv.pairs.start[..n].iter_mut().enumerate() {
         *start = total as u32;
         let len = grid.neighbors(i).len();
         total += len;
         longest = longest.max(len);
     }
-    sv.pair_start[n] = total as u32;
+    sv.pairs.start[n] = total as u32;
     let room = (longest.max(1) * n).max(total);
-    if sv.pairs.len() < room {
-        sv.pairs.resize(room, Pair::default());
+    if sv.pairs.gradient.len() < room {
+        sv.pairs.gradient.resize(room, Vec3A::ZERO);
+        sv.pairs.other.resize(room, 0);
     }
     let ctx = FactorPass {
         k: &model.solver.kernel,
@@ -370,10 +371,16 @@ fn factors(model: &Model, state: &State, sv: &mut Solver) {
         pos,
         grid,
         bd: &sv.boundary_density,
-        start: &sv.pair_start,
+        start: &sv.pairs.start,
         floor: factor_floor(&model.solver.kernel, model.solver.spacing),
     };
-    let out = FactorOut { pairs: &mut sv.pairs[..total], factor: &mut sv.factor, divergence_factor: &mut sv.divergence_factor, count: &mut sv.pair_count };
+    let out = FactorOut {
+        gradient: &mut sv.pairs.gradient[..total],
+        other: &mut sv.pairs.other[..total],
+        factor: &mut sv.factor,
+        divergence_factor: &mut sv.divergence_factor,
+        count: &mut sv.pairs.count,
+    };
     ctx.run(0..n, out);
 }
 
@@ -393,7 +400,8 @@ struct FactorPass<'a> {
 /// What the factor pass writes for a range of particles: their pairs (from the first one's start), 1/D_i,
 /// the divergence factor and the pair counts.
 struct FactorOut<'a> {
-    pairs: &'a mut [Pair],
+    gradient: &'a mut [Vec3A],
+    other: &'a mut [u32],
     factor: &'a mut [f32],
     divergence_factor: &'a mut [f32],
     count: &'a mut [u32],
@@ -406,13 +414,14 @@ impl FactorPass<'_> {
         if range.len() > 512 {
             let mid = range.start + range.len() / 2;
             let at = (self.start[mid] - self.start[range.start]) as usize;
-            let (pa, pb) = out.pairs.split_at_mut(at);
+            let (ga, gb) = out.gradient.split_at_mut(at);
+            let (oa, ob) = out.other.split_at_mut(at);
             let (fa, fb) = out.factor.split_at_mut(mid - range.start);
             let (da, db) = out.divergence_factor.split_at_mut(mid - range.start);
             let (ca, cb) = out.count.split_at_mut(mid - range.start);
             rayon::join(
-                || self.run(range.start..mid, FactorOut { pairs: pa, factor: fa, divergence_factor: da, count: ca }),
-                || self.run(mid..range.end, FactorOut { pairs: pb, factor: fb, divergence_factor: db, count: cb }),
+                || self.run(range.start..mid, FactorOut { gradient: ga, other: oa, factor: fa, divergence_factor: da, count: ca }),
+                || self.run(mid..range.end, FactorOut { gradient: gb, other: ob, factor: fb, divergence_factor: db, count: cb }),
             );
             return;
         }
@@ -421,7 +430,8 @@ impl FactorPass<'_> {
         for (o, i) in range.enumerate() {
             let fluid = kind[i] == FLUID;
             let xi = self.pos[i];
-            let run = &mut out.pairs[self.start[i] as usize - base..];
+            let at = self.start[i] as usize - base;
+            let (run_gradient, run_other) = (&mut out.gradient[at..], &mut out.other[at..]);
             let (mut sum, mut squares, mut count, mut len) = (Vec3::ZERO, 0.0f32, 0u32, 0usize);
             for &j in self.grid.neighbors(i) {
                 let j = j as usize;
@@ -438,7 +448,7 @@ impl FactorPass<'_> {
                     squares += gw.length_squared() / mass[j];
                 }
                 if fluid || other_fluid {
-                    run[len] = Pair { gradient: gw, j: j as u32 };
+                    (run_gradient[len], run_other[len]) = (Vec3A::from(gw), j as u32);
                     len += 1;
                 }
             }
@@ -492,17 +502,17 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     };
     // Warm start (as Bender's implementation): part of the last step's κ = P V², where the constraint
     // is violated now (a fluid at rest under gravity needs the same pressure every step; a rebound does not).
-    divergence((&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.predicted, &mut sv.residual);
+    divergence(&sv.pairs, &sv.predicted, &mut sv.residual);
     let res = &sv.residual;
     sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
         let v = 1.0 / delta[i];
         *kp = if factor[i] > 0.0 && violation(i, res) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
         *inc = *kp;
     });
-    apply_increment(model, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.increment, &mut sv.predicted, kick_dt);
+    apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
     let mut iterations = 0;
     let error = loop {
-        divergence((&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.predicted, &mut sv.residual);
+        divergence(&sv.pairs, &sv.predicted, &mut sv.residual);
         let res = &sv.residual;
         let err = |i: usize| -> f64 {
             if kind[i] != FLUID || factor[i] == 0.0 {
@@ -525,7 +535,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
             *inc = next - *kp;
             *kp = next;
         });
-        apply_increment(model, (&sv.pairs, &sv.pair_start, &sv.pair_count), &sv.increment, &mut sv.predicted, kick_dt);
+        apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
         iterations += 1;
     };
     let kappa = &sv.kappa;
@@ -535,12 +545,13 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
 
 /// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
 /// particle over its fluid neighbours (the part of its boundary density that moves): its pairs.
-fn divergence(sv_pairs: Pairs<'_>, v: &[Vec3], out: &mut [f32]) {
+#[inline(never)]
+fn divergence(pairs: &PairList, v: &[Vec3A], out: &mut [f32]) {
     out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
         let vi = v[i];
         let mut sum = 0.0f32;
-        for p in pairs_of(sv_pairs, i) {
-            sum += (vi - v[p.j as usize]).dot(p.gradient);
+        for (g, j) in pairs.of(i) {
+            sum += (vi - v[j]).dot(g);
         }
         *o = sum;
     });
@@ -549,16 +560,17 @@ fn divergence(sv_pairs: Pairs<'_>, v: &[Vec3], out: &mut [f32]) {
 /// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid
 /// ones with their boundary Δκ_j): the pressure acceleration of the change Δκ = `inc`. Solids keep their
 /// velocity.
-fn apply_increment(model: &Model, sv_pairs: Pairs<'_>, inc: &[f32], v: &mut [Vec3], kick_dt: f32) {
+#[inline(never)]
+fn apply_increment(model: &Model, pairs: &PairList, inc: &[f32], v: &mut [Vec3A], kick_dt: f32) {
     let (kind, mass) = (&model.particle_state, &model.mass);
     v.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, vi)| {
         if kind[i] != FLUID {
             return;
         }
         let ki = inc[i];
-        let mut acc = Vec3::ZERO;
-        for p in pairs_of(sv_pairs, i) {
-            acc += p.gradient * (ki + inc[p.j as usize]);
+        let mut acc = Vec3A::ZERO;
+        for (g, j) in pairs.of(i) {
+            acc += g * (ki + inc[j]);
         }
         *vi -= acc * (kick_dt / mass[i]);
     });
@@ -567,18 +579,19 @@ fn apply_increment(model: &Model, sv_pairs: Pairs<'_>, inc: &[f32], v: &mut [Vec
 /// Add the pressure forces of κ = P V² to `State::force`: each pair of a fluid particle with any
 /// particle, −(κ_i + κ_j) ∇W_ij (eq. 2), with its negation on the other particle (for static ones only
 /// for a probe, as the force pass). Exactly antisymmetric.
-fn add_pressure_forces(model: &Model, state: &mut State, sv_pairs: Pairs<'_>, kappa: &[f32]) {
+#[inline(never)]
+fn add_pressure_forces(model: &Model, state: &mut State, pairs: &PairList, kappa: &[f32]) {
     let (kind, body) = (&model.particle_state, &model.particle_body);
     state.force.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, f)| {
         if kind[i] == STATIC && !model.static_force[body[i] as usize] {
             return;
         }
         let ki = kappa[i];
-        let mut acc = Vec3::ZERO;
-        for p in pairs_of(sv_pairs, i) {
+        let mut acc = Vec3A::ZERO;
+        for (g, j) in pairs.of(i) {
             // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
-            acc -= p.gradient * (ki + kappa[p.j as usize]);
+            acc -= g * (ki + kappa[j]);
         }
-        *f += acc;
+        *f += Vec3::from(acc);
     });
 }

@@ -50,3 +50,34 @@ pub fn total_momentum(model: &Model, state: &State) -> glam::DVec3 {
     }
     p
 }
+
+/// Without gravity or static bodies: a fluid blob, a jelly block of Young's modulus `young` (ρ 1000, ν 0.3,
+/// damping 1 Pa·s) and a spinning rigid ball set to collide, in the world `w`.
+pub fn colliding_bodies(w: WorldDesc, young: f32) -> SceneDesc {
+    let mut fluid = body("blob", MatterState::Fluid, cuboid(Vec3::splat(0.12)), Vec3::new(-0.1, 0.0, 0.0));
+    fluid.velocity = Vec3::new(1.0, 0.0, 0.0);
+    fluid.material.viscosity = 0.5;
+    let mut jel = body("jelly", MatterState::Deformable, cuboid(Vec3::new(0.2, 0.12, 0.16)), Vec3::new(0.1, 0.02, 0.0));
+    jel.material = MaterialDesc { density: 1000.0, viscosity: 1.0, young_modulus: young, poisson_ratio: 0.3, ..Default::default() };
+    jel.velocity = Vec3::new(-0.5, 0.1, 0.0);
+    let mut ball = body("ball", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.0, 0.14, 0.02));
+    ball.velocity = Vec3::new(0.0, -1.0, 0.0);
+    ball.angular_velocity = Vec3::new(0.0, 0.0, 4.0);
+    ball.material.density = 700.0;
+    SceneDesc { world: w, bodies: vec![fluid, jel, ball] }
+}
+
+/// Runs [`colliding_bodies`] for 0.15 s and asserts that they really collided (an interaction force above
+/// 10 N) and that the total momentum stayed within 10⁻⁵ of the momenta's scale.
+pub fn assert_collision_keeps_momentum(model: &Model, state: &mut State) {
+    let p0 = total_momentum(model, state);
+    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
+    let mut peak = 0.0f64;
+    for _ in 0..15 {
+        run(model, state, 0.01);
+        peak = state.body_force.iter().map(|f| f.length()).fold(peak, f64::max);
+    }
+    assert!(peak > 10.0, "bodies never really collided (peak interaction force {peak} N)");
+    let p = total_momentum(model, state);
+    assert!((p - p0).length() < 1e-5 * scale, "momentum {p0} -> {p} (scale {scale})");
+}

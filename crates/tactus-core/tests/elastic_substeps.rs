@@ -83,30 +83,11 @@ fn substepped_collision_conserves_momentum() {
     w.gravity = Vec3::ZERO;
     w.solver.speed_of_sound = Some(20.0);
     w.solver.elastic_substeps = 3;
-    let mut fluid = body("blob", MatterState::Fluid, cuboid(Vec3::splat(0.12)), Vec3::new(-0.1, 0.0, 0.0));
-    fluid.velocity = Vec3::new(1.0, 0.0, 0.0);
-    fluid.material.viscosity = 0.5;
-    let mut jel = body("jelly", MatterState::Deformable, cuboid(Vec3::new(0.2, 0.12, 0.16)), Vec3::new(0.1, 0.02, 0.0));
-    jel.material = MaterialDesc { density: 1000.0, viscosity: 1.0, young_modulus: 1.0e6, poisson_ratio: 0.3, ..Default::default() };
-    jel.velocity = Vec3::new(-0.5, 0.1, 0.0);
-    let mut ball = body("ball", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.0, 0.14, 0.02));
-    ball.velocity = Vec3::new(0.0, -1.0, 0.0);
-    ball.angular_velocity = Vec3::new(0.0, 0.0, 4.0);
-    ball.material.density = 700.0;
-    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![fluid, jel, ball] }).unwrap();
+    let (model, mut state) = build(&colliding_bodies(w, 1.0e6)).unwrap();
     // The block (E 10⁶ Pa) is so stiff that a single step could not carry it at this dt.
     let (limits, dt) = (&model.solver().limits, model.solver().dt);
     assert!(dt > 1.5 * limits.elastic.as_ref().unwrap().0 / 3.0, "dt {dt} s, {limits:?}");
-    let p0 = total_momentum(&model, &state);
-    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
-    let mut peak = 0.0f64;
-    for _ in 0..15 {
-        run(&model, &mut state, 0.01);
-        peak = state.body_force.iter().map(|f| f.length()).fold(peak, f64::max);
-    }
-    assert!(peak > 10.0, "bodies never really collided (peak interaction force {peak} N)");
-    let p = total_momentum(&model, &state);
-    assert!((p - p0).length() < 1e-5 * scale, "momentum {p0} -> {p} (scale {scale})");
+    assert_collision_keeps_momentum(&model, &mut state);
 }
 
 /// A stiff jelly block (E 10⁶ Pa, ρ 1500 kg/m³) let go on the surface of a tank of water with 4 elastic

@@ -203,28 +203,8 @@ fn isolated_scene_conserves_momentum() {
     let mut w = world(s);
     w.gravity = Vec3::ZERO;
     w.solver.speed_of_sound = Some(20.0);
-    let mut fluid = body("blob", MatterState::Fluid, cuboid(Vec3::splat(0.12)), Vec3::new(-0.1, 0.0, 0.0));
-    fluid.velocity = Vec3::new(1.0, 0.0, 0.0);
-    fluid.material.viscosity = 0.5;
-    let mut jel = jelly(3.0e4);
-    jel.position = Vec3::new(0.1, 0.02, 0.0);
-    jel.velocity = Vec3::new(-0.5, 0.1, 0.0);
-    jel.material.viscosity = 1.0;
-    let mut ball = body("ball", MatterState::Rigid, Shape::Sphere { radius: 0.05 }, Vec3::new(0.0, 0.14, 0.02));
-    ball.velocity = Vec3::new(0.0, -1.0, 0.0);
-    ball.angular_velocity = Vec3::new(0.0, 0.0, 4.0);
-    ball.material.density = 700.0;
-    let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![fluid, jel, ball] }).unwrap();
-    let p0 = total_momentum(&model, &state);
-    let scale: f64 = (0..model.particle_count()).map(|i| (state.velocity[i].length() * model.particles().mass[i]) as f64).sum();
-    let mut peak = 0.0f64;
-    for _ in 0..15 {
-        run(&model, &mut state, 0.01);
-        peak = state.body_force.iter().map(|f| f.length()).fold(peak, f64::max);
-    }
-    assert!(peak > 10.0, "bodies never really collided (peak interaction force {peak} N)");
-    let p = total_momentum(&model, &state);
-    assert!((p - p0).length() < 1e-5 * scale, "momentum {p0} -> {p} (scale {scale})");
+    let (model, mut state) = build(&colliding_bodies(w, 3.0e4)).unwrap();
+    assert_collision_keeps_momentum(&model, &mut state);
 }
 
 /// A time step above the stability limits is refused, and the message gives the largest stable one.

@@ -209,12 +209,19 @@ fn stress_over(rest: Vec3, sigma: &Mat3A, max_stress: f32) -> bool {
 /// Stages 1-2 for deformable particles: corotation R_i and the stress term of eq. 5; for tearing bodies,
 /// also flags the particles with a bond over its thresholds (broken by [`tear`]).
 pub fn compute_stress(model: &Model, state: &mut State) {
+    stress_pass(model, state, true);
+}
+
+/// [`compute_stress`]'s pass; with `tear_test` false (the elastic sub-steps, whose stress no tear test
+/// reads) the bonds' strain and stress tests are skipped and the flags left as they are. R_i and the
+/// stress term are the same either way.
+fn stress_pass(model: &Model, state: &mut State, tear_test: bool) {
     let State { position: pos, rotation, stress, bonds: live, .. } = state;
     let LiveBonds { bonds, end, over, rest_length2, .. } = live;
     let (bonds, end, pos, rest_length2) = (&*bonds, &*end, &*pos, &*rest_length2);
     for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
         let (lambda, mu) = body.lame();
-        let tear = tear_thresholds(body);
+        let tear = if tear_test { tear_thresholds(body) } else { None };
         let stretch2 = tear.map_or(0.0, |(e, _)| (1.0 + e) * (1.0 + e));
         let v0 = model.solver.rest_volume;
         let r = body.particles.clone();
@@ -447,11 +454,11 @@ pub(crate) fn elastic_forces(model: &Model, state: &mut State) {
 }
 
 /// The elastic force of one sub-step (`step.rs`) at the deformable particles' current positions and
-/// velocities: corotation and stress ([`compute_stress`]), their pair terms packed again (the x, y, z
-/// lanes, which are all that [`elastic_force`] reads), then [`elastic_forces`]. Tearing is tested at the
-/// step's own stress pass only.
+/// velocities: corotation and stress ([`stress_pass`] without the tear tests: tearing is tested at the
+/// step's own stress pass only), their pair terms packed again (the x, y, z lanes, which are all that
+/// [`elastic_force`] reads), then [`elastic_forces`].
 pub(crate) fn substep_forces(model: &Model, state: &mut State) {
-    compute_stress(model, state);
+    stress_pass(model, state, false);
     let (pos, vel) = (&state.position, &state.velocity);
     for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
         let r = body.particles.clone();

@@ -2,7 +2,9 @@
 //! `RAYON_NUM_THREADS=1 valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*timed_steps*'
 //! target/release/examples/mixed_steps 3000 100 200`. Arguments: moving particles, warm-up steps,
 //! measured steps, and optionally `fluid` for `tactus bench`'s fluid cuboid in its tank instead (the
-//! Figure 2 case, e.g. `mixed_steps 20000 20 40 fluid`). Prints the rebuild count and an FNV-1a hash of the final positions and velocities, so
+//! Figure 2 case, e.g. `mixed_steps 20000 20 40 fluid`), or `fluid E` for `tactus bench --peer splishsplash`'s
+//! weakly compressible case at the density error E (`peer_splash::wcsph_scene`: its speed of sound, cfl and
+//! settled start, e.g. `mixed_steps 20000 20 100 fluid 0.001`). Prints the rebuild count and an FNV-1a hash of the final positions and velocities, so
 //! two builds can be checked to step bit for bit alike.
 
 use tactus_core::{build, step, Inputs, MatterState, Model, State};
@@ -20,7 +22,10 @@ fn main() {
     let fluid = words.get(3).is_some_and(|w| w == "fluid");
     let args: Vec<u64> = words.iter().take(3).map(|a| a.parse().expect("integer arguments")).collect();
     let (particles, warmup, steps) = (args.first().copied().unwrap_or(3000), args.get(1).copied().unwrap_or(100), args.get(2).copied().unwrap_or(200));
-    let desc = if fluid {
+    let at_error = words.get(4).map(|e| e.parse::<f32>().expect("a density error E"));
+    let desc = if let (true, Some(e)) = (fluid, at_error) {
+        tactus::peer_splash::wcsph_scene(particles as usize, 0.02, e)
+    } else if fluid {
         tactus::bench::scene(MatterState::Fluid, particles as usize, 0.02)
     } else {
         tactus::bench::mixed_scene(particles as usize, 0.02)
@@ -36,7 +41,7 @@ fn main() {
                 h = (h ^ c.to_bits() as u64).wrapping_mul(0x100000001b3);
             }
         }
-        println!("particles {} steps {} rebuilds {} hash {h:016x}", state.particle_count(), steps, state.neighbor_rebuilds - before);
+        println!("particles {} steps {} dt {:.4} ms rebuilds {} hash {h:016x}", state.particle_count(), steps, model.solver().dt * 1e3, state.neighbor_rebuilds - before);
     });
 }
 

@@ -192,17 +192,18 @@ fn run_pipelined(desc: SceneDesc, warmup: u64, seconds: f64) -> Result<Pipelined
 }
 
 fn run_scene_case(label: &str, make: impl FnOnce() -> SceneDesc, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
-    run_scene_case_with(label, make, warmup, blocks, block_seconds, &mut |_| {})
+    run_scene_case_with(label, make, warmup, blocks, block_seconds, &mut |_, _| {})
 }
 
-/// [`run_scene_case`] of any scene, handing the final state to `last` (`peer_splash` reads DFSPH's report).
+/// [`run_scene_case`] of any scene, handing the model and final state to `last` (`peer_splash` reads DFSPH's
+/// report and the weakly compressible case's density error).
 pub fn run_scene_case_with(
     label: &str,
     make: impl FnOnce() -> SceneDesc,
     warmup: u64,
     blocks: usize,
     block_seconds: f64,
-    last: &mut dyn FnMut(&tactus_core::State),
+    last: &mut dyn FnMut(&tactus_core::Model, &tactus_core::State),
 ) -> Result<CaseResult, String> {
     alloc::reset_peak();
     let base_bytes = alloc::live_bytes();
@@ -239,7 +240,7 @@ pub fn run_scene_case_with(
         timed_steps += n;
     }
     driver.sync();
-    last(driver.state());
+    last(driver.model(), driver.state());
     let sps = median(&mut block_rates);
     let (model, state) = (driver.model(), driver.state());
     let n_medium = model.particle_count() - model.particles_per_state()[MatterState::Static.code() as usize];

@@ -56,6 +56,58 @@ pub fn find_splash(explicit: Option<&Path>) -> Option<PathBuf> {
     std::env::var_os("PATH").and_then(|paths| std::env::split_paths(&paths).map(|d| d.join("splash")).find(|p| p.is_file()))
 }
 
+/// The weakly compressible case's speed of sound over the hydrostatic estimate sqrt(|g| H / (2E)) (below):
+/// the settled column keeps a swing of about ±0.1 of its compression; measured on the 20k cuboid over
+/// SPlisHSPlasH's simulated second, 1.1 holds the average error at 0.925% for E = 1% (19.5 m/s) and 0.0858% for
+/// E = 0.1% (61.6 m/s) (docs/physics.md, "The weakly compressible bench case at a density error").
+pub const WCSPH_SOUND_MARGIN: f32 = 1.1;
+
+/// The weakly compressible case's Courant number on the speed of sound (`world.solver.cfl`; the default is
+/// 0.4): the largest the build allows, measured stable for the cuboid at 15, 19.5, 22 and 62 m/s over
+/// SPlisHSPlasH's simulated second with its error unchanged (2.69% at 15 m/s with cfl 0.4, 0.6, 0.8 and 1.0),
+/// and for the dam break over its 2 s (docs/physics.md).
+pub const WCSPH_CFL: f32 = 1.0;
+
+/// The weakly compressible case's settled start (`world.settle`, s): without it the column, sampled at
+/// rest density, falls into its compression and swings to twice it (2.69% against 1.4% at 15 m/s).
+pub const WCSPH_SETTLE: f32 = 0.3;
+
+/// The Figure 2 cuboid for the weakly compressible solver at the density error E = `max_density_error`
+/// DFSPH is held to: a fluid of height H at rest under gravity g compresses by g·depth/c² with the linear
+/// equation of state (B = ρ0 c²), g H / (2 c²) on average, so c = [`WCSPH_SOUND_MARGIN`] · sqrt(|g| H / (2E)),
+/// with [`WCSPH_CFL`], a settled start [`WCSPH_SETTLE`] and no δ-SPH: its diffused part d moves density out
+/// of the bulk towards the free surface, and the summation's density (the particles' volumes) then
+/// compresses by −d more than the equation of state says (at 70 m/s: 0.41% against 0.064% for ρ0 s, growing).
+/// The error reached is measured by the bench ([`average_density_error`]), not assumed.
+pub fn wcsph_scene(particles: usize, spacing: f32, max_density_error: f32) -> tactus_core::SceneDesc {
+    let mut d = bench::scene(MatterState::Fluid, particles, spacing);
+    let height = match d.bodies.iter().find(|b| b.state == MatterState::Fluid).map(|b| &b.shape) {
+        Some(tactus_core::Shape::Box { half_extents }) => 2.0 * half_extents.y,
+        _ => unreachable!("the bench's fluid is a box"),
+    };
+    let g = d.world.gravity.length();
+    d.world.solver.speed_of_sound = Some(WCSPH_SOUND_MARGIN * (g * height / (2.0 * max_density_error)).sqrt());
+    d.world.solver.cfl = WCSPH_CFL;
+    d.world.solver.density_diffusion = 0.0;
+    d.world.settle = Some(tactus_core::SettleDesc { duration: WCSPH_SETTLE });
+    d
+}
+
+/// The fluid's average density error ⟨max(δ_i/δ0 − 1, 0)⟩ (the summation's number density δ_i, as DFSPH's
+/// bound and SPlisHSPlasH's `maxError` average it) and its largest δ_i/δ0 − 1. The summation's, not the
+/// δ-SPH ratio s_i: the particle's volume is 1/δ_i (the two are the same without δ-SPH).
+pub fn average_density_error(model: &tactus_core::Model, state: &tactus_core::State) -> (f64, f32) {
+    let (p, inv_d0) = (model.particles(), 1.0 / model.solver().rest_number_density);
+    let (mut sum, mut n, mut largest) = (0.0f64, 0usize, f32::MIN);
+    for (&d, _) in state.number_density.iter().zip(p.state).filter(|(_, &k)| k == MatterState::Fluid) {
+        let e = d * inv_d0 - 1.0;
+        sum += e.max(0.0) as f64;
+        largest = largest.max(e);
+        n += 1;
+    }
+    (sum / n.max(1) as f64, largest)
+}
+
 /// The SPlisHSPlasH scene (JSON) of the Figure 2 fluid cuboid of about `particles` particles.
 pub fn scene_json(particles: usize, spacing: f32, max_density_error: f32, stop_at: f64, box_obj: &Path) -> String {
     let desc = bench::scene(MatterState::Fluid, particles, spacing);
@@ -213,10 +265,21 @@ fn parse_number_after(log: &str, key: &str) -> Option<f64> {
 /// compressible solver and with DFSPH (at its largest stable step), then SPlisHSPlasH's, and a table.
 pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64, max_density_error: f32, splash: Option<&Path>) -> Result<(), String> {
     let splash = find_splash(splash);
-    let mut rows: Vec<(CaseResult, CaseResult, Option<SplashResult>, tactus_core::DfsphReport)> = Vec::new();
+    let mut rows: Vec<(CaseResult, CaseResult, Option<SplashResult>, tactus_core::DfsphReport, String)> = Vec::new();
     for &n in counts {
-        eprintln!("bench: fluid {n} (wcsph)");
-        let wc = bench::run_case(MatterState::Fluid, n, spacing, 20, blocks, block_seconds)?;
+        let wc_desc = wcsph_scene(n, spacing, max_density_error);
+        let c = wc_desc.world.solver.speed_of_sound.unwrap_or_default();
+        eprintln!("bench: fluid {n} (wcsph, speed of sound {c:.1} m/s for {:.3}%, cfl {WCSPH_CFL}, no δ-SPH, settled {WCSPH_SETTLE} s)", max_density_error * 100.0);
+        let mut wc_error = (0.0, 0.0);
+        let wc = crate::run::in_pool(|| {
+            bench::run_scene_case_with("fluid-wcsph", || wc_desc, 20, blocks, block_seconds, &mut |m, s| wc_error = average_density_error(m, s))
+        })?;
+        let wc_note = format!(
+            "c {c:.1} m/s, cfl {WCSPH_CFL}, no δ-SPH, settled {WCSPH_SETTLE} s: average density error {:.3}% (bound {:.3}%), largest {:.3}%",
+            wc_error.0 * 100.0,
+            max_density_error * 100.0,
+            wc_error.1 * 100.0
+        );
         eprintln!("bench: fluid {n} (dfsph, max density error {:.3}%)", max_density_error * 100.0);
         let mut report = tactus_core::DfsphReport::default();
         let df = crate::run::in_pool(|| {
@@ -231,7 +294,7 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
                 20,
                 blocks,
                 block_seconds,
-                &mut |s| report = s.dfsph.report,
+                &mut |_, s| report = s.dfsph.report,
             )
         })?;
         let sp = match &splash {
@@ -241,12 +304,12 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
             }
             None => None,
         };
-        rows.push((wc, df, sp, report));
+        rows.push((wc, df, sp, report, wc_note));
     }
     println!("{:<14} {:>9} {:>9} {:>9} {:>7}  {}", "engine", "particles", "steps/s", "dt ms", "RTF", "notes");
-    for (wc, df, sp, report) in &rows {
+    for (wc, df, sp, report, wc_note) in &rows {
         for (name, r) in [("tactus wcsph", wc), ("tactus dfsph", df)] {
-            let note = if name == "tactus dfsph" { report.to_string() } else { String::new() };
+            let note = if name == "tactus dfsph" { report.to_string() } else { wc_note.clone() };
             println!("{:<14} {:>9} {:>9.1} {:>9.3} {:>7.3}  {note}", name, r.particles, r.steps_per_second, r.dt_s * 1e3, r.real_time_factor);
         }
         match sp {
@@ -280,6 +343,25 @@ mod tests {
         // 0.5 m square base, 32 layers of 2 cm for 20,000 particles (625 per layer).
         assert!((size[0] - 0.5).abs() < 1e-5 && (size[2] - 0.5).abs() < 1e-5 && (size[1] - 0.64).abs() < 1e-5, "{size:?}");
         assert_eq!(v["RigidBodies"][0]["isWall"], true);
+    }
+
+    /// The bench's weakly compressible cuboid at E = 0.1% (5,000 particles: 8 layers, 0.16 m) holds its
+    /// average density error under E over 0.2 s after its settled start, measured from the state; the old
+    /// case (15 m/s whatever E, δ-SPH, no settling) reaches 0.55% here (0.19% for the δ-SPH ratio ρ0 s).
+    #[test]
+    fn weakly_compressible_case_holds_the_density_error_it_is_compared_at() {
+        let e = 0.001;
+        let (model, mut state) = tactus_core::build(&wcsph_scene(5_000, 0.02, e)).expect("the cuboid builds");
+        let steps = (0.2 / model.solver().dt as f64).round() as u64;
+        let mut worst = 0.0f64;
+        for _ in 0..steps {
+            tactus_core::step(&model, &mut state, &tactus_core::Inputs::default()).expect("the cuboid steps");
+            worst = worst.max(average_density_error(&model, &state).0);
+        }
+        assert!(worst <= e as f64, "average density error {:.4}% over the bound {:.4}%", worst * 100.0, e * 100.0);
+        // Not far below it either: the speed of sound is what E needs, not more (the estimate's
+        // 1/1.1² = 0.83 of E, less the top layer's truncated kernel).
+        assert!(worst >= 0.5 * e as f64, "average density error {:.4}%: the speed of sound is higher than E needs", worst * 100.0);
     }
 
     #[test]

@@ -51,6 +51,16 @@ fn main() {
             (worst_avg, worst_sum_avg, worst_max, fastest) = (worst_avg.max(avg), worst_sum_avg.max(sum_avg), worst_max.max(max), fastest.max(v));
         }
     });
+    // The listed pairs of fluid particles (Verlet skin h (1 + SKIN)) that lie beyond h and add zero.
+    let (grid, h2) = (state.neighbors(), s.kernel.h * s.kernel.h);
+    let (mut listed, mut beyond) = (0usize, 0usize);
+    for &i in &fluid {
+        for &j in grid.neighbors(i) {
+            listed += 1;
+            beyond += ((state.position[i] - state.position[j as usize]).length_squared() >= h2) as usize;
+        }
+    }
+    println!("listed pairs of fluid particles {listed}, beyond h {beyond} ({:.1}%)", 100.0 * beyond as f64 / listed.max(1) as f64);
     println!(
         "worst over {steps} steps: average error {:.4}% (summation {:.4}%), largest {:.4}%, fastest {:.4} m/s",
         worst_avg * 100.0,

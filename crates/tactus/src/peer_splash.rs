@@ -8,7 +8,8 @@
 //! blocks with a one-spacing gap to their walls: it then has one particle fewer per axis), the
 //! gravity, the rest density, the viscosity (its `Standard` method with tactus's kinematic viscosity
 //! μ/ρ0) and the maximum density error (`maxError`, in percent; divergence `maxErrorV` the same) of
-//! tactus's DFSPH. SPlisHSPlasH keeps its own CFL-adaptive time step (CFL 0.5, at most 5 ms); its real-time
+//! tactus's DFSPH; tactus's weakly compressible case takes its speed of sound from that error and reports
+//! the average error it reached ([`wcsph_scene`], [`average_density_error`]). SPlisHSPlasH keeps its own CFL-adaptive time step (CFL 0.5, at most 5 ms); its real-time
 //! factor is simulated time over the wall time of its steps (its own timing summary), and tactus's is
 //! its fixed dt times steps/s.
 //!

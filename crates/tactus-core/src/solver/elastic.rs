@@ -170,6 +170,10 @@ fn moment<const TEAR: bool>(pos: &[Vec3], i: usize, bonds: &[Bond], rest_length2
 }
 
 /// From F_i and R_i: (R_i, ∇ū_i, σ_i) of eq. 4-5.
+///
+/// With the Green-Saint-Venant strain R_i cancels: I + ∇ū = Rᵀ F, so 2ε = (RᵀF)ᵀ(RᵀF) − I = FᵀF − I and
+/// the stress term R (I + ∇ū) σ = F σ, for any rotation R (RᵀR = I), the polar one or not. The elastic
+/// sub-steps therefore keep the step's R_i (`stress_pass`): the same force, up to rounding.
 #[inline(always)]
 fn corotated_stress(f: &Mat3A, q: Quat, lambda: f32, mu: f32) -> (Mat3A, Mat3A, Mat3A) {
     let rot = Mat3A::from_quat(q);
@@ -209,19 +213,20 @@ fn stress_over(rest: Vec3, sigma: &Mat3A, max_stress: f32) -> bool {
 /// Stages 1-2 for deformable particles: corotation R_i and the stress term of eq. 5; for tearing bodies,
 /// also flags the particles with a bond over its thresholds (broken by [`tear`]).
 pub fn compute_stress(model: &Model, state: &mut State) {
-    stress_pass(model, state, true);
+    stress_pass(model, state, false);
 }
 
-/// [`compute_stress`]'s pass; with `tear_test` false (the elastic sub-steps, whose stress no tear test
-/// reads) the bonds' strain and stress tests are skipped and the flags left as they are. R_i and the
-/// stress term are the same either way.
-fn stress_pass(model: &Model, state: &mut State, tear_test: bool) {
+/// [`compute_stress`]'s pass. With `substep` (the elastic sub-steps) the rotation R_i is the one the
+/// step's own pass left (no polar decomposition: it cancels from the stress term, see
+/// [`corotated_stress`]), and the bonds' strain and stress tests are skipped and the flags left as they
+/// are (no tear test reads a sub-step's stress).
+fn stress_pass(model: &Model, state: &mut State, substep: bool) {
     let State { position: pos, rotation, stress, bonds: live, .. } = state;
     let LiveBonds { bonds, end, over, rest_length2, .. } = live;
     let (bonds, end, pos, rest_length2) = (&*bonds, &*end, &*pos, &*rest_length2);
     for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
         let (lambda, mu) = body.lame();
-        let tear = if tear_test { tear_thresholds(body) } else { None };
+        let tear = if substep { None } else { tear_thresholds(body) };
         let stretch2 = tear.map_or(0.0, |(e, _)| (1.0 + e) * (1.0 + e));
         let v0 = model.solver.rest_volume;
         let r = body.particles.clone();
@@ -238,7 +243,9 @@ fn stress_pass(model: &Model, state: &mut State, tear_test: bool) {
                 // The strain test of every bond (`over_threshold`) in the moment's loop.
                 let (f, stretched) =
                     if tear.is_some() { moment::<true>(pos, i, mine, lengths, stretch2) } else { moment::<false>(pos, i, mine, lengths, 0.0) };
-                *q = extract_rotation(&f, *q, POLAR_ITERATIONS);
+                if !substep {
+                    *q = extract_rotation(&f, *q, POLAR_ITERATIONS);
+                }
                 let (rot, grad_u, sigma) = corotated_stress(&f, *q, lambda, mu);
                 *s = rot * (Mat3A::IDENTITY + grad_u) * sigma * v0;
                 if let Some((_, max_stress)) = tear {
@@ -413,63 +420,73 @@ pub fn tear_after_stress(model: &Model, state: &mut State) -> bool {
 /// Elastic: f_i = Σ_j (S_i g_ij − S_j g_ji) = S_i G_i − Σ_j S_j g_ji with G_i = Σ_j g_ij precomputed, one
 /// matrix-vector product per bond instead of two. Damping: the viscosity force of eq. 3 over the live
 /// reference bonds, μ V⁰² (v_j − v_i) ∇²W(|x_i − x_j|) (bonded pairs are not in the neighbour lists).
+#[inline(always)]
+pub fn elastic_force(model: &Model, state: &State, i: usize) -> Vec3 {
+    let (f, damping) = bond_forces::<true>(model, state, i);
+    (f + damping).into()
+}
+
+/// [`elastic_force`]'s two parts: (elastic, damping; the damping zero without `DAMPING`, which then reads
+/// neither positions nor velocities, only the stress terms).
 ///
 /// In 4-wide vectors (`Mat3A`, `Vec3A`: the same operations as in `Mat3`, `Vec3`, so the same values), the
 /// positions and velocities read from the force pass's packed `pair_terms` (exact copies of both).
 #[inline(always)]
-pub fn elastic_force(model: &Model, state: &State, i: usize) -> Vec3 {
+fn bond_forces<const DAMPING: bool>(model: &Model, state: &State, i: usize) -> (Vec3A, Vec3A) {
     let (stress, terms) = (&state.stress, &state.pair_terms);
     let mu = model.viscosity[i] * model.solver.rest_volume * model.solver.rest_volume;
-    // The w lanes (P V², V) are ignored: only the x, y, z lanes are summed and measured.
-    let (xi, vi) = (Vec3A::from_vec4(terms[i].xp), Vec3A::from_vec4(terms[i].vv));
-    let k = &model.solver.kernel;
     let mut f = mat_vec(&stress[i], state.bonds.gradient_sum[i]);
-    let mut damping = Vec3A::ZERO;
     let bonds = state.bonds.of(model, i);
-    if mu > 0.0 {
+    if DAMPING && mu > 0.0 {
+        // The w lanes (P V², V) are ignored: only the x, y, z lanes are summed and measured.
+        let (xi, vi) = (Vec3A::from_vec4(terms[i].xp), Vec3A::from_vec4(terms[i].vv));
+        let k = &model.solver.kernel;
+        let mut damping = Vec3A::ZERO;
         for b in bonds {
             let (j, t) = (b.j as usize, &terms[b.j as usize]);
             f -= mat_vec(&stress[j], b.g_ji);
             damping += (Vec3A::from_vec4(t.vv) - vi) * k.laplacian((Vec3A::from_vec4(t.xp) - xi).length());
         }
+        (f, damping * mu)
     } else {
         for b in bonds {
             f -= mat_vec(&stress[b.j as usize], b.g_ji);
         }
+        (f, Vec3A::ZERO * mu)
     }
-    (f + damping * mu).into()
 }
 
-/// With elastic sub-steps (`SolverParams::elastic_substeps` > 1): the elastic force with the bond damping
-/// ([`elastic_force`]) of every deformable particle into `State::elastic_force`, from the stress terms and
-/// the packed positions and velocities of the pair terms.
+/// With elastic sub-steps (`SolverParams::elastic_substeps` > 1), at the step's end (after the force
+/// pass): the elastic force of every deformable particle into `State::elastic_force`, its bond damping
+/// added to `State::force` (the damping is a slow force, held over the step as the other viscous forces),
+/// from the stress terms and the packed positions and velocities of the pair terms.
 pub(crate) fn elastic_forces(model: &Model, state: &mut State) {
+    let (mut out, mut force) = (std::mem::take(&mut state.elastic_force), std::mem::take(&mut state.force));
+    let st = &*state;
+    for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
+        let r = body.particles.clone();
+        out[r.clone()].par_iter_mut().zip(force[r.clone()].par_iter_mut()).enumerate().with_min_len(128).for_each(|(k, (f, slow))| {
+            let (elastic, damping) = bond_forces::<true>(model, st, r.start + k);
+            *f = elastic.into();
+            *slow += Vec3::from(damping);
+        });
+    }
+    (state.elastic_force, state.force) = (out, force);
+}
+
+/// The elastic force of one sub-step (`step.rs`) at the deformable particles' current positions, into
+/// `State::elastic_force`: the stress with the step's rotations ([`stress_pass`] for a sub-step: no polar
+/// decomposition, no tear test), then eq. 6 alone (the bond damping stays in `State::force`, from the
+/// step's end: [`elastic_forces`]), which reads only the stress terms.
+pub(crate) fn substep_forces(model: &Model, state: &mut State) {
+    stress_pass(model, state, true);
     let mut out = std::mem::take(&mut state.elastic_force);
     let st = &*state;
     for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
         let r = body.particles.clone();
-        out[r.clone()].par_iter_mut().enumerate().with_min_len(128).for_each(|(k, f)| *f = elastic_force(model, st, r.start + k));
+        out[r.clone()].par_iter_mut().enumerate().with_min_len(128).for_each(|(k, f)| *f = bond_forces::<false>(model, st, r.start + k).0.into());
     }
     state.elastic_force = out;
-}
-
-/// The elastic force of one sub-step (`step.rs`) at the deformable particles' current positions and
-/// velocities: corotation and stress ([`stress_pass`] without the tear tests: tearing is tested at the
-/// step's own stress pass only), their pair terms packed again (the x, y, z lanes, which are all that
-/// [`elastic_force`] reads), then [`elastic_forces`].
-pub(crate) fn substep_forces(model: &Model, state: &mut State) {
-    stress_pass(model, state, false);
-    let (pos, vel) = (&state.position, &state.velocity);
-    for body in model.bodies.iter().filter(|b| b.state == MatterState::Deformable) {
-        let r = body.particles.clone();
-        state.pair_terms[r.clone()].par_iter_mut().zip(pos[r.clone()].par_iter()).zip(vel[r].par_iter()).with_min_len(1024).for_each(
-            |((t, x), v)| {
-                t.xp = x.extend(t.xp.w);
-                t.vv = v.extend(t.vv.w);
-            },
-        );
-    }
-    elastic_forces(model, state);
 }
 
 /// `m * v` with the operations of `Mat3A::mul_vec3a` (x_axis v.x + y_axis v.y, then + z_axis v.z), each
@@ -477,4 +494,41 @@ pub(crate) fn substep_forces(model: &Model, state: &mut State) {
 #[inline(always)]
 fn mat_vec(m: &Mat3A, v: Vec3) -> Vec3A {
     m.x_axis * v.x + m.y_axis * v.y + m.z_axis * v.z
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::*;
+    use glam::{Quat, Vec3};
+
+    /// The elastic sub-steps keep the step's rotations R_i (no polar decomposition): with the
+    /// Green-Saint-Venant strain the stress term does not depend on R. A block sheared, stretched and turned
+    /// 1 rad gets the same sub-step elastic force from rotations 0.4 rad off the polar ones as the step's
+    /// own pass gives from the polar ones (to rounding: 1e-5 of the largest force, against a difference of
+    /// the force's own size that a rotation-dependent strain, e.g. the linear one, would make).
+    #[test]
+    fn substep_force_does_not_depend_on_the_rotation_it_keeps() {
+        let mut w = WorldDesc { spacing: 0.02, domain_min: Vec3::splat(-3.0), domain_max: Vec3::splat(3.0), ..Default::default() };
+        w.gravity = Vec3::ZERO;
+        w.solver.elastic_substeps = 2;
+        let mut b = BodyDesc::new("jelly", MatterState::Deformable, Shape::Box { half_extents: Vec3::new(0.1, 0.06, 0.08) }, Vec3::ZERO, MaterialDesc::default());
+        b.material = MaterialDesc { density: 1000.0, viscosity: 0.0, young_modulus: 5.0e4, poisson_ratio: 0.3, ..Default::default() };
+        let (model, mut state) = build(&SceneDesc { world: w, bodies: vec![b] }).unwrap();
+        let (turn, r) = (Quat::from_euler(glam::EulerRot::XYZ, 0.6, -0.5, 0.6), model.bodies()[0].particles.clone());
+        for i in r.clone() {
+            let x = model.particles().rest_position[i];
+            state.position[i] = turn * Vec3::new(1.03 * x.x + 0.05 * x.y, 0.98 * x.y, x.z + 0.02 * x.x);
+        }
+        step::compute_forces(&model, &mut state);
+        let polar = state.elastic_force.clone();
+        let largest = r.clone().map(|i| polar[i].length()).fold(0.0, f32::max);
+        assert!(largest > 1e-3, "the deformed block feels elastic forces: {largest} N");
+        let off = Quat::from_axis_angle(Vec3::new(1.0, 2.0, -1.0).normalize(), 0.4);
+        for q in &mut state.rotation[r.clone()] {
+            *q = off * *q;
+        }
+        super::substep_forces(&model, &mut state);
+        let worst = r.clone().map(|i| (state.elastic_force[i] - polar[i]).length()).fold(0.0, f32::max);
+        assert!(worst < 1e-5 * largest, "sub-step force off by {worst} N of {largest} N");
+    }
 }

@@ -198,9 +198,9 @@ pub struct SolverDesc {
     /// dt · (Dρ/Dt)/ρ0, after the divergence-free solve (default 0.001).
     pub max_divergence_error: f32,
     /// Sub-steps of the elastic force per step (`world.solver.elastic_substeps`, 1 to
-    /// [`MAX_ELASTIC_SUBSTEPS`]; default 1): the deformable bodies' corotated elastic force and bond
-    /// damping advance in k leapfrog sub-steps of dt/k inside each step, every other force held over the
-    /// step (`step.rs`), so that dt is bounded by k times the elastic limit instead of once.
+    /// [`MAX_ELASTIC_SUBSTEPS`]; default 1): the deformable bodies' corotated elastic force advances in
+    /// k leapfrog sub-steps of dt/k inside each step, every other force (their bond damping too) held over
+    /// the step (`step.rs`), so that dt is bounded by k times the elastic limit instead of once.
     pub elastic_substeps: u32,
 }
 

@@ -44,7 +44,8 @@ pub struct State {
     pub position: Vec<Vec3>,
     pub velocity: Vec<Vec3>,
     /// Sum of SPH forces on each particle at the current positions (no gravity, no external wrench), N.
-    /// With elastic sub-steps, a deformable particle's elastic force is not in it (`elastic_force`).
+    /// With elastic sub-steps, a deformable particle's elastic force is not in it (`elastic_force`); its
+    /// bond damping is.
     pub force: Vec<Vec3>,
     /// Number density δ = Σ_j W, 1/m³.
     pub number_density: Vec<f32>,
@@ -67,8 +68,8 @@ pub struct State {
     pub rotation: Vec<Quat>,
     /// V_i R_i (I + ∇ū_i) σ_i for deformable particles (eq. 5), scratch of the force pass.
     pub(crate) stress: Vec<Mat3A>,
-    /// With elastic sub-steps (`SolverParams::elastic_substeps` > 1): the elastic force (eq. 6 with the
-    /// bond damping) on each deformable particle, N, kept apart from `force` for the sub-steps'
+    /// With elastic sub-steps (`SolverParams::elastic_substeps` > 1): the elastic force (eq. 6; its bond
+    /// damping is in `force`) on each deformable particle, N, kept apart from `force` for the sub-steps'
     /// kicks (`step.rs`); empty otherwise.
     pub(crate) elastic_force: Vec<Vec3>,
     /// Packed neighbour terms of the force pass (scratch).

@@ -6,9 +6,10 @@
 //!    (stage 2), internal and interaction forces (stage 3), the rigid force and torque sums (eq. 8-9);
 //! 4. half kick with the new forces (stage 4 completes).
 //!
-//! With `world.solver.elastic_substeps` = k > 1 the deformable bodies' elastic force (with its bond damping)
-//! is kept apart from the other forces and the drift of those bodies is k sub-steps of dt/k with it alone
-//! ([`drift_substepped`]); every other force, the neighbour lists and the fluid keep the step dt.
+//! With `world.solver.elastic_substeps` = k > 1 the deformable bodies' elastic force (eq. 6; their bond
+//! damping stays with the other forces) is kept apart from the other forces and the drift of those bodies
+//! is k sub-steps of dt/k with it alone ([`drift_substepped`]); every other force, the neighbour lists and
+//! the fluid keep the step dt.
 //!
 //! Kick-drift-kick is the synchronised form of leapfrog: symplectic, second order, one force evaluation per
 //! step, and exact for constant acceleration (free fall), with velocities and positions at the same time.
@@ -217,8 +218,10 @@ fn elastic_kick(model: &Model, state: &mut State, h: f32) {
 /// The deformable bodies' drift over dt with k elastic sub-steps of h = dt/k (multiple time stepping,
 /// r-RESPA: Tuckerman, Berne and Martyna 1992): the step's half kicks with the other forces stay around
 /// the whole step; inside it each sub-step is a kick-drift-kick of h with the elastic force alone, the
-/// force evaluated at each sub-step's end (`elastic::substep_forces`). The last sub-step's closing half
-/// kick waits for the step's own force pass, which evaluates the elastic force at the step's end.
+/// force evaluated at each sub-step's end (`elastic::substep_forces`: eq. 6 with the step's rotations
+/// R_i, which cancel from it; the bond damping is a slow force, in the step's half kicks). The last
+/// sub-step's closing half kick waits for the step's own force pass, which evaluates the elastic force at
+/// the step's end.
 /// Symplectic and second order as the single step; the elastic force sums to zero over a body, so
 /// momentum is kept.
 fn drift_substepped(model: &Model, state: &mut State, dt: f32, k: u32) {

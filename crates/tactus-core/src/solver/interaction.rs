@@ -54,7 +54,8 @@ fn force_on(model: &Model, state: &State, i: usize, start: usize, acc: &mut [Vec
             (f + pair_force_sum::<false, false>(k, terms, i, &nb[shared..], start, &mut [], Vec3::ZERO).0, 0.0)
         }
     };
-    // With elastic sub-steps the elastic force goes to its own array (`elastic::elastic_forces`).
+    // With elastic sub-steps the elastic force goes to its own array, its bond damping into `force`, after
+    // this pass (`elastic::elastic_forces`).
     if si == DEFORMABLE && model.solver.elastic_substeps == 1 {
         f += elastic_force(model, state, i);
     }

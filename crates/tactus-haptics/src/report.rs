@@ -249,6 +249,32 @@ impl HapticStats {
     }
 }
 
+/// RMS of the part of `x` (sampled every `dt` s) above `f_min` Hz: the DFT power of the bins above it
+/// (the mean removed; Parseval). The felt-force spectra of issue 11
+/// (tests `quiet_haptics.rs`, `multirate.rs`; `tactus bench --mixed`). A plain DFT: O(n²), for a few
+/// thousand samples.
+pub fn rms_above(x: &[f64], dt: f64, f_min: f64) -> f64 {
+    let n = x.len();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let mut power = 0.0;
+    for k in 1..=n / 2 {
+        let f = k as f64 / (n as f64 * dt);
+        if f < f_min {
+            continue;
+        }
+        let (mut re, mut im) = (0.0, 0.0);
+        for (t, v) in x.iter().enumerate() {
+            let a = -2.0 * std::f64::consts::PI * (k * t) as f64 / n as f64;
+            re += (v - mean) * a.cos();
+            im += (v - mean) * a.sin();
+        }
+        // One-sided: both ±k bins, except Nyquist.
+        let both = if 2 * k == n { 1.0 } else { 2.0 };
+        power += both * (re * re + im * im) / (n * n) as f64;
+    }
+    power.sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -285,3 +311,4 @@ mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+

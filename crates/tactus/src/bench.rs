@@ -5,9 +5,11 @@
 
 use std::time::Instant;
 
-use glam::Vec3;
+use glam::{DQuat, DVec3, Vec3};
 use serde::Serialize;
-use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, SceneDesc, Shape, SolverDesc, Stage, WorldDesc};
+use tactus_core::{build, BodyDesc, MaterialDesc, MatterState, PressureSolver, SceneDesc, SettleDesc, Shape, SolverDesc, Stage, WorldDesc};
+use tactus_haptics::sim::Keyframe;
+use tactus_haptics::{DeviceSpec, HapticConfig, HapticLog};
 
 use crate::alloc;
 use crate::driver::{make_backend, BackendChoice, Driver, DriverOptions, Pipeline};
@@ -41,6 +43,50 @@ pub struct CaseResult {
     /// real-time haptic session takes them (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pipelined: Option<PipelinedResult>,
+    /// The mixed case: what the probe swept through the settled pool felt, and how the pool moved.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub haptic: Option<HapticResult>,
+}
+
+/// The mixed case's haptic session over its timed steps (see [`mixed_haptics`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct HapticResult {
+    /// `pressure` of the fluid (`wcsph`, `dfsph`) and elastic sub-steps of the jelly.
+    pub solver: String,
+    pub elastic_substeps: u32,
+    /// Haptic ticks (1 kHz) per simulation step.
+    pub ticks_per_step: f64,
+    /// Felt force |F| over the timed steps: mean, and the rms of all three components above 100 Hz
+    /// (the DFT of the 1 kHz log, `tactus_haptics::report::rms_above`).
+    pub felt_mean_n: f64,
+    pub felt_rms_above_100hz_n: f64,
+    /// Largest speed of a non-static particle and their kinetic energy, sampled at the end of the
+    /// warm-up and of every timed block (the largest of the samples).
+    pub max_speed_m_s: f64,
+    pub kinetic_energy_j: f64,
+    /// Simulated seconds of the timed steps.
+    pub timed_seconds: f64,
+}
+
+/// The mixed case's solver line (`tactus bench --mixed-solver`, `--mixed-dt`): the fluid's pressure
+/// solver and the step. The jelly gets `ceil(dt / 1 ms)` elastic sub-steps, so that each stays within
+/// the 1 ms its material respects (its elastic limit is 1.26 ms at cfl 0.4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MixedSolver {
+    pub pressure: PressureSolver,
+    pub dt: f32,
+}
+
+impl Default for MixedSolver {
+    fn default() -> Self {
+        Self { pressure: PressureSolver::Wcsph, dt: 1.0e-3 }
+    }
+}
+
+impl MixedSolver {
+    pub fn elastic_substeps(&self) -> u32 {
+        ((self.dt / 1.0e-3) * (1.0 - 1e-6)).ceil().max(1.0) as u32
+    }
 }
 
 /// The pipelined path of the driver (`DriverOptions::pipeline`, docs/gpu.md "Haptics with a GPU
@@ -97,11 +143,27 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     }
 }
 
+/// Settling time of the mixed case (`world.settle`): its fluid starts as a cuboid on half the tank's
+/// base, whose collapse (a dam break: particles at 1.5-2.6 m/s, a neighbour rebuild every second step)
+/// is over, and damped out, before t = 0.
+pub const MIXED_SETTLE: f32 = 1.0;
+/// The probe's speed along its path through the pool, m/s (a surgeon's hand moving through tissue).
+pub const MIXED_PROBE_SPEED: f64 = 0.2;
+/// Half the straight part and the radius of the capsule probe, m.
+const PROBE_HALF: f32 = 0.05;
+const PROBE_RADIUS: f32 = 0.02;
+/// Where the probe's path runs, m: along x at z = PATH_Z between ±PATH_X, then in to the jelly's face
+/// (at z = 0.025) and 1 cm into it at x = 0, and back.
+const PATH_X: f64 = 0.15;
+const PATH_Z: f64 = -0.12;
+const PRESS_Z: f64 = 0.015;
+
 /// The haptic case: a fluid pool, a jelly block and a rigid capsule probe together in one static tank, at
-/// dt = 1 ms (1,000 steps/s is real time for a 1 kHz haptic loop). About `particles` non-static particles:
-/// two thirds fluid, one third jelly; the materials respect the 1 ms stability limits at 2 cm spacing
-/// (speed of sound 8 m/s, E = 3·10⁴ Pa).
-pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
+/// dt = 1 ms (1,000 steps/s is real time for a 1 kHz haptic loop), or at `solver`'s. About `particles`
+/// non-static particles: two thirds fluid, one third jelly; the materials respect the 1 ms stability limits
+/// at 2 cm spacing (speed of sound 8 m/s, E = 3·10⁴ Pa). The fluid is settled ([`MIXED_SETTLE`]) into a
+/// resting pool around the jelly; the probe hangs above the pool where [`mixed_haptics`]'s path starts.
+pub fn mixed_scene(particles: usize, spacing: f32, solver: MixedSolver) -> SceneDesc {
     let s = spacing;
     let inner = Vec3::new(BASE, 0.5, BASE);
     let fluid_layer = ((BASE / s).round() * (0.5 * BASE / s).round()) as usize;
@@ -115,19 +177,55 @@ pub fn mixed_scene(particles: usize, spacing: f32) -> SceneDesc {
     let jelly = MaterialDesc { density: 1000.0, viscosity: 3.0, young_modulus: 3.0e4, poisson_ratio: 0.3, ..Default::default() };
     let fluid = cuboid("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);
     let organ = cuboid("organ", MatterState::Deformable, Vec3::new(jelly_side, hd, jelly_side), Vec3::new(0.0, 0.5 * hd, 0.25 * BASE), jelly);
-    let mut probe = cuboid("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(0.0, hd + 0.1, 0.25 * BASE), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
-    probe.shape = Shape::Capsule { radius: 0.02, half_height: 0.05 };
+    // Above the fluid cuboid (and so above the settled pool), at the start of the path.
+    let above = hf + 1.5 * s + PROBE_HALF + PROBE_RADIUS;
+    let mut probe = cuboid("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(-PATH_X as f32, above, PATH_Z as f32), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
+    probe.shape = Shape::Capsule { radius: PROBE_RADIUS, half_height: PROBE_HALF };
     SceneDesc {
         world: WorldDesc {
             spacing,
-            dt: Some(1.0e-3),
+            dt: Some(solver.dt),
             domain_min: Vec3::new(-2.0, -1.0, -2.0),
             domain_max: Vec3::new(2.0, 3.0, 2.0),
-            solver: SolverDesc { speed_of_sound: Some(8.0), ..SolverDesc::default() },
+            solver: SolverDesc { speed_of_sound: Some(8.0), pressure: solver.pressure, elastic_substeps: solver.elastic_substeps(), ..SolverDesc::default() },
+            settle: Some(SettleDesc { duration: MIXED_SETTLE }),
             ..WorldDesc::default()
         },
         bodies: vec![tank, fluid, organ, probe],
     }
+}
+
+/// The simulated user of the mixed case (lockstep, 1 kHz): from where the probe hangs it goes down
+/// into the pool at [`MIXED_PROBE_SPEED`], the capsule's tip at 40% of the pool's depth (at least 1 cm
+/// above the floor), then round a triangle at that speed for a minute: along x through the pool, in
+/// to press the jelly's face 1 cm, back out. Returns the settings and the time at which the probe
+/// reaches the pool's depth (the case's warm-up ends there).
+pub fn mixed_haptics(model: &tactus_core::Model, state: &tactus_core::State) -> Result<(HapticConfig, f64), String> {
+    let probe = model.body_index("probe").ok_or("the mixed scene has no probe")?;
+    let k = model.bodies()[probe].rigid.ok_or("the probe is rigid")?;
+    let start = state.rigids[k].position;
+    // The settled pool's depth: its fluid volume over the tank's floor less the jelly's footprint.
+    let fluid: usize = model.bodies().iter().filter(|b| b.state == MatterState::Fluid).map(|b| b.particles.len()).sum();
+    let s = model.solver().spacing as f64;
+    let depth = fluid as f64 * s.powi(3) / (BASE as f64 * BASE as f64 - 0.2 * 0.2);
+    let low = (0.4 * depth).max(0.01) + (PROBE_HALF + PROBE_RADIUS) as f64;
+    let q = DQuat::IDENTITY;
+    let mut keys = vec![Keyframe { time: 0.0, position: start, orientation: q }];
+    let go = |keys: &mut Vec<Keyframe>, to: DVec3| {
+        let last = *keys.last().expect("a first keyframe");
+        keys.push(Keyframe { time: last.time + (to - last.position).length() / MIXED_PROBE_SPEED, position: to, orientation: q });
+    };
+    go(&mut keys, DVec3::new(-PATH_X, low, PATH_Z));
+    let reached = keys.last().expect("keyframes").time;
+    while keys.last().expect("keyframes").time < reached + 60.0 {
+        go(&mut keys, DVec3::new(PATH_X, low, PATH_Z));
+        go(&mut keys, DVec3::new(0.0, low, PRESS_Z));
+        go(&mut keys, DVec3::new(-PATH_X, low, PATH_Z));
+    }
+    let mut config = HapticConfig::new("probe");
+    config.keyframes = keys;
+    config.log = HapticLog::Memory;
+    Ok((config, reached))
 }
 
 /// Median of `v` (sorts it); 0 for an empty slice.
@@ -146,13 +244,29 @@ pub fn run_case(medium: MatterState, particles: usize, spacing: f32, warmup: u64
     crate::run::in_pool(|| run_scene_case(medium.name(), || scene(medium, particles, spacing), warmup, blocks, block_seconds))
 }
 
-/// The mixed haptic case of about `particles` non-static particles (see [`mixed_scene`]).
+/// The mixed case's driver on `backend`, with its simulated user attached ([`mixed_haptics`]), and the
+/// steps of its warm-up (until the probe is down in the pool, and 20 more).
+pub fn mixed_driver(particles: usize, spacing: f32, solver: MixedSolver, backend: BackendChoice) -> Result<(Driver, u64), String> {
+    let (model, state) = build(&mixed_scene(particles, spacing, solver)).map_err(|e| e.to_string())?;
+    let (config, reached) = mixed_haptics(&model, &state)?;
+    let session = tactus_haptics::setup::open(&model, &state, Some(&config), &DeviceSpec::Sim { realtime: false }).map_err(|e| e.to_string())?;
+    let warmup = (reached / solver.dt as f64).ceil() as u64 + 20;
+    let mut driver = Driver::new(make_backend(model, state, backend)?, DriverOptions::default());
+    driver.attach_haptics(session);
+    Ok((driver, warmup))
+}
+
+/// The mixed haptic case of about `particles` non-static particles (see [`mixed_scene`]), the probe
+/// swept through the settled pool by the simulated user ([`mixed_haptics`]) from the end of the warm-up.
 /// With `--backend gpu` it is also measured through the pipelined path ([`CaseResult::pipelined`]).
-pub fn run_mixed_case(particles: usize, spacing: f32, warmup: u64, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
+pub fn run_mixed_case(particles: usize, spacing: f32, solver: MixedSolver, blocks: usize, block_seconds: f64) -> Result<CaseResult, String> {
     crate::run::in_pool(|| {
-        let mut r = run_scene_case("mixed", || mixed_scene(particles, spacing), warmup, blocks, block_seconds)?;
+        alloc::reset_peak();
+        let base_bytes = alloc::live_bytes();
+        let (driver, warmup) = mixed_driver(particles, spacing, solver, BackendChoice::chosen())?;
+        let mut r = run_driver_case("mixed", driver, base_bytes, warmup, blocks, block_seconds, &mut |_| {})?;
         if BackendChoice::chosen() == BackendChoice::Gpu {
-            r.pipelined = Some(run_pipelined(mixed_scene(particles, spacing), warmup, blocks as f64 * block_seconds)?);
+            r.pipelined = Some(run_pipelined(mixed_scene(particles, spacing, solver), warmup, blocks as f64 * block_seconds)?);
         }
         Ok(r)
     })
@@ -209,10 +323,46 @@ pub fn run_scene_case_with(
     let desc = make();
     let (model, state) = build(&desc).map_err(|e| e.to_string())?;
     // No end step: the blocks below decide how many steps are taken.
-    let mut driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::default());
+    let driver = Driver::new(make_backend(model, state, BackendChoice::chosen())?, DriverOptions::default());
+    run_driver_case(label, driver, base_bytes, warmup, blocks, block_seconds, last)
+}
+
+/// Largest speed and kinetic energy of the non-static particles (host state: after `sync`).
+fn motion(driver: &Driver) -> (f64, f64) {
+    let (model, state) = (driver.model(), driver.state());
+    let (mut vmax, mut ke) = (0.0f64, 0.0f64);
+    for b in model.bodies().iter().filter(|b| b.state != MatterState::Static) {
+        let m = (b.material.density * model.solver().rest_volume) as f64;
+        for v in &state.velocity[b.particles.clone()] {
+            let v2 = v.length_squared() as f64;
+            vmax = vmax.max(v2.sqrt());
+            ke += 0.5 * m * v2;
+        }
+    }
+    (vmax, ke)
+}
+
+/// `warmup` steps of `driver`, then the timed blocks; with a haptic session attached, what it felt
+/// over the timed steps ([`CaseResult::haptic`]).
+fn run_driver_case(
+    label: &str,
+    mut driver: Driver,
+    base_bytes: usize,
+    warmup: u64,
+    blocks: usize,
+    block_seconds: f64,
+    last: &mut dyn FnMut(&tactus_core::State),
+) -> Result<CaseResult, String> {
     for _ in 0..warmup {
         driver.advance(&mut []).map_err(|e| e.to_string())?;
     }
+    let haptic = driver.haptics().is_some();
+    let mut samples = Vec::new();
+    if haptic {
+        driver.sync();
+        samples.push(motion(&driver));
+    }
+    let t0 = driver.state().time;
     let mut block_rates = Vec::new();
     let mut stage_ms: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
     let mut timed_steps = 0;
@@ -237,9 +387,37 @@ pub fn run_scene_case_with(
             stage_ms[k].push(a * 1e3 / n as f64);
         }
         timed_steps += n;
+        if haptic {
+            driver.sync();
+            samples.push(motion(&driver));
+        }
     }
     driver.sync();
     last(driver.state());
+    let t1 = driver.state().time;
+    let haptic = match driver.take_haptics() {
+        Some(session) => {
+            let report = session.finish();
+            let solver = driver.model().solver();
+            // The felt force over the timed steps (the last 4,096 ticks at most: the DFT is quadratic).
+            let rows: Vec<_> = report.log.iter().filter(|r| r.time > t0 && r.time <= t1 + 1e-9).collect();
+            let rows = &rows[rows.len().saturating_sub(4096)..];
+            let period = 1.0 / report.stats.rate_hz.max(1.0);
+            let component = |c: usize| rows.iter().map(|r| r.wrench.force[c]).collect::<Vec<f64>>();
+            let high: f64 = (0..3).map(|c| tactus_haptics::report::rms_above(&component(c), period, 100.0).powi(2)).sum::<f64>().sqrt();
+            Some(HapticResult {
+                solver: if solver.dfsph.is_some() { "dfsph" } else { "wcsph" }.into(),
+                elastic_substeps: solver.elastic_substeps,
+                ticks_per_step: rows.len() as f64 / timed_steps.max(1) as f64,
+                felt_mean_n: rows.iter().map(|r| r.wrench.force.length()).sum::<f64>() / rows.len().max(1) as f64,
+                felt_rms_above_100hz_n: high,
+                max_speed_m_s: samples.iter().map(|s| s.0).fold(0.0, f64::max),
+                kinetic_energy_j: samples.iter().map(|s| s.1).fold(0.0, f64::max),
+                timed_seconds: t1 - t0,
+            })
+        }
+        None => None,
+    };
     let sps = median(&mut block_rates);
     let (model, state) = (driver.model(), driver.state());
     let n_medium = model.particle_count() - model.particles_per_state()[MatterState::Static.code() as usize];
@@ -264,6 +442,7 @@ pub fn run_scene_case_with(
         timed_steps,
         rebuilds_per_step: (state.neighbor_rebuilds - rebuilds_before) as f64 / timed_steps.max(1) as f64,
         pipelined: None,
+        haptic,
     })
 }
 
@@ -292,6 +471,14 @@ pub fn print_table(results: &[CaseResult]) {
             r.pairs_per_second,
             r.peak_bytes_per_particle
         );
+    }
+    for r in results {
+        if let Some(h) = &r.haptic {
+            println!(
+                "{} {} ({}, dt {:.1} ms, {} elastic sub-step(s), {:.2} haptic ticks a step): probe swept at {} m/s through the pool settled for {} s; felt {:.3} N mean, {:.4} N rms above 100 Hz over {:.2} s; particles at most {:.3} m/s, kinetic energy at most {:.2e} J",
+                r.medium, r.particles, h.solver, r.dt_s * 1e3, h.elastic_substeps, h.ticks_per_step, MIXED_PROBE_SPEED, MIXED_SETTLE, h.felt_mean_n, h.felt_rms_above_100hz_n, h.timed_seconds, h.max_speed_m_s, h.kinetic_energy_j
+            );
+        }
     }
     for r in results {
         if let Some(p) = &r.pipelined {

@@ -133,6 +133,12 @@ enum Command {
         /// non-static particle counts, comma separated; alone unless --medium is given too.
         #[arg(long, value_delimiter = ',')]
         mixed: Vec<usize>,
+        /// The mixed case's fluid pressure solver: wcsph (default) or dfsph.
+        #[arg(long, default_value = "wcsph")]
+        mixed_solver: String,
+        /// The mixed case's step, s (default 0.001; the jelly gets one elastic sub-step per started ms).
+        #[arg(long, default_value_t = 0.001)]
+        mixed_dt: f32,
         /// Also run the fluid and deformable cases with a peer engine and print the ratios, tactus over
         /// peer (`salva`; needs a build with the `salva` feature), or `splishsplash`: the fluid cuboid with
         /// tactus's WCSPH and DFSPH beside SPlisHSPlasH's DFSPH (`pip install pysplishsplash`).
@@ -306,11 +312,17 @@ fn bench(
     block_seconds: f64,
     json: Option<PathBuf>,
     plot: Option<PathBuf>,
-    mixed: Vec<usize>,
+    (mixed, mixed_solver, mixed_dt): (Vec<usize>, String, f32),
     peer: Option<String>,
     max_density_error: Option<f32>,
     splash: Option<PathBuf>,
 ) -> Result<bool, String> {
+    let pressure = tactus_core::PressureSolver::from_name(mixed_solver.trim())
+        .ok_or_else(|| format!("--mixed-solver: unknown solver `{mixed_solver}`; allowed: wcsph, dfsph"))?;
+    if !(mixed_dt.is_finite() && mixed_dt > 0.0 && mixed_dt <= 0.01) {
+        return Err(format!("--mixed-dt: must be a step in (0, 0.01] s, got {mixed_dt}"));
+    }
+    let mixed_solver = tactus::bench::MixedSolver { pressure, dt: mixed_dt };
     if peer.as_deref().map(str::trim) == Some("splishsplash") {
         // The fluid cuboid, tactus (WCSPH, DFSPH) beside SPlisHSPlasH's DFSPH (issue 11, peer_splash.rs).
         let error = max_density_error.unwrap_or(tactus_core::DEFAULT_MAX_DENSITY_ERROR);
@@ -359,7 +371,7 @@ fn bench(
     }
     for &n in &mixed {
         eprintln!("bench: mixed {n}");
-        results.push(tactus::bench::run_mixed_case(n, spacing, 20, blocks, block_seconds)?);
+        results.push(tactus::bench::run_mixed_case(n, spacing, mixed_solver, blocks, block_seconds)?);
     }
     tactus::bench::print_table(&results);
     #[cfg_attr(not(feature = "salva"), allow(unused_mut))]
@@ -535,8 +547,8 @@ fn main() -> ExitCode {
             let style = tactus::render_cmd::RenderStyle { particles, walls, scale };
             tactus::render_cmd::render_command(&scene, &out, duration, fps, size, camera, &style).map(|()| true)
         }
-        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash, render: false } => {
-            bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash)
+        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, mixed_solver, mixed_dt, peer, max_density_error, splash, render: false } => {
+            bench(particles, medium, spacing, blocks, block_seconds, json, plot, (mixed, mixed_solver, mixed_dt), peer, max_density_error, splash)
         }
         Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls } => {
             view(scene, tactus::view::ViewOptions { device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls })

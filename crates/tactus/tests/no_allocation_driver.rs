@@ -14,7 +14,10 @@ static ALLOC: CountingAlloc = CountingAlloc;
 
 #[test]
 fn a_driver_step_with_haptics_and_an_observer_does_not_allocate() {
-    let (model, state) = tactus_core::build(&tactus::bench::mixed_scene(2000, 0.025)).unwrap();
+    // Not settled: the collapsing pool rebuilds its lists often (the measured steps must include rebuilds).
+    let mut scene = tactus::bench::mixed_scene(2000, 0.025, tactus::bench::MixedSolver::default());
+    scene.world.settle = None;
+    let (model, state) = tactus_core::build(&scene).unwrap();
     let desc = tactus_haptics::HapticConfig::new("probe");
     let session = tactus_haptics::setup::open_with(&model, &state, Some(&desc), &DeviceSpec::Sim { realtime: false }, |c| c.log = HapticLog::Off).unwrap();
     let mut driver = Driver::new(make_backend(model, state, BackendChoice::Cpu).unwrap(), DriverOptions::until(400));

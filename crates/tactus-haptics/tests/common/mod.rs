@@ -88,26 +88,6 @@ pub fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len().max(1) as f64
 }
 
-/// RMS of the part of `x` (sampled every `dt` s) above `f_min` Hz: the DFT power of the bins above it
-/// (the mean removed; Parseval). The felt-force spectra of issue 11 (`quiet_haptics.rs`, `multirate.rs`).
-pub fn rms_above(x: &[f64], dt: f64, f_min: f64) -> f64 {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let mut power = 0.0;
-    for k in 1..=n / 2 {
-        let f = k as f64 / (n as f64 * dt);
-        if f < f_min {
-            continue;
-        }
-        let (mut re, mut im) = (0.0, 0.0);
-        for (t, v) in x.iter().enumerate() {
-            let a = -2.0 * std::f64::consts::PI * (k * t) as f64 / n as f64;
-            re += (v - mean) * a.cos();
-            im += (v - mean) * a.sin();
-        }
-        // One-sided: both ±k bins, except Nyquist.
-        let both = if 2 * k == n { 1.0 } else { 2.0 };
-        power += both * (re * re + im * im) / (n * n) as f64;
-    }
-    power.sqrt()
-}
+/// The felt-force spectra of issue 11 (`quiet_haptics.rs`, `multirate.rs`): the library's, which
+/// `tactus bench --mixed` uses too.
+pub use tactus_haptics::report::rms_above;

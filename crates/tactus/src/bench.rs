@@ -56,8 +56,8 @@ pub struct HapticResult {
     pub elastic_substeps: u32,
     /// Haptic ticks (1 kHz) per simulation step.
     pub ticks_per_step: f64,
-    /// Felt force |F| over the timed steps: mean, and the rms of all three components above 100 Hz
-    /// (the DFT of the 1 kHz log, `tactus_haptics::report::rms_above`).
+    /// Felt force |F| over [`FELT_WINDOW`] after the warm-up: mean, and the rms of all three components
+    /// above 100 Hz (the DFT of the 1 kHz log, `tactus_haptics::report::rms_above`).
     pub felt_mean_n: f64,
     pub felt_rms_above_100hz_n: f64,
     /// Largest speed of a non-static particle and their kinetic energy, sampled at the end of the
@@ -66,11 +66,15 @@ pub struct HapticResult {
     pub kinetic_energy_j: f64,
     /// Simulated seconds of the timed steps.
     pub timed_seconds: f64,
+    /// The passivity observer's lowest energy, J (≥ 0: the coupling stayed passive).
+    pub passivity_energy_min_j: f64,
+    /// Largest force sent to the device, N (within its limits: saturated, rate-limited).
+    pub max_force_sent_n: f64,
 }
 
 /// The mixed case's solver line (`tactus bench --mixed-solver`, `--mixed-dt`): the fluid's pressure
 /// solver and the step. The jelly gets `ceil(dt / 1 ms)` elastic sub-steps, so that each stays within
-/// the 1 ms its material respects (its elastic limit is 1.26 ms at cfl 0.4).
+/// the 1 ms its material respects (its elastic limit is 1.26 ms at cfl 0.4), whatever [`Self::cfl`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MixedSolver {
     pub pressure: PressureSolver,
@@ -86,6 +90,16 @@ impl Default for MixedSolver {
 impl MixedSolver {
     pub fn elastic_substeps(&self) -> u32 {
         ((self.dt / 1.0e-3) * (1.0 - 1e-6)).ceil().max(1.0) as u32
+    }
+
+    /// The Courant number: 0.4, or for DFSPH at a step above 1 ms 0.4 dt / 1 ms (at most 0.8). With DFSPH
+    /// the speed of sound (8 m/s) binds only the contacts between solids (probe, jelly, tank): at 2 ms
+    /// they run at 0.8, as `scenes/surgery.toml`'s contacts do.
+    pub fn cfl(&self) -> f32 {
+        match self.pressure {
+            PressureSolver::Dfsph => (0.4 * self.dt / 1.0e-3).clamp(0.4, 0.8),
+            PressureSolver::Wcsph => 0.4,
+        }
     }
 }
 
@@ -143,41 +157,56 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     }
 }
 
-/// Settling time of the mixed case (`world.settle`): its fluid starts as a cuboid on half the tank's
-/// base, whose collapse (a dam break: particles at 1.5-2.6 m/s, a neighbour rebuild every second step)
-/// is over, and damped out, before t = 0.
+/// Settling time of the mixed case (`world.settle`): the pool starts level on the lattice, and settles
+/// into a resting pool before t = 0 (until 2026-12-22 it started as a cuboid on half the tank's floor,
+/// and the timed steps measured its collapse: a dam break at 1.5-2.6 m/s, a rebuild every second step).
 pub const MIXED_SETTLE: f32 = 1.0;
+/// Simulated seconds after the warm-up over which the mixed case's felt force is analysed (whatever
+/// the timed blocks took: the same ticks on every machine, lockstep being deterministic).
+pub const FELT_WINDOW: f64 = 1.0;
 /// The probe's speed along its path through the pool, m/s (a surgeon's hand moving through tissue).
 pub const MIXED_PROBE_SPEED: f64 = 0.2;
 /// Half the straight part and the radius of the capsule probe, m.
 const PROBE_HALF: f32 = 0.05;
 const PROBE_RADIUS: f32 = 0.02;
+/// The jelly: a square block against the tank's back wall, its face at z = JELLY_FACE, m.
+const JELLY_SIDE: f32 = 0.2;
+const JELLY_FACE: f32 = 0.05;
 /// Where the probe's path runs, m: along x at z = PATH_Z between ±PATH_X, then in to the jelly's face
-/// (at z = 0.025) and 1 cm into it at x = 0, and back.
+/// and 1 cm into it at x = 0, and back.
 const PATH_X: f64 = 0.15;
 const PATH_Z: f64 = -0.12;
-const PRESS_Z: f64 = 0.015;
+const PRESS_Z: f64 = JELLY_FACE as f64 - PROBE_RADIUS as f64 + 0.01;
 
 /// The haptic case: a fluid pool, a jelly block and a rigid capsule probe together in one static tank, at
 /// dt = 1 ms (1,000 steps/s is real time for a 1 kHz haptic loop), or at `solver`'s. About `particles`
 /// non-static particles: two thirds fluid, one third jelly; the materials respect the 1 ms stability limits
-/// at 2 cm spacing (speed of sound 8 m/s, E = 3·10⁴ Pa). The fluid is settled ([`MIXED_SETTLE`]) into a
-/// resting pool around the jelly; the probe hangs above the pool where [`mixed_haptics`]'s path starts.
+/// at 2 cm spacing (speed of sound 8 m/s, E = 3·10⁴ Pa). The pool fills the tank's floor around the jelly
+/// (three fluid cuboids of one depth: in front of it, and left and right of it) and is settled
+/// ([`MIXED_SETTLE`]); the probe hangs above it where [`mixed_haptics`]'s path starts. The lattices are
+/// laid out for the 2 cm spacing (other spacings leave gaps or overlaps of a fraction of one).
 pub fn mixed_scene(particles: usize, spacing: f32, solver: MixedSolver) -> SceneDesc {
     let s = spacing;
+    let half = 0.5 * BASE;
     let inner = Vec3::new(BASE, 0.5, BASE);
-    let fluid_layer = ((BASE / s).round() * (0.5 * BASE / s).round()) as usize;
-    let jelly_side = 0.2f32;
-    let jelly_layer = ((jelly_side / s).round() * (jelly_side / s).round()) as usize;
-    let fluid_layers = ((2.0 * particles as f64 / 3.0 / fluid_layer as f64).round() as usize).max(1);
+    let jelly_layer = ((JELLY_SIDE / s).round() * (JELLY_SIDE / s).round()) as usize;
+    // The front piece reaches to one spacing before the jelly's face, the side pieces to 1.5 spacings
+    // beside it (the lattices are centred in their boxes).
+    let side_w = half - 0.5 * JELLY_SIDE - 0.5 * s;
+    let (front, side) = (Vec3::new(BASE, 0.0, half + JELLY_FACE), Vec3::new(side_w, 0.0, half - JELLY_FACE));
+    let columns = (front.x / s).round() * (front.z / s).round() + 2.0 * (side.x / s).round() * (side.z / s).round();
+    let fluid_layers = ((2.0 * particles as f64 / 3.0 / columns as f64).round() as usize).max(1);
     let jelly_layers = ((particles as f64 / 3.0 / jelly_layer as f64).round() as usize).max(1);
     let (hf, hd) = (fluid_layers as f32 * s, jelly_layers as f32 * s);
     let tank = BodyDesc::open_tank(s, inner, 3);
     let water = MaterialDesc { density: 1000.0, viscosity: 1.0, ..MaterialDesc::default() };
     let jelly = MaterialDesc { density: 1000.0, viscosity: 3.0, young_modulus: 3.0e4, poisson_ratio: 0.3, ..Default::default() };
-    let fluid = cuboid("blood", MatterState::Fluid, Vec3::new(BASE, hf, 0.5 * BASE), Vec3::new(0.0, 0.5 * hf, -0.25 * BASE), water);
-    let organ = cuboid("organ", MatterState::Deformable, Vec3::new(jelly_side, hd, jelly_side), Vec3::new(0.0, 0.5 * hd, 0.25 * BASE), jelly);
-    // Above the fluid cuboid (and so above the settled pool), at the start of the path.
+    let pool = |name: &str, size: Vec3, x: f32, z: f32| cuboid(name, MatterState::Fluid, Vec3::new(size.x, hf, size.z), Vec3::new(x, 0.5 * hf, z), water.clone());
+    let fluid_front = pool("blood", front, 0.0, -half + 0.5 * front.z);
+    let fluid_left = pool("blood-left", side, -half + 0.5 * side.x, half - 0.5 * side.z);
+    let fluid_right = pool("blood-right", side, half - 0.5 * side.x, half - 0.5 * side.z);
+    let organ = cuboid("organ", MatterState::Deformable, Vec3::new(JELLY_SIDE, hd, JELLY_SIDE), Vec3::new(0.0, 0.5 * hd, JELLY_FACE + 0.5 * JELLY_SIDE), jelly);
+    // Above the pool, at the start of the path.
     let above = hf + 1.5 * s + PROBE_HALF + PROBE_RADIUS;
     let mut probe = cuboid("probe", MatterState::Rigid, Vec3::ONE, Vec3::new(-PATH_X as f32, above, PATH_Z as f32), MaterialDesc { density: 2000.0, ..MaterialDesc::default() });
     probe.shape = Shape::Capsule { radius: PROBE_RADIUS, half_height: PROBE_HALF };
@@ -187,11 +216,11 @@ pub fn mixed_scene(particles: usize, spacing: f32, solver: MixedSolver) -> Scene
             dt: Some(solver.dt),
             domain_min: Vec3::new(-2.0, -1.0, -2.0),
             domain_max: Vec3::new(2.0, 3.0, 2.0),
-            solver: SolverDesc { speed_of_sound: Some(8.0), pressure: solver.pressure, elastic_substeps: solver.elastic_substeps(), ..SolverDesc::default() },
+            solver: SolverDesc { speed_of_sound: Some(8.0), pressure: solver.pressure, elastic_substeps: solver.elastic_substeps(), cfl: solver.cfl(), ..SolverDesc::default() },
             settle: Some(SettleDesc { duration: MIXED_SETTLE }),
             ..WorldDesc::default()
         },
-        bodies: vec![tank, fluid, organ, probe],
+        bodies: vec![tank, fluid_front, fluid_left, fluid_right, organ, probe],
     }
 }
 
@@ -207,7 +236,7 @@ pub fn mixed_haptics(model: &tactus_core::Model, state: &tactus_core::State) -> 
     // The settled pool's depth: its fluid volume over the tank's floor less the jelly's footprint.
     let fluid: usize = model.bodies().iter().filter(|b| b.state == MatterState::Fluid).map(|b| b.particles.len()).sum();
     let s = model.solver().spacing as f64;
-    let depth = fluid as f64 * s.powi(3) / (BASE as f64 * BASE as f64 - 0.2 * 0.2);
+    let depth = fluid as f64 * s.powi(3) / (BASE as f64 * BASE as f64 - (JELLY_SIDE * JELLY_SIDE) as f64);
     let low = (0.4 * depth).max(0.01) + (PROBE_HALF + PROBE_RADIUS) as f64;
     let q = DQuat::IDENTITY;
     let mut keys = vec![Keyframe { time: 0.0, position: start, orientation: q }];
@@ -392,28 +421,35 @@ fn run_driver_case(
             samples.push(motion(&driver));
         }
     }
+    let rebuilds = driver.state().neighbor_rebuilds - rebuilds_before;
+    // The felt force is judged over the same simulated span whatever the machine's speed: after the
+    // timed blocks the case steps on, untimed, until FELT_WINDOW after the warm-up.
+    let t1 = t0 + FELT_WINDOW;
+    while haptic && driver.state().time < t1 - 1e-9 {
+        driver.advance(&mut []).map_err(|e| e.to_string())?;
+    }
     driver.sync();
     last(driver.state());
-    let t1 = driver.state().time;
     let haptic = match driver.take_haptics() {
         Some(session) => {
             let report = session.finish();
             let solver = driver.model().solver();
-            // The felt force over the timed steps (the last 4,096 ticks at most: the DFT is quadratic).
-            let rows: Vec<_> = report.log.iter().filter(|r| r.time > t0 && r.time <= t1 + 1e-9).collect();
-            let rows = &rows[rows.len().saturating_sub(4096)..];
+            // The felt force over the window (1,000 ticks at 1 kHz; the DFT is quadratic).
+            let rows: Vec<_> = report.log.iter().filter(|r| r.time > t0 + 1e-9 && r.time <= t1 + 1e-9).collect();
             let period = 1.0 / report.stats.rate_hz.max(1.0);
             let component = |c: usize| rows.iter().map(|r| r.wrench.force[c]).collect::<Vec<f64>>();
             let high: f64 = (0..3).map(|c| tactus_haptics::report::rms_above(&component(c), period, 100.0).powi(2)).sum::<f64>().sqrt();
             Some(HapticResult {
                 solver: if solver.dfsph.is_some() { "dfsph" } else { "wcsph" }.into(),
                 elastic_substeps: solver.elastic_substeps,
-                ticks_per_step: rows.len() as f64 / timed_steps.max(1) as f64,
+                ticks_per_step: rows.len() as f64 * solver.dt as f64 / FELT_WINDOW,
                 felt_mean_n: rows.iter().map(|r| r.wrench.force.length()).sum::<f64>() / rows.len().max(1) as f64,
                 felt_rms_above_100hz_n: high,
                 max_speed_m_s: samples.iter().map(|s| s.0).fold(0.0, f64::max),
                 kinetic_energy_j: samples.iter().map(|s| s.1).fold(0.0, f64::max),
-                timed_seconds: t1 - t0,
+                timed_seconds: timed_steps as f64 * solver.dt as f64,
+                passivity_energy_min_j: report.stats.passivity_energy_min_j,
+                max_force_sent_n: report.stats.max_force_sent_n,
             })
         }
         None => None,
@@ -440,7 +476,7 @@ fn run_driver_case(
         peak_bytes_per_particle: (alloc::peak_bytes().saturating_sub(base_bytes)) as f64 / model.particle_count() as f64,
         threads: rayon::current_num_threads(),
         timed_steps,
-        rebuilds_per_step: (state.neighbor_rebuilds - rebuilds_before) as f64 / timed_steps.max(1) as f64,
+        rebuilds_per_step: rebuilds as f64 / timed_steps.max(1) as f64,
         pipelined: None,
         haptic,
     })
@@ -475,8 +511,8 @@ pub fn print_table(results: &[CaseResult]) {
     for r in results {
         if let Some(h) = &r.haptic {
             println!(
-                "{} {} ({}, dt {:.1} ms, {} elastic sub-step(s), {:.2} haptic ticks a step): probe swept at {} m/s through the pool settled for {} s; felt {:.3} N mean, {:.4} N rms above 100 Hz over {:.2} s; particles at most {:.3} m/s, kinetic energy at most {:.2e} J",
-                r.medium, r.particles, h.solver, r.dt_s * 1e3, h.elastic_substeps, h.ticks_per_step, MIXED_PROBE_SPEED, MIXED_SETTLE, h.felt_mean_n, h.felt_rms_above_100hz_n, h.timed_seconds, h.max_speed_m_s, h.kinetic_energy_j
+                "{} {} ({}, dt {:.1} ms, {} elastic sub-step(s), {:.2} haptic ticks a step): probe swept at {} m/s through the pool settled for {} s; felt over {FELT_WINDOW} s {:.3} N mean, {:.4} N rms above 100 Hz (at most {:.2} N, passivity energy ≥ {:.1e} J); timed {:.2} s: particles at most {:.3} m/s, kinetic energy at most {:.2e} J",
+                r.medium, r.particles, h.solver, r.dt_s * 1e3, h.elastic_substeps, h.ticks_per_step, MIXED_PROBE_SPEED, MIXED_SETTLE, h.felt_mean_n, h.felt_rms_above_100hz_n, h.max_force_sent_n, h.passivity_energy_min_j, h.timed_seconds, h.max_speed_m_s, h.kinetic_energy_j
             );
         }
     }

@@ -1,7 +1,9 @@
 //! `tactus bench`: the paper's Figure 2 (section 5.1). For each medium a cuboid with a 0.50 m square base
 //! at the default spacing, its height set by the particle count, resting on a static ground (the fluid in
 //! a tank of the same base). Physics only: nothing but the driver's step (no observer) runs inside the
-//! timed part.
+//! timed part. The mixed haptic case ([`mixed_scene`]) is a haptic session: a settled pool, a jelly and a
+//! capsule probe that a lockstep simulated user (1 kHz, on simulated time) sweeps through the pool, so
+//! its step includes the coupling wrench and the haptic ticks ([`mixed_haptics`]).
 
 use std::time::Instant;
 

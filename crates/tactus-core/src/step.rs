@@ -117,7 +117,9 @@ impl Stage {
 /// A larger skin means fewer rebuilds and longer lists: in the haptic case (a sloshing fluid, issue 11)
 /// 0.1, 0.15, 0.2, 0.25, 0.3, 0.4 gave 127, 100, 75, 62, 54, 42 rebuilds in 200 steps, and 0.2 9% fewer
 /// instructions a step than 0.1; it is not taken yet, since it changes every output hash and moved a
-/// DFSPH test past its bound (docs/performance.md, *Neighbour maintenance*).
+/// DFSPH test past its bound (docs/performance.md, *Neighbour maintenance*). In the bench's haptic case
+/// since it is a settled pool swept by the probe (a rebuild every ~10 steps), 0.2 costs 9.2% more
+/// instructions than 0.1 (docs/performance.md, *The haptic case as a haptic session*).
 pub const SKIN: f32 = 0.1;
 
 /// Fluid particles are re-sorted into cell order before every this many neighbour list rebuilds.

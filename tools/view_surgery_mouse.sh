@@ -6,7 +6,10 @@
 #
 # Usage: tools/view_surgery_mouse.sh [TACTUS] [SCENE] [SECONDS] [extra tactus view options...]
 #   TACTUS  default target/release/tactus; SCENE default scenes/surgery.toml; SECONDS default 30
-# Needs Xvfb and xdotool. Prints the viewer's summary lines; SHOT=path.png saves the last frame.
+# Needs Xvfb and xdotool. Prints the viewer's summary lines, the load average before and after, and the
+# CPU seconds each of the viewer's threads used (sampled every 0.5 s: the last sample before it closed;
+# `llvmpipe-N` are lavapipe's rasterizer threads, the unnamed main thread is the window);
+# SHOT=path.png saves the last frame.
 set -euo pipefail
 tactus=${1:-target/release/tactus}
 scene=${2:-scenes/surgery.toml}
@@ -19,10 +22,16 @@ xvfb=$!
 trap 'kill $xvfb 2>/dev/null; rm -rf "$tmp"' EXIT
 for _ in $(seq 100); do [ -e "/tmp/.X11-unix/X${display#:}" ] && break; sleep 0.1; done
 export DISPLAY=$display XDG_RUNTIME_DIR=$tmp
+load0=$(cut -d' ' -f1-3 /proc/loadavg)
 shot=()
 [ -n "${SHOT:-}" ] && shot=(--screenshot "$SHOT")
 "$tactus" view "$scene" --size 960x600 --exit-after "$secs" "${shot[@]}" "$@" >"$tmp/out" 2>"$tmp/err" &
 view=$!
+# Per-thread CPU (utime + stime, clock ticks) until the viewer closes.
+( while kill -0 $view 2>/dev/null; do
+    s=$(for t in /proc/$view/task/*; do echo "$(cat $t/comm 2>/dev/null) $(awk '{print $14 + $15}' $t/stat 2>/dev/null)"; done)
+    [ -n "$s" ] && echo "$s" >"$tmp/threads.new" && mv "$tmp/threads.new" "$tmp/threads"
+    sleep 0.5; done ) &
 for _ in $(seq 600); do grep -q "window open" "$tmp/err" 2>/dev/null && break; sleep 0.1; done
 # Glide the cursor from (x0, y0) to (x1, y1) in n moves over s seconds.
 glide() { local x0=$1 y0=$2 x1=$3 y1=$4 n=$5 s=$6 i; for i in $(seq "$n"); do
@@ -43,3 +52,6 @@ sleep "$(( secs > 22 ? secs - 22 : 1 ))"
 xdotool mouseup 1
 wait $view || true
 grep "^view:" "$tmp/out" || { cat "$tmp/out" "$tmp/err"; exit 1; }
+echo "load average: $load0 before, $(cut -d' ' -f1-3 /proc/loadavg) after"
+hz=$(getconf CLK_TCK)
+[ -s "$tmp/threads" ] && awk -v hz="$hz" 'NF == 2 { c[$1] += $2 } END { printf "threads (CPU s):"; for (k in c) if (c[k] > 0) printf " %s %.2f", k, c[k] / hz; print "" }' "$tmp/threads"

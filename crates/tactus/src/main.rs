@@ -206,9 +206,21 @@ enum Command {
         /// When closing, save the window's last frame as PNG.
         #[arg(long)]
         screenshot: Option<PathBuf>,
-        /// Draw the scene at this fraction of the window's resolution (for software drivers), in (0, 1].
+        /// Draw the scene at this fraction of the window's resolution (for software drivers), in (0, 1]:
+        /// the largest; the frame pacing may go down to --min-render-scale.
         #[arg(long, default_value = "1", value_parser = tactus::render_cmd::parse_scale)]
         render_scale: f32,
+        /// The frame pacing's smallest render scale, in (0, 1] (default 0.25, or --render-scale if
+        /// smaller; equal to --render-scale: a fixed scale).
+        #[arg(long, value_parser = tactus::render_cmd::parse_scale)]
+        min_render_scale: Option<f32>,
+        /// At most this many frames a second (the window waits between frames).
+        #[arg(long, default_value = "60")]
+        max_fps: f64,
+        /// When the simulation falls behind real time, the frame rate drops down to this, then the
+        /// render scale (default 10, or --max-fps if lower; equal to --max-fps: a fixed rate).
+        #[arg(long)]
+        min_fps: Option<f64>,
         /// Container walls facing the camera: solid, translucent (cut-away view) or hidden (key W cycles).
         #[arg(long, default_value = "translucent", value_parser = tactus::render_cmd::parse_walls)]
         walls: tactus_render::WallMode,
@@ -425,6 +437,7 @@ fn view(scene: PathBuf, opts: tactus::view::ViewOptions) -> Result<bool, String>
             return Err(format!("--exit-after must be a non-negative number of seconds, got {s}"));
         }
     }
+    opts.pacing.check()?;
     let scene = tactus_scene::load(&scene).map_err(|e| e.to_string())?;
     warn_about(&scene);
     open_viewer(scene, &opts)
@@ -443,6 +456,15 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
         "view: {} frames ({:.1} ms mean) on {}; {} simulation steps, {} haptic ticks, {} resets",
         r.frames, r.mean_frame_ms, r.adapter, t.steps, t.haptic_ticks, t.resets
     );
+    if r.window_s > 0.0 {
+        println!(
+            "view: {:.1} frames/s over {:.1} s; paced to {:.1} fps at render scale {:.2} at the close",
+            r.frames as f64 / r.window_s,
+            r.window_s,
+            r.paced_fps,
+            r.render_scale
+        );
+    }
     if t.running_s > 0.0 {
         println!(
             "view: simulated {:.3} s in {:.3} s of running wall time: real-time factor {:.3}, {:.0} steps/s; the steps took {:.3} s ({:.0}% of it: unpaced {:.2} × real time)",
@@ -538,8 +560,15 @@ fn main() -> ExitCode {
         Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash, render: false } => {
             bench(particles, medium, spacing, blocks, block_seconds, json, plot, mixed, peer, max_density_error, splash)
         }
-        Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls } => {
-            view(scene, tactus::view::ViewOptions { device, proxy, size, camera, paused, exit_after, screenshot, render_scale, walls })
+        Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot, render_scale, min_render_scale, max_fps, min_fps, walls } => {
+            let d = tactus::view::pacing::PacingLimits::default();
+            let pacing = tactus::view::pacing::PacingLimits {
+                max_fps,
+                min_fps: min_fps.unwrap_or(d.min_fps.min(max_fps)),
+                max_scale: render_scale,
+                min_scale: min_render_scale.unwrap_or(d.min_scale.min(render_scale)),
+            };
+            view(scene, tactus::view::ViewOptions { device, proxy, size, camera, paused, exit_after, screenshot, pacing, walls })
         }
         Command::Devices => {
             print!("{}", tactus_haptics::devices::format(&tactus_haptics::devices::list()));

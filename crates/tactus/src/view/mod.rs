@@ -6,10 +6,15 @@
 //! ([`tactus_haptics::PointerDevice`]) whose target follows the gestures of [`gesture`], coupled to the
 //! proxy by the same virtual coupling as a real device.
 //!
-//! [`session`] and [`gesture`] need no window and are always built; the window needs the `viewer`
-//! feature (on by default).
+//! The window paces its frames ([`pacing`]): the simulation and the haptic loop come first.
+//!
+//! [`session`], [`gesture`] and [`pacing`] need no window and are always built; the window needs the
+//! `viewer` feature (on by default).
 
 pub mod gesture;
+#[cfg(feature = "viewer")]
+mod gfx;
+pub mod pacing;
 #[cfg(feature = "viewer")]
 pub mod panel;
 pub mod session;
@@ -38,8 +43,9 @@ pub struct ViewOptions {
     pub exit_after: Option<f64>,
     /// Save the window's last frame (scene and panel, as presented) as PNG.
     pub screenshot: Option<PathBuf>,
-    /// `--render-scale`: the scene is drawn at this fraction of the window's resolution, in (0, 1].
-    pub render_scale: f32,
+    /// `--max-fps`, `--min-fps`, `--render-scale` (the largest fraction of the window's resolution the
+    /// scene is drawn at) and `--min-render-scale`: the frame pacing's limits.
+    pub pacing: pacing::PacingLimits,
     /// `--walls`: how the camera-facing container walls start out (key W cycles).
     pub walls: tactus_render::WallMode,
 }
@@ -49,6 +55,11 @@ pub struct ViewOptions {
 pub struct ViewReport {
     pub frames: u64,
     pub mean_frame_ms: f64,
+    /// Wall seconds from the first frame to the close.
+    pub window_s: f64,
+    /// The frame rate aimed at and the render scale at the close (the pacing's last choice).
+    pub paced_fps: f64,
+    pub render_scale: f32,
     pub totals: SimTotals,
     pub adapter: String,
     pub screenshot: Option<PathBuf>,

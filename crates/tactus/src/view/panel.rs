@@ -34,6 +34,17 @@ pub struct Panel {
     sliders: Vec<Slider>,
 }
 
+/// The window's frames as the panel shows them.
+pub struct FrameInfo {
+    /// Time to draw a frame, ms (smoothed).
+    pub ms: f64,
+    /// Frames drawn per second, measured.
+    pub fps: f64,
+    /// The pacing's frame rate and render scale (docs/rendering.md, *Frame pacing*).
+    pub paced_fps: f64,
+    pub scale: f32,
+}
+
 /// Width of the panel, points.
 pub const PANEL_WIDTH: f32 = 300.0;
 
@@ -51,7 +62,7 @@ impl Panel {
 const AXIS_COLORS: [Color32; 3] = [Color32::from_rgb(230, 80, 70), Color32::from_rgb(90, 190, 90), Color32::from_rgb(90, 140, 240)];
 
 /// Draws the panel; returns what was asked.
-pub fn show(ui: &mut egui::Ui, panel: &mut Panel, s: &Snapshot, frame_ms: f64, adapter: &str) -> Vec<PanelAction> {
+pub fn show(ui: &mut egui::Ui, panel: &mut Panel, s: &Snapshot, frame: &FrameInfo, adapter: &str) -> Vec<PanelAction> {
     let mut actions = Vec::new();
     egui::Panel::right("tactus-panel").resizable(false).default_size(PANEL_WIDTH).show(ui, |ui| {
         egui::ScrollArea::vertical().show(ui, |ui| {
@@ -85,7 +96,8 @@ pub fn show(ui: &mut egui::Ui, panel: &mut Panel, s: &Snapshot, frame_ms: f64, a
                 row(ui, "dt", format!("{:.3} ms", s.dt * 1e3));
                 row(ui, "steps/s", if s.paused { "paused".into() } else { format!("{:.0}", s.steps_per_second) });
                 row(ui, "real time ×", if s.paused { "-".into() } else { format!("{:.2}", s.real_time_factor) });
-                row(ui, "frame", format!("{frame_ms:.1} ms ({:.0} fps)", 1e3 / frame_ms.max(1e-3)));
+                row(ui, "frame", format!("{:.1} ms, {:.1} fps", frame.ms, frame.fps));
+                row(ui, "  paced to", format!("{:.1} fps, scale {:.2}", frame.paced_fps, frame.scale));
                 match &s.device {
                     Some(d) => row(ui, "haptic loop", format!("{:.0} Hz ({d})", s.haptic_rate_hz)),
                     None => row(ui, "haptic loop", "no proxy".into()),

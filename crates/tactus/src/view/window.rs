@@ -1,24 +1,27 @@
 //! The window of `tactus view`: winit events, the wgpu surface, the scene renderer, the egui panel and
 //! the mouse as a 6-DoF pseudo-device. Runs on the main thread; the simulation runs on its own thread
 //! ([`super::session`]) and the haptic loop on another (tactus-haptics), so a slow frame slows neither.
+//! The frames are paced ([`super::pacing`]): at most `--max-fps`, fewer and smaller when the simulation
+//! falls behind real time; between frames the event loop waits (`ControlFlow::WaitUntil`).
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Instant;
 
 use glam::DVec3;
 use tactus_haptics::{PointerTarget, Pose};
 use tactus_render::{
-    wgpu, BodyTable, Camera, DeviceFrame, DeviceParticles, Frame, Orbit, Readback, RenderParticles, Renderer, WallMode,
+    wgpu, BodyTable, Camera, DeviceFrame, DeviceParticles, Frame, Orbit, Readback, RenderParticles, WallMode,
 };
 use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{Key, ModifiersState, NamedKey};
-use winit::window::{Window, WindowId};
+use winit::window::WindowId;
 
 use super::gesture;
-use super::panel::{self, Panel, PanelAction};
+use super::gfx::{image_size, save_png, scene_region, Gfx};
+use super::pacing::{Change, Pacer, SimLoad};
+use super::panel::{self, FrameInfo, Panel, PanelAction};
 use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
 use super::shared_gpu::SharedGpu;
 use crate::surfaces::DeviceDraw;
@@ -87,8 +90,14 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
         error: None,
         screenshot_saved: None,
         proxy_path: None,
+        pacer: Pacer::new(opts.pacing),
+        next_frame: Instant::now(),
+        rate_window: 0,
+        paced_from: None,
+        drawn_fps: 0.0,
     };
-    event_loop.set_control_flow(ControlFlow::Poll);
+    // No busy redraws: the loop sleeps until the next frame is due or an event comes (about_to_wait).
+    event_loop.set_control_flow(ControlFlow::Wait);
     event_loop.run_app(&mut app).map_err(|e| format!("window event loop: {e}"))?;
     let totals = app.sim.take().map(SimHandle::stop).unwrap_or_default();
     if let Some(e) = app.error.take() {
@@ -97,24 +106,14 @@ pub fn view(scene: tactus_scene::Scene, opts: &ViewOptions) -> Result<ViewReport
     Ok(ViewReport {
         frames: app.frames,
         mean_frame_ms: app.frame_ms_total / app.frames.max(1) as f64,
+        window_s: app.started.map_or(0.0, |t| t.elapsed().as_secs_f64()),
+        paced_fps: app.pacer.fps(),
+        render_scale: app.pacer.scale(),
         totals,
         adapter: app.gfx.as_ref().map(|g| g.adapter.clone()).unwrap_or_default(),
         screenshot: app.screenshot_saved,
         proxy: app.proxy_path.map(|(b, start, end)| (model.bodies()[b].name.clone(), start, end)),
     })
-}
-
-struct Gfx {
-    window: Arc<Window>,
-    surface: wgpu::Surface<'static>,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    config: wgpu::SurfaceConfiguration,
-    renderer: Renderer,
-    egui_ctx: egui::Context,
-    egui_state: egui_winit::State,
-    egui_renderer: egui_wgpu::Renderer,
-    adapter: String,
 }
 
 #[derive(Default)]
@@ -163,6 +162,16 @@ struct App {
     screenshot_saved: Option<PathBuf>,
     /// The proxy's body and its centre of mass in the first and the latest frame.
     proxy_path: Option<(usize, DVec3, DVec3)>,
+    /// The frame rate and render scale, adapted to the simulation's rate windows.
+    pacer: Pacer,
+    /// When the next frame is due.
+    next_frame: Instant,
+    /// The simulation's last rate window the pacer saw.
+    rate_window: u64,
+    /// The instant and frame count at the pacer's last update (the frame rate drawn since).
+    paced_from: Option<(Instant, u64)>,
+    /// Frames drawn per second between the pacer's last two updates.
+    drawn_fps: f64,
 }
 
 impl App {
@@ -197,91 +206,6 @@ impl App {
         }
     }
 
-    fn create_gfx(&mut self, el: &ActiveEventLoop) -> Result<Gfx, String> {
-        let attributes = Window::default_attributes()
-            .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.size.0, self.opts.size.1))
-            .with_title(self.title.clone());
-        let window = Arc::new(el.create_window(attributes).map_err(|e| format!("cannot create the window: {e}"))?);
-        let (surface, adapter, device, queue) = match &self.shared {
-            // The GPU backend's device: the window must be able to present from its adapter.
-            Some(g) => {
-                let surface =
-                    g.instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
-                if !g.adapter.is_surface_supported(&surface) {
-                    return Err("--backend gpu: the GPU adapter cannot present to this window".into());
-                }
-                (surface, g.adapter.clone(), g.device.clone(), g.queue.clone())
-            }
-            None => {
-                let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-                let surface =
-                    instance.create_surface(window.clone()).map_err(|e| format!("cannot draw into the window: {e}"))?;
-                let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-                    power_preference: wgpu::PowerPreference::HighPerformance,
-                    compatible_surface: Some(&surface),
-                    ..Default::default()
-                }))
-                .map_err(|e| tactus_render::RenderError::NoAdapter(e.to_string()).to_string())?;
-                let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-                    label: Some("tactus-view"),
-                    required_limits: wgpu::Limits::default().using_resolution(adapter.limits()),
-                    ..Default::default()
-                }))
-                .map_err(|e| format!("could not open the GPU device: {e}"))?;
-                (surface, adapter, device, queue)
-            }
-        };
-        let caps = surface.get_capabilities(&adapter);
-        use wgpu::TextureFormat as F;
-        let format = caps
-            .formats
-            .iter()
-            .copied()
-            .find(|f| matches!(f, F::Bgra8UnormSrgb | F::Rgba8UnormSrgb))
-            .or_else(|| caps.formats.iter().copied().find(|f| matches!(f, F::Bgra8Unorm | F::Rgba8Unorm)))
-            .ok_or_else(|| format!("the window offers no 8-bit RGBA format (it offers {:?})", caps.formats))?;
-        let mut usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
-        if self.opts.screenshot.is_some() {
-            if !caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
-                return Err("--screenshot: this window surface cannot be read back (no COPY_SRC usage)".into());
-            }
-            usage |= wgpu::TextureUsages::COPY_SRC;
-        }
-        let size = window.inner_size();
-        let (width, height) = (size.width.max(1), size.height.max(1));
-        let config = wgpu::SurfaceConfiguration {
-            usage,
-            format,
-            width,
-            height,
-            present_mode: wgpu::PresentMode::AutoVsync,
-            desired_maximum_frame_latency: 2,
-            alpha_mode: caps.alpha_modes.first().copied().unwrap_or(wgpu::CompositeAlphaMode::Auto),
-            view_formats: vec![],
-            color_space: Default::default(),
-        };
-        surface.configure(&device, &config);
-        let region = scene_region(width, height, window.scale_factor() as f32);
-        let (w, h) = image_size(region, self.opts.render_scale);
-        let renderer = Renderer::from_device(&adapter, device.clone(), queue.clone(), w, h, format).map_err(|e| e.to_string())?;
-        let egui_ctx = egui::Context::default();
-        let egui_state = egui_winit::State::new(egui_ctx.clone(), egui::ViewportId::ROOT, &window, Some(window.scale_factor() as f32), None, None);
-        let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
-        let info = adapter.get_info();
-        Ok(Gfx {
-            window,
-            surface,
-            device,
-            queue,
-            config,
-            renderer,
-            egui_ctx,
-            egui_state,
-            egui_renderer,
-            adapter: format!("{} ({:?})", info.name, info.backend),
-        })
-    }
-
     /// Copies the newest snapshot (a short lock; the simulation never waits for it).
     fn refresh(&mut self) {
         let Some(sim) = &self.sim else { return };
@@ -300,6 +224,32 @@ impl App {
                 self.target = p.get();
             }
         }
+    }
+
+    /// At a new rate window of the simulation: the pacer's next frame rate and scale (the scene's image
+    /// resized when the scale changed).
+    fn pace(&mut self) -> Result<(), String> {
+        if self.snapshot.rate_window == self.rate_window {
+            return Ok(());
+        }
+        self.rate_window = self.snapshot.rate_window;
+        let now = Instant::now();
+        let (since, frames) = self.paced_from.replace((now, self.frames)).unwrap_or((now, self.frames));
+        let (wall, drawn) = ((now - since).as_secs_f64(), self.frames - frames);
+        if drawn == 0 || wall <= 0.0 {
+            return Ok(());
+        }
+        self.drawn_fps = drawn as f64 / wall;
+        let s = &self.snapshot;
+        let load = SimLoad { real_time_factor: s.real_time_factor, busy: s.busy, running: !s.paused && s.error.is_none() };
+        if matches!(self.pacer.update(load, wall / drawn as f64), Change::Lowered { scale: true } | Change::Raised { scale: true }) {
+            if let Some(g) = self.gfx.as_mut() {
+                let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
+                let (w, h) = image_size(region, self.pacer.scale());
+                g.renderer.resize(w, h).map_err(|e| format!("resizing: {e}"))?;
+            }
+        }
+        Ok(())
     }
 
     fn handle_key(&mut self, el: &ActiveEventLoop, key: &Key) {
@@ -367,6 +317,11 @@ impl App {
     fn redraw(&mut self, el: &ActiveEventLoop) {
         self.refresh();
         let started = *self.started.get_or_insert_with(Instant::now);
+        if let Err(e) = self.pace() {
+            return self.fail(el, e);
+        }
+        // The next frame is due one interval after this one starts (at once if this one takes longer).
+        self.next_frame = Instant::now() + self.pacer.interval();
         // A caught SIGINT/SIGTERM/SIGHUP (with a device) closes the window too, after the device got zero.
         let finishing = self.opts.exit_after.is_some_and(|s| started.elapsed().as_secs_f64() >= s) || tactus_haptics::interrupted();
         let camera = self.camera();
@@ -375,14 +330,10 @@ impl App {
         let Some(g) = self.gfx.as_mut() else { return };
         let frame = match g.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
-                g.window.request_redraw();
-                return;
-            }
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => return,
             _ => {
                 // Lost or outdated (resized underneath us): configure again and try next frame.
                 g.surface.configure(&g.device, &g.config);
-                g.window.request_redraw();
                 return;
             }
         };
@@ -426,11 +377,12 @@ impl App {
         // The panel and the overlay (proxy, device handle and the coupling spring between them).
         let input = g.egui_state.take_egui_input(&g.window);
         let mut actions: Vec<PanelAction> = Vec::new();
-        let (snapshot, panel_state, frame_ms, adapter) = (&self.snapshot, &mut self.panel, self.frame_ms, &g.adapter);
+        let frame_info = FrameInfo { ms: self.frame_ms, fps: self.drawn_fps, paced_fps: self.pacer.fps(), scale: self.pacer.scale() };
+        let (snapshot, panel_state, adapter) = (&self.snapshot, &mut self.panel, &g.adapter);
         let size = (g.config.width, g.config.height);
         let mut out = g.egui_ctx.run_ui(input, |ui| {
             overlay.draw(ui, region);
-            actions = panel::show(ui, panel_state, snapshot, frame_ms, adapter);
+            actions = panel::show(ui, panel_state, snapshot, &frame_info, adapter);
         });
         g.egui_state.handle_platform_output(&g.window, std::mem::take(&mut out.platform_output));
         let jobs = g.egui_ctx.tessellate(std::mem::take(&mut out.shapes), out.pixels_per_point);
@@ -493,8 +445,6 @@ impl App {
         }
         if finishing {
             el.exit();
-        } else if let Some(g) = &self.gfx {
-            g.window.request_redraw();
         }
     }
 }
@@ -504,12 +454,24 @@ impl ApplicationHandler for App {
         if self.gfx.is_some() {
             return;
         }
-        match self.create_gfx(el) {
+        match Gfx::create(el, &self.opts, &self.title, self.shared.as_ref(), self.pacer.scale()) {
             Ok(g) => {
                 g.window.request_redraw();
                 self.gfx = Some(g);
             }
             Err(e) => self.fail(el, e),
+        }
+    }
+
+    /// Between events: a frame when it is due, else sleep until it is (events wake the loop earlier:
+    /// the mouse drives the proxy whatever the frame rate).
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
+        let Some(g) = &self.gfx else { return };
+        if Instant::now() >= self.next_frame {
+            g.window.request_redraw();
+            el.set_control_flow(ControlFlow::Wait);
+        } else {
+            el.set_control_flow(ControlFlow::WaitUntil(self.next_frame));
         }
     }
 
@@ -525,7 +487,7 @@ impl ApplicationHandler for App {
                     g.config.width = size.width;
                     g.config.height = size.height;
                     g.surface.configure(&g.device, &g.config);
-                    let (w, h) = image_size(scene_region(size.width, size.height, g.window.scale_factor() as f32), self.opts.render_scale);
+                    let (w, h) = image_size(scene_region(size.width, size.height, g.window.scale_factor() as f32), self.pacer.scale());
                     if let Err(e) = g.renderer.resize(w, h) {
                         self.fail(el, format!("resizing: {e}"));
                         return;
@@ -570,28 +532,4 @@ impl ApplicationHandler for App {
             _ => {}
         }
     }
-}
-
-/// The part of a `width` x `height` window (physical pixels) the scene is drawn in: left of the side
-/// panel (`scale_factor` physical pixels per panel point), at least half the window.
-fn scene_region(width: u32, height: u32, scale_factor: f32) -> (u32, u32) {
-    let panel = (panel::PANEL_WIDTH * scale_factor).round() as u32;
-    (width.saturating_sub(panel).max(width / 2).max(1), height.max(1))
-}
-
-/// The size of the image drawn for a region at a render scale.
-fn image_size((w, h): (u32, u32), scale: f32) -> (u32, u32) {
-    let s = if scale > 0.0 && scale <= 1.0 { scale } else { 1.0 };
-    (((w as f32 * s).round() as u32).max(1), ((h as f32 * s).round() as u32).max(1))
-}
-
-/// Writes the pixels of a screenshot (RGBA8, the window is opaque whatever the surface's alpha says).
-fn save_png(path: &std::path::Path, mut pixels: Vec<u8>, (width, height): (u32, u32)) -> Result<(), String> {
-    for px in pixels.chunks_exact_mut(4) {
-        px[3] = 255;
-    }
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    }
-    image::save_buffer(path, &pixels, width, height, image::ColorType::Rgba8).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

@@ -111,6 +111,11 @@ pub struct Snapshot {
     /// Measured over the last half second of running.
     pub steps_per_second: f64,
     pub real_time_factor: f64,
+    /// Share of the last half second's wall time spent stepping (the window's frame pacing reads it:
+    /// [`crate::view::pacing`]).
+    pub busy: f64,
+    /// Rate windows measured so far (a new value: new rates).
+    pub rate_window: u64,
     /// Haptic ticks per second over the last half second; 0 without haptics.
     pub haptic_rate_hz: f64,
     pub haptic_ticks: u64,
@@ -191,6 +196,8 @@ impl Sim {
         s.paused = self.paused;
         s.steps_per_second = self.clock.steps_per_second;
         s.real_time_factor = self.clock.real_time_factor;
+        s.busy = self.clock.busy;
+        s.rate_window = self.clock.windows;
         s.haptic_rate_hz = self.clock.haptic_rate_hz;
         s.haptic_ticks = self.totals.haptic_ticks + self.record.haptic_ticks;
         s.device = self.driver.haptics().map(|h| h.device_name().to_string());

@@ -218,7 +218,7 @@ enum Command {
         #[arg(long, default_value = "60")]
         max_fps: f64,
         /// When the simulation falls behind real time, the frame rate drops down to this, then the
-        /// render scale (default 10, or --max-fps if lower; equal to --max-fps: a fixed rate).
+        /// render scale (default 5, or --max-fps if lower; equal to --max-fps: a fixed rate).
         #[arg(long)]
         min_fps: Option<f64>,
         /// Container walls facing the camera: solid, translucent (cut-away view) or hidden (key W cycles).

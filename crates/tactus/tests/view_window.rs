@@ -279,3 +279,35 @@ fn the_gpu_viewer_draws_the_scene_from_the_backend_buffers_as_the_cpu_viewer_doe
     assert!(blue > 500, "the water is drawn from the GPU buffers: only {blue} water-blue pixels");
     assert!(max <= 2, "the GPU viewer's scene differs from the CPU viewer's by {max}/255 in {differ} pixels");
 }
+
+#[test]
+fn the_window_draws_no_more_frames_than_max_fps_allows() {
+    // A small paused scene draws fast even on lavapipe (tens of frames a second when redrawn at once);
+    // paced to one frame a second, the window waits between frames: over T seconds at most T + 1 frames
+    // (the first at once), and one more for a resize at the start; whatever the load (a loaded machine
+    // only draws fewer).
+    let x = Xvfb::start();
+    let dir = temp_dir("view-max-fps");
+    let out = tactus()
+        .args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--size", "480x300", "--paused", "--exit-after", "4"])
+        .args(["--render-scale", "0.5", "--max-fps", "1"])
+        .env("DISPLAY", &x.display)
+        .env("XDG_RUNTIME_DIR", &dir)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "tactus view failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    // "view: F frames (...)" and "view: R frames/s over T s; paced to P fps at render scale S at the close"
+    let frames: u64 = stdout.lines().find_map(|l| l.strip_prefix("view: ")?.split(" frames (").next()?.parse().ok()).expect("frames");
+    let pace = stdout.lines().find(|l| l.contains(" frames/s over ")).expect("the pacing line");
+    let seconds: f64 = pace.split(" over ").nth(1).and_then(|r| r.split(' ').next()).and_then(|t| t.parse().ok()).expect("seconds");
+    eprintln!("{frames} frames; {pace}");
+    assert!(frames >= 2, "{stdout}");
+    assert!(frames as f64 <= seconds + 2.0, "{frames} frames in {seconds} s at --max-fps 1:\n{stdout}");
+    assert!(pace.contains("paced to 1.0 fps at render scale 0.50"), "paused: the pacing holds its start: {pace}");
+    // Bad limits are refused with the options named.
+    let bad = tactus().args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--max-fps", "5", "--min-fps", "20"]).output().unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("--min-fps") && err.contains("--max-fps"), "{err}");
+}

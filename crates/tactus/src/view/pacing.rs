@@ -37,7 +37,7 @@ pub struct PacingLimits {
 
 impl Default for PacingLimits {
     fn default() -> Self {
-        PacingLimits { max_fps: 60.0, min_fps: 10.0, max_scale: 1.0, min_scale: 0.25 }
+        PacingLimits { max_fps: 60.0, min_fps: 5.0, max_scale: 1.0, min_scale: 0.25 }
     }
 }
 

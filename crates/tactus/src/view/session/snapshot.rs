@@ -49,6 +49,8 @@ pub const HISTORY: usize = 4096;
 pub struct History {
     samples: Vec<WrenchSample>,
     next: usize,
+    /// Samples pushed since the last clear (what [`History::copy_from`] has to bring over).
+    pushed: u64,
 }
 
 impl History {
@@ -59,11 +61,13 @@ impl History {
             self.samples[self.next] = s;
         }
         self.next = (self.next + 1) % HISTORY;
+        self.pushed += 1;
     }
 
     pub fn clear(&mut self) {
         self.samples.clear();
         self.next = 0;
+        self.pushed = 0;
     }
 
     /// Samples oldest first.
@@ -80,11 +84,28 @@ impl History {
         self.samples.is_empty()
     }
 
-    /// Copies `other` into `self`, reusing the storage.
+    /// Copies `other` into `self`, reusing the storage. When `self` is an earlier copy of `other` (the
+    /// snapshot's copy of the simulation's history, published every 15 ms), only the samples pushed since
+    /// are copied; else (`other` was cleared since, or is too far ahead) all of them.
     pub fn copy_from(&mut self, other: &History) {
-        self.samples.clear();
-        self.samples.extend_from_slice(&other.samples);
+        let new = other.pushed.wrapping_sub(self.pushed);
+        let earlier = other.pushed >= self.pushed && new < HISTORY as u64 && self.samples.len() <= other.samples.len();
+        if earlier && other.samples.len() < HISTORY {
+            // Not full yet: `other` is `self` with samples appended.
+            self.samples.extend_from_slice(&other.samples[self.samples.len()..]);
+        } else if earlier && self.samples.len() == HISTORY {
+            // Both full: the ring slots written since, from `self.next` on.
+            let mut i = self.next;
+            for _ in 0..new {
+                self.samples[i] = other.samples[i];
+                i = (i + 1) % HISTORY;
+            }
+        } else {
+            self.samples.clear();
+            self.samples.extend_from_slice(&other.samples);
+        }
         self.next = other.next;
+        self.pushed = other.pushed;
     }
 }
 
@@ -172,18 +193,30 @@ impl Sim {
         }
         let (model, state) = (self.driver.model(), self.driver.state());
         let s = &mut *guard;
+        // The same world's arrays already there: static particles never move, only the others are copied
+        // (in the surgery scene 5,752 of 7,344 particles are static).
+        let same_world = !force && s.generation == self.generation && s.draw.is_none() && s.positions.len() == state.position.len() && s.rotations.len() == state.rotation.len();
         s.generation = self.generation;
         s.serial = self.serial;
-        s.positions.clear();
-        s.rotations.clear();
         match &self.draw {
             Some(d) => {
+                s.positions.clear();
+                s.rotations.clear();
                 if !s.draw.as_ref().is_some_and(|old| old.same_buffers(d)) {
                     s.draw = Some(d.clone());
                 }
             }
+            None if same_world => {
+                for b in model.bodies().iter().filter(|b| b.state != MatterState::Static) {
+                    let r = b.particles.clone();
+                    s.positions[r.clone()].copy_from_slice(&state.position[r.clone()]);
+                    s.rotations[r.clone()].copy_from_slice(&state.rotation[r]);
+                }
+            }
             None => {
                 s.draw = None;
+                s.positions.clear();
+                s.rotations.clear();
                 s.positions.extend_from_slice(&state.position);
                 s.rotations.extend_from_slice(&state.rotation);
             }
@@ -220,5 +253,36 @@ impl Sim {
         let rs = &self.driver.state().rigids[self.driver.model().bodies()[b].rigid?];
         let pose = Pose::from(rs);
         Some(ProxyView { body: b, pose, device_pose: pose, felt: Wrench::default() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(k: u64) -> WrenchSample {
+        WrenchSample { time: k as f64, force: Vec3::splat(k as f32), torque: Vec3::ZERO }
+    }
+
+    /// A copy kept up to date sample batch by batch holds what a full copy would: before the ring is
+    /// full, across its wrap-around, after a batch larger than the ring and after a clear.
+    #[test]
+    fn an_incremental_copy_of_the_history_equals_the_history() {
+        let (mut h, mut copy) = (History::default(), History::default());
+        let mut k = 0;
+        for batch in [1, 15, 1000, 3000, 200, 4096, 5000, 7, 0, 333] {
+            for _ in 0..batch {
+                h.push(sample(k));
+                k += 1;
+            }
+            copy.copy_from(&h);
+            assert_eq!(copy.len(), h.len());
+            assert!(copy.iter().eq(h.iter()), "after {k} samples");
+        }
+        assert_eq!(copy.iter().next().unwrap().time, (k - HISTORY as u64) as f64, "the oldest kept");
+        h.clear();
+        h.push(sample(1));
+        copy.copy_from(&h);
+        assert!(copy.iter().eq(h.iter()) && copy.len() == 1, "a cleared history is copied whole");
     }
 }

@@ -143,6 +143,8 @@ pub struct Snapshot {
     pub device: Option<String>,
     /// The haptic thread's scheduling and its deadline misses so far (`fifo 70, cpu 3; 0 missed`).
     pub haptic_scheduling: Option<String>,
+    /// The deadline misses `haptic_scheduling` was written with.
+    pub haptic_misses: Option<u64>,
     pub proxy: Option<ProxyView>,
     pub materials: Vec<BodyMaterial>,
     /// Particles per state: fluid, deformable, rigid, static.
@@ -233,8 +235,17 @@ impl Sim {
         s.rate_window = self.clock.windows;
         s.haptic_rate_hz = self.clock.haptic_rate_hz;
         s.haptic_ticks = self.totals.haptic_ticks + self.record.haptic_ticks;
-        s.device = self.driver.haptics().map(|h| h.device_name().to_string());
-        s.haptic_scheduling = self.driver.haptics().and_then(|h| Some(format!("{}; {} missed", h.scheduling()?.short(), h.deadline_misses())));
+        // The device's name and scheduling line are rewritten only when they change (no formatting at
+        // every publication).
+        let name = self.driver.haptics().map(|h| h.device_name());
+        if s.device.as_deref() != name {
+            s.device = name.map(str::to_string);
+        }
+        let sched = self.driver.haptics().and_then(|h| Some((h.scheduling()?, h.deadline_misses())));
+        if force || sched.map(|(_, m)| m) != s.haptic_misses || sched.is_some() != s.haptic_scheduling.is_some() {
+            s.haptic_scheduling = sched.map(|(sc, m)| format!("{}; {m} missed", sc.short()));
+            s.haptic_misses = sched.map(|(_, m)| m);
+        }
         s.proxy = self.record.proxy_view.or_else(|| self.initial_proxy_view());
         if force || s.materials.len() != model.bodies().len() || s.materials.iter().zip(model.bodies()).any(|(m, b)| m.viscosity != b.material.viscosity || m.young_modulus != b.material.young_modulus) {
             s.materials = self.materials();

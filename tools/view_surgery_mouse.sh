@@ -27,10 +27,9 @@ shot=()
 [ -n "${SHOT:-}" ] && shot=(--screenshot "$SHOT")
 "$tactus" view "$scene" --size 960x600 --exit-after "$secs" "${shot[@]}" "$@" >"$tmp/out" 2>"$tmp/err" &
 view=$!
-# Per-thread CPU (utime + stime, clock ticks) until the viewer closes.
+# Per-thread CPU (utime + stime, clock ticks) until the viewer closes: every 0.5 s a line a thread.
 ( while kill -0 $view 2>/dev/null; do
-    s=$(for t in /proc/$view/task/*; do echo "$(cat $t/comm 2>/dev/null) $(awk '{print $14 + $15}' $t/stat 2>/dev/null)"; done)
-    [ -n "$s" ] && echo "$s" >"$tmp/threads.new" && mv "$tmp/threads.new" "$tmp/threads"
+    for t in /proc/$view/task/*; do echo "${t##*/} $(cat $t/comm 2>/dev/null) $(awk '{print $14 + $15}' $t/stat 2>/dev/null)"; done >>"$tmp/threads"
     sleep 0.5; done ) &
 for _ in $(seq 600); do grep -q "window open" "$tmp/err" 2>/dev/null && break; sleep 0.1; done
 # Glide the cursor from (x0, y0) to (x1, y1) in n moves over s seconds.
@@ -54,4 +53,5 @@ wait $view || true
 grep "^view:" "$tmp/out" || { cat "$tmp/out" "$tmp/err"; exit 1; }
 echo "load average: $load0 before, $(cut -d' ' -f1-3 /proc/loadavg) after"
 hz=$(getconf CLK_TCK)
-[ -s "$tmp/threads" ] && awk -v hz="$hz" 'NF == 2 { c[$1] += $2 } END { printf "threads (CPU s):"; for (k in c) if (c[k] > 0) printf " %s %.2f", k, c[k] / hz; print "" }' "$tmp/threads"
+# Each thread's last sample (the largest count: a thread that ended keeps its last), summed by name.
+[ -s "$tmp/threads" ] && awk -v hz="$hz" 'NF == 3 && $3 > m[$1] { m[$1] = $3; n[$1] = $2 } END { for (t in m) c[n[t]] += m[t]; printf "threads (CPU s):"; for (k in c) if (c[k] > 0) printf " %s %.2f", k, c[k] / hz; print "" }' "$tmp/threads"

@@ -450,6 +450,7 @@ fn open_viewer(_scene: tactus_scene::Scene, _opts: &tactus::view::ViewOptions) -
 
 #[cfg(feature = "viewer")]
 fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> Result<bool, String> {
+    tactus::view::limit_software_renderer();
     let r = tactus::view::window::view(scene, opts)?;
     let t = r.totals;
     println!(

@@ -27,6 +27,20 @@ use std::path::PathBuf;
 
 use session::SimTotals;
 
+/// Mesa's software Vulkan driver (lavapipe, llvmpipe underneath) rasterizes on `LP_NUM_THREADS` threads,
+/// by default one a core. In the viewer the simulation's pool has all cores but one (with a proxy) and
+/// the haptic loop its own thread, so the software renderer is given one rasterizer thread: while it
+/// draws, it then competes with the simulation for one core, not two (docs/rendering.md, *Frame
+/// pacing*). A value already set is left alone; other drivers ignore the variable.
+///
+/// Call before any thread that might read the environment is started (it changes the process
+/// environment): `tactus view` calls it before the window, the simulation and the haptic thread.
+pub fn limit_software_renderer() {
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        std::env::set_var("LP_NUM_THREADS", "1");
+    }
+}
+
 /// Options of `tactus view`.
 #[derive(Clone, Debug)]
 pub struct ViewOptions {

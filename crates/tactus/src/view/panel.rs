@@ -181,14 +181,11 @@ fn plot(ui: &mut egui::Ui, history: &History, title: &str, part: impl Fn(&super:
     if let (Some(first), Some(last)) = (samples.first(), samples.last()) {
         let span = (last.0 - first.0).max(1e-6);
         for (axis, color) in AXIS_COLORS.iter().enumerate() {
-            let points: Vec<Pos2> = samples
-                .iter()
-                .map(|(t, v)| {
-                    let x = rect.left() + ((t - first.0) / span) as f32 * rect.width();
-                    let y = rect.center().y - v[axis] / scale * rect.height() * 0.5;
-                    Pos2::new(x, y)
-                })
-                .collect();
+            let points = envelope(samples.iter().map(|(t, v)| {
+                let x = rect.left() + ((t - first.0) / span) as f32 * rect.width();
+                let y = rect.center().y - v[axis] / scale * rect.height() * 0.5;
+                Pos2::new(x, y)
+            }));
             painter.line(points, Stroke::new(1.2, *color));
         }
     }
@@ -199,6 +196,46 @@ fn plot(ui: &mut egui::Ui, history: &History, title: &str, part: impl Fn(&super:
         _ => 0.0,
     };
     painter.text(rect.right_bottom() - egui::vec2(4.0, 2.0), egui::Align2::RIGHT_BOTTOM, format!("last {seconds:.1} s"), font, Color32::from_gray(150));
+}
+
+/// A line's points (x increasing) reduced to at most two a pixel column: each column's lowest and
+/// highest point, in the order they came. The line looks the same (the column's vertical extent is
+/// drawn either way) with about 2 x width points instead of one a sample: 4096 samples a line made
+/// the panel's six plot lines the most of a software-rendered panel's triangles.
+fn envelope(points: impl Iterator<Item = Pos2>) -> Vec<Pos2> {
+    let mut out = Vec::new();
+    // The current column, and its lowest and highest point with their order of arrival.
+    let mut column: Option<(i64, (usize, Pos2), (usize, Pos2))> = None;
+    let flush = |out: &mut Vec<Pos2>, (_, lo, hi): (i64, (usize, Pos2), (usize, Pos2))| {
+        let (a, b) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
+        out.push(a.1);
+        if b.0 != a.0 {
+            out.push(b.1);
+        }
+    };
+    for (i, p) in points.enumerate() {
+        let c = p.x.floor() as i64;
+        match &mut column {
+            Some((col, lo, hi)) if *col == c => {
+                if p.y < lo.1.y {
+                    *lo = (i, p);
+                }
+                if p.y > hi.1.y {
+                    *hi = (i, p);
+                }
+            }
+            _ => {
+                if let Some(done) = column.take() {
+                    flush(&mut out, done);
+                }
+                column = Some((c, (i, p), (i, p)));
+            }
+        }
+    }
+    if let Some(done) = column {
+        flush(&mut out, done);
+    }
+    out
 }
 
 /// Markers over the scene: the proxy's centre, the device handle and the pointer's target, joined by
@@ -243,5 +280,30 @@ impl Overlay {
             painter.line_segment([c - egui::vec2(9.0, 0.0), c + egui::vec2(9.0, 0.0)], stroke);
             painter.line_segment([c - egui::vec2(0.0, 9.0), c + egui::vec2(0.0, 9.0)], stroke);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_plot_envelope_keeps_each_pixel_columns_extremes_in_order() {
+        // 4096 samples of a sine over 280 pixels: at most 2 points a column, and every column's
+        // highest and lowest sample kept exactly.
+        let width = 280.0;
+        let pts: Vec<Pos2> = (0..4096).map(|i| Pos2::new(i as f32 / 4096.0 * width, (i as f32 * 0.05).sin() * 40.0)).collect();
+        let env = envelope(pts.iter().copied());
+        assert!(env.len() <= 2 * width as usize && env.len() >= width as usize, "{} points", env.len());
+        assert!(env.windows(2).all(|w| w[1].x >= w[0].x), "in order");
+        for c in 0..width as i64 {
+            let col: Vec<f32> = pts.iter().filter(|p| p.x.floor() as i64 == c).map(|p| p.y).collect();
+            let kept: Vec<f32> = env.iter().filter(|p| p.x.floor() as i64 == c).map(|p| p.y).collect();
+            let (lo, hi) = col.iter().fold((f32::MAX, f32::MIN), |(a, b), &y| (a.min(y), b.max(y)));
+            assert!(kept.contains(&lo) && kept.contains(&hi), "column {c}: {kept:?} against {lo}..{hi}");
+        }
+        // Fewer samples than pixels: all kept.
+        let few: Vec<Pos2> = (0..50).map(|i| Pos2::new(i as f32 * 5.0, i as f32)).collect();
+        assert_eq!(envelope(few.iter().copied()), few);
     }
 }

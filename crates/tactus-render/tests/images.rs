@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use tactus_render::{BodyKind, RenderOutput};
+use tactus_render::{wgpu, BodyKind, RenderOutput};
 
 /// A fluid block 0.4 x 0.3 x 0.2 m centred on x = 0, z = 0, standing on y = 0.
 fn fluid_block(scene: &mut Scene, body: u32) {
@@ -282,4 +282,56 @@ fn refraction_shows_only_what_lies_behind_the_fluid() {
     }
     assert!(compared > 2000, "{compared} fluid pixels compared");
     assert!(worst <= 8, "the sphere beside the fluid changes a fluid pixel by {worst}");
+}
+
+#[test]
+fn a_region_twice_the_image_shows_each_image_pixel_as_a_2x2_block() {
+    // The viewer's render scale: the image (WIDTH x HEIGHT) drawn into the top-left region of a target
+    // twice its size each way, nearest pixel (composited at the image's resolution, then copied up).
+    let mut r = renderer();
+    let mut scene = Scene::default();
+    fluid_block(&mut scene, 0);
+    ball(Vec3::new(0.25, 0.1, 0.15), 0.08, 1, &mut scene);
+    let bodies = table(&[(WATER, BodyKind::Fluid), ([0.8, 0.3, 0.3], BodyKind::Opaque)]);
+    let cam = front_camera();
+    let image = r.render(&scene.particles(), &bodies, &cam).unwrap();
+    let (w2, h2) = (2 * WIDTH + 6, 2 * HEIGHT + 4);
+    let target = r.device().create_texture(&wgpu::TextureDescriptor {
+        label: Some("target"),
+        size: wgpu::Extent3d { width: w2, height: h2, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: r.output_format(),
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = target.create_view(&wgpu::TextureViewDescriptor::default());
+    let frame = tactus_render::Frame::new(scene.particles(), &[]);
+    r.render_frame_into(&view, (2 * WIDTH, 2 * HEIGHT), &frame, &bodies, &cam).unwrap();
+    let rb = tactus_render::Readback::new(r.device(), w2, h2);
+    let mut encoder = r.device().create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+    rb.encode_copy(&mut encoder, &target);
+    r.queue().submit([encoder.finish()]);
+    let up = rb.read(r.device(), r.output_format()).unwrap();
+    let img = Image { pixels: &image };
+    let at = |x: u32, y: u32| -> [u8; 4] {
+        let i = ((y * w2 + x) * 4) as usize;
+        [up[i], up[i + 1], up[i + 2], up[i + 3]]
+    };
+    let (mut differ, mut fluid) = (0, 0);
+    for y in 0..2 * HEIGHT {
+        for x in 0..2 * WIDTH {
+            differ += (at(x, y) != img.at(x / 2, y / 2)) as u32;
+        }
+    }
+    for y in 0..HEIGHT {
+        for x in 0..WIDTH {
+            fluid += (img.at(x, y)[2] as i32 > img.at(x, y)[0] as i32 + 40) as u32;
+        }
+    }
+    assert!(fluid > 2000, "the image shows the water: {fluid} pixels");
+    assert_eq!(differ, 0, "{differ} pixels of the region are not their image pixel");
+    // Outside the region the target was cleared and is not drawn on.
+    assert_eq!(at(w2 - 1, h2 - 1)[..3], [0, 0, 0]);
 }

@@ -280,10 +280,11 @@ impl Renderer {
             ],
             fluid: [absorption_depth, s.refraction_pixels * self.height as f32 / 720.0, s.fresnel_f0, output],
             background: Vec4::new(bg[0], bg[1], bg[2], 1.0).to_array(),
+            // z: the composite draws the image-sized output, which the upscale copies into the region.
             output_map: [
                 self.width as f32 / self.region.0 as f32,
                 self.height as f32 / self.region.1 as f32,
-                0.0,
+                if self.upscaled() { 1.0 } else { 0.0 },
                 0.0,
             ],
             light_viewproj: light_viewproj.to_cols_array_2d(),

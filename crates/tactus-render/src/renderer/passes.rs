@@ -150,16 +150,39 @@ impl Renderer {
             self.smooth(encoder, &t.fluid);
         }
 
-        // 7. Composite into the output.
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("fluid composite"),
-            color_attachments: &[color(output, clear_zero)],
-            ..Default::default()
-        });
-        pass.set_viewport(0.0, 0.0, self.region.0 as f32, self.region.1 as f32, 0.0, 1.0);
-        pass.set_pipeline(&p.fluid_composite);
-        pass.set_bind_group(0, &t.fluid_composite, &[]);
-        pass.draw(0..3, 0..1);
+        // 7. Composite into the output; into a region larger than the image (a render scale below 1),
+        // at the image's resolution first, then copied up (the same pixels, at a fetch a pixel instead of
+        // the composite's work: at scale 0.25 in a 960 x 600 window on lavapipe, 40% of a frame).
+        let upscaled = self.upscaled();
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("fluid composite"),
+                color_attachments: &[color(if upscaled { &t.output } else { output }, clear_zero)],
+                ..Default::default()
+            });
+            if !upscaled {
+                pass.set_viewport(0.0, 0.0, self.region.0 as f32, self.region.1 as f32, 0.0, 1.0);
+            }
+            pass.set_pipeline(&p.fluid_composite);
+            pass.set_bind_group(0, &t.fluid_composite, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        if upscaled {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("upscale"),
+                color_attachments: &[color(output, clear_zero)],
+                ..Default::default()
+            });
+            pass.set_viewport(0.0, 0.0, self.region.0 as f32, self.region.1 as f32, 0.0, 1.0);
+            pass.set_pipeline(&p.upscale);
+            pass.set_bind_group(0, &t.upscale, &[]);
+            pass.draw(0..3, 0..1);
+        }
+    }
+
+    /// Whether the frame is drawn into a region larger than the image (composited, then copied up).
+    pub(super) fn upscaled(&self) -> bool {
+        self.region.0 > self.width || self.region.1 > self.height
     }
 
     pub(super) fn draw_surfaces(&self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline) {

@@ -17,6 +17,8 @@ pub(super) struct Pipelines {
     pub(super) narrow_range: wgpu::RenderPipeline,
     pub(super) deformable_composite: wgpu::RenderPipeline,
     pub(super) fluid_composite: wgpu::RenderPipeline,
+    /// The image-sized output into a larger region, nearest pixel.
+    pub(super) upscale: wgpu::RenderPipeline,
     pub(super) mesh: wgpu::RenderPipeline,
     pub(super) wall_overlay: wgpu::RenderPipeline,
     pub(super) shadow: wgpu::RenderPipeline,
@@ -278,6 +280,7 @@ impl Pipelines {
         let deformable_composite =
             fullscreen("deformable composite", &composite_pl, &composite, "fs_deformable", HDR_FORMAT);
         let fluid_composite = fullscreen("fluid composite", &composite_pl, &composite, "fs_fluid", output_format);
+        let upscale = fullscreen("upscale", &composite_pl, &composite, "fs_upscale", output_format);
 
         Self {
             opaque,
@@ -288,6 +291,7 @@ impl Pipelines {
             narrow_range,
             deformable_composite,
             fluid_composite,
+            upscale,
             mesh,
             wall_overlay,
             shadow,

@@ -24,6 +24,8 @@ pub(super) struct Targets {
     pub(super) output: wgpu::TextureView,
     pub(super) deformable_composite: wgpu::BindGroup,
     pub(super) fluid_composite: wgpu::BindGroup,
+    /// The output image as the upscale's source.
+    pub(super) upscale: wgpu::BindGroup,
     /// Translucent walls, premultiplied colour and coverage.
     pub(super) overlay: wgpu::TextureView,
 }
@@ -86,7 +88,7 @@ impl Targets {
             texture(device, "fluid thickness", HDR_FORMAT, sampled, width.div_ceil(2), height.div_ceil(2));
         let (_, thickness_tmp) =
             texture(device, "fluid thickness blur", HDR_FORMAT, sampled, width.div_ceil(2), height.div_ceil(2));
-        let (output_tex, output) = texture(device, "output", output_format, U::RENDER_ATTACHMENT | U::COPY_SRC, width, height);
+        let (output_tex, output) = texture(device, "output", output_format, U::RENDER_ATTACHMENT | U::COPY_SRC | U::TEXTURE_BINDING, width, height);
         let (_, overlay) = texture(device, "translucent walls", HDR_FORMAT, sampled, width, height);
 
         let chain = |name: &str| {
@@ -135,6 +137,7 @@ impl Targets {
         };
         let deformable_composite = composite(&deformable.smooth, &albedo, &albedo, &albedo);
         let fluid_composite = composite(&scene_color, &fluid.smooth, &thickness, &overlay);
+        let upscale = composite(&output, &fluid.smooth, &thickness, &overlay);
         let blur = |src: &wgpu::TextureView, params: &wgpu::Buffer| {
             device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("thickness blur"),
@@ -171,6 +174,7 @@ impl Targets {
             output,
             deformable_composite,
             fluid_composite,
+            upscale,
             overlay,
         }
     }

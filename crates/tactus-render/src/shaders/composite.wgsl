@@ -78,7 +78,10 @@ fn fs_deformable(in: FullscreenOut) -> @location(0) vec4<f32> {
 // tex_c = thickness at half resolution (rgb optical depth, a length).
 @fragment
 fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
-    let px = min(vec2<i32>(in.clip.xy * g.output_map.xy), vec2<i32>(textureDimensions(tex_a)) - vec2<i32>(1));
+    // Into the window's region (output_map: image pixels per output pixel), or into the image-sized
+    // output (output_map.z = 1) that `fs_upscale` then copies into the region.
+    let map = select(g.output_map.xy, vec2<f32>(1.0), g.output_map.z > 0.5);
+    let px = min(vec2<i32>(in.clip.xy * map), vec2<i32>(textureDimensions(tex_a)) - vec2<i32>(1));
     let scene = textureLoad(tex_a, px, 0).rgb;
     let z = textureLoad(tex_b, px, 0).r;
     let mode = output_mode();
@@ -141,4 +144,13 @@ fn fs_fluid(in: FullscreenOut) -> @location(0) vec4<f32> {
     let spec = pow(max(dot(n, h), 0.0), 200.0) * 0.9;
     let color = mix(refracted, reflected, fresnel) + vec3<f32>(spec);
     return final_color(with_walls(color, px));
+}
+
+// The composited image (tex_a, image-sized) into a larger region of the window, nearest pixel: the same
+// image pixel for each output pixel as `fs_fluid` drawing the region itself, at one texel fetch a pixel
+// instead of the composite's work at the region's resolution.
+@fragment
+fn fs_upscale(in: FullscreenOut) -> @location(0) vec4<f32> {
+    let px = min(vec2<i32>(in.clip.xy * g.output_map.xy), vec2<i32>(textureDimensions(tex_a)) - vec2<i32>(1));
+    return textureLoad(tex_a, px, 0);
 }

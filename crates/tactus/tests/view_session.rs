@@ -157,3 +157,30 @@ fn a_device_drives_the_proxy_instead_of_the_mouse() {
     assert!((p.pose.position.x).abs() < 0.01 && p.pose.position.z.abs() < 0.01);
     drop(h);
 }
+
+#[test]
+fn the_published_particles_are_the_world_after_the_steps_taken() {
+    // After the first publication the snapshot copies only the moving bodies' particles (static ones
+    // never move): after 30 single steps it must still hold, bit for bit, the particles a driver of its
+    // own reaches in 30 steps, static and moving alike.
+    use tactus::driver::{make_backend, BackendChoice, Driver, DriverOptions};
+    let h = spawn(scene("haptic-probe.toml"), ProxyDriver::None, None, true).unwrap();
+    for n in 1..=30 {
+        h.send(Command::Step);
+        wait_for(&h, "a step", |s| s.step == n);
+    }
+    let s = snapshot(&h);
+    let (model, state) = scene("haptic-probe.toml").build().unwrap();
+    let mut d = Driver::new(make_backend(model, state, BackendChoice::Cpu).unwrap(), DriverOptions { no_pacing: true, ..Default::default() });
+    d.start(&mut []).unwrap();
+    for _ in 0..30 {
+        d.advance(&mut []).unwrap();
+    }
+    let [fluid, deformable, rigid, fixed] = s.counts;
+    assert!(fixed > 0 && fluid + deformable + rigid > 0, "{:?}", s.counts);
+    assert_eq!(s.step, d.state().step);
+    let moved = s.positions.iter().zip(&scene("haptic-probe.toml").build().unwrap().1.position).filter(|(a, b)| a != b).count();
+    assert!(moved > 0, "the world moved in 30 steps");
+    assert!(s.positions == d.state().position, "the snapshot's positions are the world's");
+    assert!(s.rotations == d.state().rotation, "the snapshot's rotations are the world's");
+}

@@ -6,10 +6,15 @@
 //! ([`tactus_haptics::PointerDevice`]) whose target follows the gestures of [`gesture`], coupled to the
 //! proxy by the same virtual coupling as a real device.
 //!
-//! [`session`] and [`gesture`] need no window and are always built; the window needs the `viewer`
-//! feature (on by default).
+//! The window paces its frames ([`pacing`]): the simulation and the haptic loop come first.
+//!
+//! [`session`], [`gesture`] and [`pacing`] need no window and are always built; the window needs the
+//! `viewer` feature (on by default).
 
 pub mod gesture;
+#[cfg(feature = "viewer")]
+mod gfx;
+pub mod pacing;
 #[cfg(feature = "viewer")]
 pub mod panel;
 pub mod session;
@@ -21,6 +26,20 @@ pub mod window;
 use std::path::PathBuf;
 
 use session::SimTotals;
+
+/// Mesa's software Vulkan driver (lavapipe, llvmpipe underneath) rasterizes on `LP_NUM_THREADS` threads,
+/// by default one a core. In the viewer the simulation's pool has all cores but one (with a proxy) and
+/// the haptic loop its own thread, so the software renderer is given one rasterizer thread: while it
+/// draws, it then competes with the simulation for one core, not two (docs/rendering.md, *Frame
+/// pacing*). A value already set is left alone; other drivers ignore the variable.
+///
+/// Call before any thread that might read the environment is started (it changes the process
+/// environment): `tactus view` calls it before the window, the simulation and the haptic thread.
+pub fn limit_software_renderer() {
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        std::env::set_var("LP_NUM_THREADS", "1");
+    }
+}
 
 /// Options of `tactus view`.
 #[derive(Clone, Debug)]
@@ -38,8 +57,9 @@ pub struct ViewOptions {
     pub exit_after: Option<f64>,
     /// Save the window's last frame (scene and panel, as presented) as PNG.
     pub screenshot: Option<PathBuf>,
-    /// `--render-scale`: the scene is drawn at this fraction of the window's resolution, in (0, 1].
-    pub render_scale: f32,
+    /// `--max-fps`, `--min-fps`, `--render-scale` (the largest fraction of the window's resolution the
+    /// scene is drawn at) and `--min-render-scale`: the frame pacing's limits.
+    pub pacing: pacing::PacingLimits,
     /// `--walls`: how the camera-facing container walls start out (key W cycles).
     pub walls: tactus_render::WallMode,
 }
@@ -49,6 +69,11 @@ pub struct ViewOptions {
 pub struct ViewReport {
     pub frames: u64,
     pub mean_frame_ms: f64,
+    /// Wall seconds from the first frame to the close.
+    pub window_s: f64,
+    /// The frame rate aimed at and the render scale at the close (the pacing's last choice).
+    pub paced_fps: f64,
+    pub render_scale: f32,
     pub totals: SimTotals,
     pub adapter: String,
     pub screenshot: Option<PathBuf>,

@@ -31,7 +31,7 @@ pub use solver::density_diffusion::FULL_NEIGHBOURHOOD;
 pub use solver::dfsph::{Report as DfsphReport, Settings as DfsphSettings, Solver as DfsphSolver};
 /// DFSPH's iteration constants and factor floor, for other backends (the GPU's) to run the same solve.
 pub mod dfsph {
-    pub use crate::solver::dfsph::{factor_floor, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RECENT, RELAXATION, WARM_START};
+    pub use crate::solver::dfsph::{chebyshev_weights, factor_floor, BOUNDARY_RELAXATION, CHEBYSHEV_RHO, CHEBYSHEV_START, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RECENT, RELAXATION, WARM_START};
 }
 pub use solver::elastic::LiveBonds;
 pub use solver::kernel::Kernel;

@@ -1,6 +1,7 @@
 //! DFSPH on the device (`world.solver.pressure = "dfsph"`): the CPU's formulation (tactus-core
-//! `solver/dfsph.rs`: divergence-free then constant-density solve, projected relaxed Jacobi in κ = P V²,
-//! the same factors, warm start, bounds and iteration limits), in `shaders/dfsph.wgsl`.
+//! `solver/dfsph.rs`: divergence-free then constant-density solve, projected relaxed Jacobi in κ = P V²
+//! with the Chebyshev acceleration (its weights uploaded from the CPU's table), the same factors, warm
+//! start, bounds and iteration limits), in `shaders/dfsph.wgsl`.
 //!
 //! Inside the step's submission, with no read-back: after the density pass, `prepare` (fluid pressure
 //! zero for the non-pressure forces, solids' contact pressure and boundary density); after the force
@@ -20,7 +21,7 @@
 //! its starting state, with all rounds (`retry.rs`): the results are those of the full encoding, bit
 //! for bit, since every pass is deterministic and a stopped solve's later rounds change nothing.
 
-use tactus_core::dfsph::{factor_floor, RECENT, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
+use tactus_core::dfsph::{chebyshev_weights, factor_floor, RECENT, BOUNDARY_RELAXATION, MAX_ITERATIONS, MIN_DIVERGENCE_NEIGHBORS, MIN_ITERATIONS, RELAXATION, WARM_START};
 use tactus_core::{DfsphReport, MatterState, Model, State};
 
 use crate::gpu::{groups, Gpu};
@@ -202,6 +203,8 @@ impl Dfsph {
         let uniform = gpu.uniform("dfsph", &params);
         let vstar = gpu.storage_zeroed("dfsph_vstar", 16 * n);
         let kappa = gpu.storage_zeroed("dfsph_kappa", 4 * n);
+        let kappa_before = gpu.storage_zeroed("dfsph_kappa_before", 4 * n);
+        let weights = gpu.storage("dfsph_weights", &chebyshev_weights());
         let inc = gpu.storage_zeroed("dfsph_inc", 4 * n);
         let residual = gpu.storage_zeroed("dfsph_residual", 4 * n);
         let factor = gpu.storage_zeroed("dfsph_factor", 16 * n);
@@ -242,7 +245,7 @@ impl Dfsph {
             residual: make(&[(0, b.params), (1, b.sorted_xp), (2, b.sorted_gb), (3, b.cell_start), (11, b.hdr), (20, u), (21, &vstar), (24, &residual), (25, &factor), (28, &partial)]),
             error: make(&[(20, u), (28, &partial), (29, &control), (30, &args)]),
             warm: make(&[(0, b.params), (2, b.sorted_gb), (8, b.sorted_vv), (20, u), (22, &kappa), (23, &inc), (24, &residual), (25, &factor), (27, &warm)]),
-            update: make(&[(0, b.params), (20, u), (22, &kappa), (23, &inc), (24, &residual), (25, &factor)]),
+            update: make(&[(0, b.params), (20, u), (22, &kappa), (23, &inc), (24, &residual), (25, &factor), (26, &kappa_before), (29, &control), (31, &weights)]),
             store: make(&[(0, b.params), (2, b.sorted_gb), (6, b.fluid), (22, &kappa), (27, &warm)]),
         };
         let divergence = solve();

@@ -85,8 +85,14 @@ fn dfsph_sloshing_tank_keeps_its_bound_and_agrees_with_the_cpu() {
     let mean = fluid.clone().map(|i| (c.position[cpu_of(i)] - g.position[i]).length() as f64).sum::<f64>() / fluid.len() as f64;
     println!("water moved up to {moved:.4} m; GPU from CPU: largest {apart:.2e} m, mean {mean:.2e} m");
     assert!(moved > 0.02, "the water hardly moved ({moved} m)");
-    // Measured 6.5e-7 m against 0.089 m (lavapipe).
-    assert!(apart <= 1e-3 * moved, "GPU positions {apart} m from the CPU's (moved {moved} m)");
+    // With the same count in every solve: measured 1.7e-6 m against 0.088 m (lavapipe; 6.5e-7 m before
+    // the Chebyshev acceleration). The round-off of the GPU's sums (another order) grows over the steps,
+    // and a solve whose error lands next to its bound may stop one iteration apart: with the acceleration
+    // tried from the second update (ρ 0.8), step 19's divergence solve stopped after 3 iterations on
+    // lavapipe (0.098%, within 0.1%) and 4 on the CPU, and the positions then differed by 3.5e-4 m against
+    // 0.090 m. So 1e-3 of the motion with equal counts, 1e-2 otherwise.
+    let tolerance = if it_diff == 0 { 1e-3 } else { 1e-2 };
+    assert!(apart <= tolerance * moved, "GPU positions {apart} m from the CPU's (moved {moved} m; counts up to {it_diff} apart)");
     // The warm-start pressures came back with the state and are the CPU's.
     let (pc, pg) = (&c.dfsph.density_pressure, &g.dfsph.density_pressure);
     let scale = fluid.clone().map(|i| pc[i]).fold(0.0f32, f32::max);
@@ -212,10 +218,13 @@ fn adaptive_rounds_give_the_results_of_all_rounds_bit_for_bit() {
     assert_eq!(full.dfsph_rounds().unwrap().next, [101, 101]);
     assert!(calm.next.iter().all(|&r| r < 30), "the rounds follow the iterations: {calm:?}");
     let before = adaptive.state().dfsph.report;
+    // The water thrown onto the floor at 7 m/s: since the Chebyshev acceleration the solves need fewer
+    // iterations, and a push of 2.5 m/s (3 divergence iterations) or 5 m/s (8) stays within the 8
+    // iterations encoded; 6-8 m/s outrun them.
     for b in [&mut full, &mut adaptive] {
         let st = b.state_mut();
         for i in fluid.clone() {
-            st.velocity[i] += Vec3::new(0.0, -2.5, 0.0);
+            st.velocity[i] += Vec3::new(0.0, -7.0, 0.0);
         }
     }
     for _ in 0..2 {

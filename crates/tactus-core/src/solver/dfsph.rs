@@ -44,7 +44,16 @@
 //! κ_i ← max(0, κ_i + ω (δ*_i − δ0)/(dt² D_i))   (density),   κ_i ← max(0, κ_i + ω (Dδ_i/Dt)/(dt D_i))   (divergence),
 //!
 //! ω = [`RELAXATION`] ([`BOUNDARY_RELAXATION`]), each step warm-started from [`WARM_START`] of the last
-//! step's pressures where the constraint is violated. The clamp keeps pressures non-negative (a
+//! step's pressures where the constraint is violated. The iterates are accelerated by the Chebyshev
+//! semi-iterative method (Golub and Varga 1961; on a projected Jacobi iteration as Wang 2015 does for
+//! position-based dynamics): with κ̂^{k+1} the update above from κ^k,
+//!
+//! κ^{k+1} = max(0, ω_{k+1} (κ̂^{k+1} − κ^{k−1}) + κ^{k−1}),   ω_k = 1 for k < S, ω_S = 2/(2 − ρ²), ω_{k+1} = 4/(4 − ρ² ω_k),
+//!
+//! ρ = [`CHEBYSHEV_RHO`], S = [`CHEBYSHEV_START`] ([`chebyshev_weights`]): the first two updates are the
+//! plain Jacobi ones (a solve of the fewest iterations is what it was without the acceleration), and the
+//! later ones build the pressure's smooth part (the hydrostatic column), which a Jacobi iteration builds
+//! slowly, in about half the iterations. The clamp keeps pressures non-negative (a
 //! free-surface particle lacks neighbours: its deficit is no expansion to pull against). The divergence
 //! solve acts only on fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours (Bender) and
 //! boundary particles at rest density; a particle with D_i below [`MIN_FACTOR_FRACTION`] of a full
@@ -105,6 +114,19 @@ pub const RELAXATION: f32 = 0.5;
 /// The same for boundary particles: several of them push on each fluid particle near a wall (1.0
 /// diverges in the resting tank).
 pub const BOUNDARY_RELAXATION: f32 = 0.5;
+/// ρ of the Chebyshev acceleration (module doc, "The iteration"): the spectral radius it is tuned for.
+/// Measured at 0.1% with S = 3 (docs/performance.md, "fewer density iterations"): 0.85 halves the density
+/// iterations (bench cuboid 20.1 → 10.1 a step, settled resting tank 14 → 8, sloshing tank 8.5 → 4.8)
+/// with the resting tank's mean pressure as steady as without it (0.007% step to step over 64 steps);
+/// 0.8 let it alternate there (14.5%). The choice is touchy: with S = 2, 0.8 was steady and 0.85 / 0.9
+/// wandered by 0.09% / 0.6%, and 0.95 let the cuboid's count leave its floor.
+pub const CHEBYSHEV_RHO: f32 = 0.85;
+/// The first update with a Chebyshev weight ω ≠ 1 (S in the module doc). With S = 2 (ρ 0.8) the solves of
+/// the fewest iterations changed too, and `dfsph_box_floats_at_archimedes_depth`'s water line rose from
+/// 0.670 to 0.733 of the box (its bound is 0.7).
+pub const CHEBYSHEV_START: usize = 3;
+// Update 1 has no κ^{k−1} yet (`kappa_before` holds the last solve's).
+const _: () = assert!(CHEBYSHEV_START >= 2);
 /// Fraction of the last step's pressure a solve starts from (where its constraint is violated), as in
 /// Bender's implementation: the whole of it re-applies the impulse of a rebound; measured in the resting
 /// tank, 1.0 gives 46 mm/s and 55% layer scatter at 2 s, 0.5 gives 8.5 mm/s and 11%.
@@ -195,6 +217,8 @@ pub struct Solver {
     boundary_density: Vec<f32>,
     /// The step's pairs of the solves (`factors`).
     pairs: PairList,
+    /// κ of the iteration before the last one (the Chebyshev acceleration's κ^{k−1}).
+    kappa_before: Vec<f32>,
     /// Scratch of `permute`.
     scratch: Vec<f32>,
 }
@@ -214,6 +238,7 @@ impl Solver {
             residual: vec![0.0; n],
             boundary_density: vec![0.0; n],
             pairs: PairList { gradient: Vec::new(), other: Vec::new(), start: vec![0; if n > 0 { n + 1 } else { 0 }], count: vec![0; n] },
+            kappa_before: vec![0.0; n],
             scratch: vec![0.0; n],
         }
     }
@@ -544,6 +569,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
         *inc = *kp;
     });
     apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
+    let weights = chebyshev_weights();
     let mut iterations = 0;
     let error = loop {
         divergence(&sv.pairs, &sv.predicted, &mut sv.residual);
@@ -558,14 +584,21 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
         if iterations >= MAX_ITERATIONS || (iterations >= least && error <= bound as f64) {
             break error;
         }
-        sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
+        // Update k + 1 (1-based; the first ones, of weight 1, take no κ^{k−1}).
+        let om = weights[iterations as usize + 1];
+        let updates = sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).zip(sv.kappa_before.par_iter_mut());
+        updates.enumerate().with_min_len(1024).for_each(|(i, ((kp, inc), before))| {
             let f = factor[i];
             if f == 0.0 {
-                (*inc, *kp) = (-*kp, 0.0);
+                (*inc, *kp, *before) = (-*kp, 0.0, 0.0);
                 return;
             }
             let w = if kind[i] == FLUID { RELAXATION } else { BOUNDARY_RELAXATION };
-            let next = (*kp + w * violation(i, res) * f / (dt * kick_dt)).max(0.0);
+            let mut next = (*kp + w * violation(i, res) * f / (dt * kick_dt)).max(0.0);
+            if om != 1.0 {
+                next = (om * (next - *before) + *before).max(0.0);
+            }
+            *before = *kp;
             *inc = next - *kp;
             *kp = next;
         });
@@ -575,6 +608,19 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     let kappa = &sv.kappa;
     warm.par_iter_mut().enumerate().with_min_len(1024).for_each(|(i, p)| *p = kappa[i] * delta[i] * delta[i]);
     (iterations, error)
+}
+
+/// The Chebyshev weights ω_k of update k = 1..=[`MAX_ITERATIONS`] (module doc; index 0 unused, 1): 1 below
+/// S = [`CHEBYSHEV_START`], ω_S = 2/(2 − ρ²), ω_{k+1} = 4/(4 − ρ² ω_k), ρ = [`CHEBYSHEV_RHO`]. The GPU's
+/// update pass reads this table (tactus-gpu dfsph.rs), so both weigh alike bit for bit.
+pub fn chebyshev_weights() -> [f32; MAX_ITERATIONS as usize + 1] {
+    let r2 = CHEBYSHEV_RHO * CHEBYSHEV_RHO;
+    let mut w = [1.0f32; MAX_ITERATIONS as usize + 1];
+    w[CHEBYSHEV_START] = 2.0 / (2.0 - r2);
+    for k in CHEBYSHEV_START + 1..w.len() {
+        w[k] = 4.0 / (4.0 - r2 * w[k - 1]);
+    }
+    w
 }
 
 /// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid

@@ -1,6 +1,6 @@
 // DFSPH on the device (dfsph.rs; the CPU's formulation, tactus-core solver/dfsph.rs): the divergence-free
-// and constant-density solves, projected relaxed Jacobi in κ_i = P_i V_i², with the same factors, warm
-// start, bounds and iteration limits. Gathers over the grid in cell order (runs.wgsl), one thread per
+// and constant-density solves, projected relaxed Jacobi in κ_i = P_i V_i² with the Chebyshev
+// acceleration, with the same factors, warm start, weights, bounds and iteration limits. Gathers over the grid in cell order (runs.wgsl), one thread per
 // particle slot s; the per-slot arrays are in cell order, the warm-start pressures in particle order.
 // The iteration loop is bounded on the device: every iteration's particle passes are dispatched
 // indirectly from `args`, which the error pass (one workgroup, always dispatched) sets to zero workgroups
@@ -44,6 +44,8 @@ struct Dfsph {
 @group(0) @binding(22) var<storage, read_write> kappa: array<f32>;
 @group(0) @binding(23) var<storage, read_write> inc: array<f32>;
 @group(0) @binding(24) var<storage, read_write> residual: array<f32>;
+// Per slot: κ of the iteration before the last one (the Chebyshev acceleration's κ^{k−1}).
+@group(0) @binding(26) var<storage, read_write> kappa_before: array<f32>;
 // Per slot: (1/D_i or 0, the divergence solve's factor, the constrained density, 1 for fluid).
 @group(0) @binding(25) var<storage, read_write> factor: array<vec4<f32>>;
 // Per particle: the last step's pressures (P^v, P^ρ), Pa.
@@ -55,6 +57,8 @@ struct Dfsph {
 @group(0) @binding(29) var<storage, read_write> control: array<u32>;
 // The particle passes' indirect dispatch (x, y, 1), or (0, 0, 0) once the solve has stopped.
 @group(0) @binding(30) var<storage, read_write> args: array<u32>;
+// The Chebyshev weight ω_k of update k (the CPU's `chebyshev_weights`, uploaded; index 0 unused).
+@group(0) @binding(31) var<storage, read> weights: array<f32>;
 
 const C_ITER: u32 = 6u;
 const C_DONE: u32 = 7u;
@@ -376,8 +380,9 @@ fn warm_density(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
     warm_impl(gid, nwg, true);
 }
 
-// κ_i ← max(0, κ_i + ω violation / (dt kick_dt D_i)), Δκ the change; a particle without a factor drops
-// its κ.
+// κ̂_i = max(0, κ_i + ω violation / (dt kick_dt D_i)), then the Chebyshev step of update k (the error
+// pass has set C_ITER to k): κ_i ← max(0, ω_k (κ̂_i − κ_i^{k−1}) + κ_i^{k−1}) where ω_k ≠ 1; Δκ the change;
+// a particle without a factor drops its κ.
 fn update_impl(gid: vec3<u32>, nwg: vec3<u32>, density: bool) {
     let s = flat(gid, nwg);
     if s >= P.n {
@@ -389,10 +394,17 @@ fn update_impl(gid: vec3<u32>, nwg: vec3<u32>, density: bool) {
     if fk == 0.0 {
         inc[s] = -kp;
         kappa[s] = 0.0;
+        kappa_before[s] = 0.0;
         return;
     }
     let w = select(D.boundary_relaxation, D.relaxation, f.w == 1.0);
-    let next = max(kp + w * violation(residual[s], f, density) * fk / (P.dt * D.kick_dt), 0.0);
+    var next = max(kp + w * violation(residual[s], f, density) * fk / (P.dt * D.kick_dt), 0.0);
+    let om = weights[control[C_ITER]];
+    if om != 1.0 {
+        let before = kappa_before[s];
+        next = max(om * (next - before) + before, 0.0);
+    }
+    kappa_before[s] = kp;
     inc[s] = next - kp;
     kappa[s] = next;
 }

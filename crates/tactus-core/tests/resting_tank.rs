@@ -200,7 +200,8 @@ fn density_diffusion_conserves_the_diffused_density() {
 /// DFSPH (`world.solver.pressure = "dfsph"`) in the same tank, at its own (flow CFL) time step, 8 times
 /// the weakly compressible one here: the solved pressure is hydrostatic (slope ρ g) and the tank settles
 /// within 2 s. Measured: 8.9 mm/s, 10.5% layer scatter, slope −1.8%, at dt = 4.04 ms, 12.9 density
-/// iterations per step (printed). Broken variants of the solver (full warm start, unrelaxed boundary) gave
+/// iterations per step (printed); with the Chebyshev acceleration (`solver/dfsph.rs`) 8.65 mm/s, 10.56%,
+/// +0.58%, 8.0 iterations. Broken variants of the solver (full warm start, unrelaxed boundary) gave
 /// 46 mm/s and 55% or diverged; two conjugate-gradient steps before the Jacobi iteration (8.0 iterations)
 /// let the slope swing by −26% to +14% between 2 and 4 s (docs/performance.md, "DFSPH").
 #[test]
@@ -355,7 +356,8 @@ fn settling_refuses_bad_values_and_counts_in_the_step_bound() {
 /// stop test it alternated 1065.3 / 894.7 Pa (17% of the mean) in an exact 2-cycle, the density solve
 /// stopping after 16 and 10 iterations alternately; the density solve's count is now a ratchet (`solver/
 /// dfsph.rs`, "a ratchet"; docs/physics.md, "DFSPH"), so over 32 steps it does not change and the mean
-/// pressure changes by less than 1% of itself from step to step (measured 0.002%, at 14 iterations).
+/// pressure changes by less than 1% of itself from step to step (measured 0.002%, at 14 iterations; with the
+/// Chebyshev acceleration 0.005%, at 8).
 #[test]
 fn dfsph_pressure_does_not_alternate_between_steps() {
     let (model, mut state) = tank_world(|d| {

@@ -1,0 +1,213 @@
+//! DFSPH's pair kernels (`solver/dfsph.rs`): the step's packed pair list, the factor pass that fills it
+//! (1/D_i), and the passes each iteration runs over it (the divergence Σ_j (v_i − v_j)·∇W_ij, the velocity
+//! change of a pressure increment) and the pressure forces.
+
+use glam::{Vec3, Vec3A};
+use rayon::prelude::*;
+
+use super::{factor_floor, Solver, FLUID, MIN_DIVERGENCE_NEIGHBORS, STATIC};
+use crate::desc::MatterState;
+use crate::model::Model;
+use crate::state::State;
+
+/// The pairs of a step's solves: positions do not move during the solves, so every iteration reads
+/// ∇W_ij and j here instead of evaluating the kernel and reading the neighbour list again. Particle i's
+/// pairs are entries `start[i]..start[i] + count[i]`, in the order of its neighbour list, only those
+/// closer than h (the others have ∇W = 0, and add exactly nothing) and, for a solid particle, only those
+/// with a fluid particle (the only ones any pass of a solid reads). `start` is the prefix sum of the
+/// list lengths, so each particle has room for its whole list; the entries are grown to the particle
+/// count times the longest list (rarely: the lists themselves grow only when a particle gets more
+/// neighbours than ever before).
+#[derive(Clone, Debug, Default)]
+pub(super) struct PairList {
+    /// ∇W_ij (x_i − x_j within h), 16-byte aligned for the SIMD loads of the pair loops.
+    pub(super) gradient: Vec<Vec3A>,
+    /// j.
+    pub(super) other: Vec<u32>,
+    pub(super) start: Vec<u32>,
+    pub(super) count: Vec<u32>,
+}
+
+impl PairList {
+    /// Particle i's pairs: (∇W_ij, j).
+    #[inline(always)]
+    pub(super) fn of(&self, i: usize) -> impl Iterator<Item = (Vec3A, usize)> + '_ {
+        let (at, n) = (self.start[i] as usize, self.count[i] as usize);
+        self.gradient[at..at + n].iter().zip(&self.other[at..at + n]).map(|(g, &j)| (*g, j as usize))
+    }
+}
+
+/// 1/D_i of every particle with a constraint (module doc), 0 elsewhere. Fluid:
+/// D_i = |Σ_j ∇W_ij|²/m_i + Σ_{j fluid} |∇W_ij|²/m_j; a boundary (solid) particle with fluid neighbours,
+/// which does not move in the solve: D_b = Σ_{j fluid} |∇W_bj|²/m_j. The divergence factor is the same
+/// for fluid particles with at least [`MIN_DIVERGENCE_NEIGHBORS`] neighbours and boundary particles at
+/// or above the rest density, else 0.
+#[inline(never)]
+pub(super) fn factors(model: &Model, state: &State, sv: &mut Solver) {
+    let (pos, grid) = (&state.position, &state.grid);
+    let n = pos.len();
+    // Particle i's pairs start where its list would in the lists packed end to end.
+    let (mut total, mut longest) = (0usize, 0usize);
+    for (i, start) in sv.pairs.start[..n].iter_mut().enumerate() {
+        *start = total as u32;
+        let len = grid.neighbors(i).len();
+        total += len;
+        longest = longest.max(len);
+    }
+    sv.pairs.start[n] = total as u32;
+    let room = (longest.max(1) * n).max(total);
+    if sv.pairs.gradient.len() < room {
+        sv.pairs.gradient.resize(room, Vec3A::ZERO);
+        sv.pairs.other.resize(room, 0);
+    }
+    let ctx = FactorPass {
+        k: &model.solver.kernel,
+        kind: &model.particle_state,
+        mass: &model.mass,
+        d0: model.solver.rest_number_density,
+        pos,
+        grid,
+        bd: &sv.boundary_density,
+        start: &sv.pairs.start,
+        floor: factor_floor(&model.solver.kernel, model.solver.spacing),
+    };
+    let out = FactorOut {
+        gradient: &mut sv.pairs.gradient[..total],
+        other: &mut sv.pairs.other[..total],
+        factor: &mut sv.factor,
+        divergence_factor: &mut sv.divergence_factor,
+        count: &mut sv.pairs.count,
+    };
+    ctx.run(0..n, out);
+}
+
+/// What the factor pass reads.
+struct FactorPass<'a> {
+    k: &'a crate::solver::kernel::Kernel,
+    kind: &'a [MatterState],
+    mass: &'a [f32],
+    d0: f32,
+    pos: &'a [Vec3],
+    grid: &'a crate::solver::neighbors::NeighborGrid,
+    bd: &'a [f32],
+    start: &'a [u32],
+    floor: f32,
+}
+
+/// What the factor pass writes for a range of particles: their pairs (from the first one's start), 1/D_i,
+/// the divergence factor and the pair counts.
+struct FactorOut<'a> {
+    gradient: &'a mut [Vec3A],
+    other: &'a mut [u32],
+    factor: &'a mut [f32],
+    divergence_factor: &'a mut [f32],
+    count: &'a mut [u32],
+}
+
+impl FactorPass<'_> {
+    /// The particles of `range`, split in halves run in parallel down to 512 (safe split borrows: each
+    /// half gets its own particles' outputs and pairs, which lie between their starts).
+    fn run(&self, range: std::ops::Range<usize>, out: FactorOut<'_>) {
+        if range.len() > 512 {
+            let mid = range.start + range.len() / 2;
+            let at = (self.start[mid] - self.start[range.start]) as usize;
+            let (ga, gb) = out.gradient.split_at_mut(at);
+            let (oa, ob) = out.other.split_at_mut(at);
+            let (fa, fb) = out.factor.split_at_mut(mid - range.start);
+            let (da, db) = out.divergence_factor.split_at_mut(mid - range.start);
+            let (ca, cb) = out.count.split_at_mut(mid - range.start);
+            rayon::join(
+                || self.run(range.start..mid, FactorOut { gradient: ga, other: oa, factor: fa, divergence_factor: da, count: ca }),
+                || self.run(mid..range.end, FactorOut { gradient: gb, other: ob, factor: fb, divergence_factor: db, count: cb }),
+            );
+            return;
+        }
+        let (k, kind, mass) = (self.k, self.kind, self.mass);
+        let base = self.start[range.start] as usize;
+        for (o, i) in range.enumerate() {
+            let fluid = kind[i] == FLUID;
+            let xi = self.pos[i];
+            let at = self.start[i] as usize - base;
+            let (run_gradient, run_other) = (&mut out.gradient[at..], &mut out.other[at..]);
+            let (mut sum, mut squares, mut count, mut len) = (Vec3::ZERO, 0.0f32, 0u32, 0usize);
+            for &j in self.grid.neighbors(i) {
+                let j = j as usize;
+                let d = xi - self.pos[j];
+                let r = d.length();
+                if r >= k.h {
+                    continue;
+                }
+                let gw = d * k.grad_scale(r);
+                sum += gw;
+                count += 1;
+                let other_fluid = kind[j] == FLUID;
+                if other_fluid {
+                    squares += gw.length_squared() / mass[j];
+                }
+                if fluid || other_fluid {
+                    (run_gradient[len], run_other[len]) = (Vec3A::from(gw), j as u32);
+                    len += 1;
+                }
+            }
+            out.count[o] = len as u32;
+            let den = if fluid { sum.length_squared() / mass[i] + squares } else { squares };
+            let f = if den * mass[i] > self.floor { 1.0 / den } else { 0.0 };
+            out.factor[o] = f;
+            let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { self.bd[i] >= self.d0 };
+            out.divergence_factor[o] = if active { f } else { 0.0 };
+        }
+    }
+}
+
+/// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
+/// particle over its fluid neighbours (the part of its boundary density that moves): its pairs.
+#[inline(never)]
+pub(super) fn divergence(pairs: &PairList, v: &[Vec3A], out: &mut [f32]) {
+    out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
+        let vi = v[i];
+        let mut sum = 0.0f32;
+        for (g, j) in pairs.of(i) {
+            sum += (vi - v[j]).dot(g);
+        }
+        *o = sum;
+    });
+}
+
+/// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid
+/// ones with their boundary Δκ_j): the pressure acceleration of the change Δκ = `inc`. Solids keep their
+/// velocity.
+#[inline(never)]
+pub(super) fn apply_increment(model: &Model, pairs: &PairList, inc: &[f32], v: &mut [Vec3A], kick_dt: f32) {
+    let (kind, mass) = (&model.particle_state, &model.mass);
+    v.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, vi)| {
+        if kind[i] != FLUID {
+            return;
+        }
+        let ki = inc[i];
+        let mut acc = Vec3A::ZERO;
+        for (g, j) in pairs.of(i) {
+            acc += g * (ki + inc[j]);
+        }
+        *vi -= acc * (kick_dt / mass[i]);
+    });
+}
+
+/// Add the pressure forces of κ = P V² to `State::force`: each pair of a fluid particle with any
+/// particle, −(κ_i + κ_j) ∇W_ij (eq. 2), with its negation on the other particle (for static ones only
+/// for a probe, as the force pass). Exactly antisymmetric.
+#[inline(never)]
+pub(super) fn add_pressure_forces(model: &Model, state: &mut State, pairs: &PairList, kappa: &[f32]) {
+    let (kind, body) = (&model.particle_state, &model.particle_body);
+    state.force.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, f)| {
+        if kind[i] == STATIC && !model.static_force[body[i] as usize] {
+            return;
+        }
+        let ki = kappa[i];
+        let mut acc = Vec3A::ZERO;
+        for (g, j) in pairs.of(i) {
+            // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
+            acc -= g * (ki + kappa[j]);
+        }
+        *f += Vec3::from(acc);
+    });
+}

@@ -90,4 +90,5 @@ pub fn mean(xs: &[f64]) -> f64 {
 
 /// The felt-force spectra of issue 11 (`quiet_haptics.rs`, `multirate.rs`): the library's, which
 /// `tactus bench --mixed` uses too.
+#[allow(unused_imports)] // used by two of the test binaries that include this module
 pub use tactus_haptics::report::rms_above;

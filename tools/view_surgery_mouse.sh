@@ -8,7 +8,8 @@
 #   TACTUS  default target/release/tactus; SCENE default scenes/surgery.toml; SECONDS default 30
 # Needs Xvfb and xdotool. Prints the viewer's summary lines, the load average before and after, and the
 # CPU seconds each of the viewer's threads used (sampled every 0.5 s: the last sample before it closed;
-# `llvmpipe-N` are lavapipe's rasterizer threads, the unnamed main thread is the window);
+# `llvmpipe-N` are lavapipe's rasterizer threads, `tactus-sim-N` the simulation's pool, the unnamed main
+# thread is the window);
 # SHOT=path.png saves the last frame.
 set -euo pipefail
 tactus=${1:-target/release/tactus}

@@ -490,8 +490,12 @@ fn open_viewer(scene: tactus_scene::Scene, opts: &tactus::view::ViewOptions) -> 
             t.capacity()
         );
         if let Some(cpu) = t.sim_cpu_s.filter(|&c| c > 0.0) {
+            let threads = match t.sim_threads {
+                1 => "thread".to_string(),
+                n => format!("{n} threads"),
+            };
             println!(
-                "view: the simulation thread used {cpu:.3} s of CPU: {:.2} × real time on a core of its own ({:.3} ms of CPU a step)",
+                "view: the simulation's {threads} used {cpu:.3} s of CPU: {:.2} × real time a core ({:.3} ms of CPU a step)",
                 t.simulated_s / cpu,
                 1e3 * cpu / t.steps.max(1) as f64
             );

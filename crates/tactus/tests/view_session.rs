@@ -113,9 +113,11 @@ fn the_mouse_pseudo_device_drives_the_proxy_through_the_coupling() {
     assert!(t.real_time_factor() <= 1.0 + 0.01, "paced: {t:?}");
     assert!(t.capacity() >= t.real_time_factor(), "{t:?}");
     if cfg!(target_os = "linux") {
-        // The simulation thread's CPU time, counted in 10 ms ticks: at most its wall time.
-        let cpu = t.sim_cpu_s.expect("/proc/thread-self/stat");
-        assert!(cpu > 0.0 && cpu <= t.running_s + 0.02, "{t:?}");
+        // The simulation pool's CPU time, counted in 10 ms ticks: at most its threads' wall time. The
+        // mouse leaves the simulation every core (a device would take one for its haptic thread).
+        assert_eq!(t.sim_threads, rayon::current_num_threads(), "{t:?}");
+        let cpu = t.sim_cpu_s.expect("/proc/self/task/*/stat");
+        assert!(cpu > 0.0 && cpu <= t.sim_threads as f64 * (t.running_s + 0.02), "{t:?}");
     }
 }
 
@@ -155,7 +157,9 @@ fn a_device_drives_the_proxy_instead_of_the_mouse() {
     let p = s.proxy.unwrap();
     assert!(p.pose.position.y < 0.16, "the device lowered the probe: y = {}", p.pose.position.y);
     assert!((p.pose.position.x).abs() < 0.01 && p.pose.position.z.abs() < 0.01);
-    drop(h);
+    // A device's haptic thread keeps a core of its own: the simulation's pool has one thread fewer.
+    let t = h.stop();
+    assert_eq!(t.sim_threads, rayon::current_num_threads().saturating_sub(1).max(1), "{t:?}");
 }
 
 #[test]

@@ -305,7 +305,10 @@ fn the_window_draws_no_more_frames_than_max_fps_allows() {
     eprintln!("{frames} frames; {pace}");
     assert!(frames >= 2, "{stdout}");
     assert!(frames as f64 <= seconds + 2.0, "{frames} frames in {seconds} s at --max-fps 1:\n{stdout}");
-    assert!(pace.contains("paced to 1.0 fps at render scale 0.50"), "paused: the pacing holds its start: {pace}");
+    // Paused, the pacing holds its start: the cap, or on a software renderer (lavapipe here) the floors
+    // (the rate's is 1 fps here, --min-fps being above --max-fps; the scale's the default 0.25).
+    let start = if stdout.contains(" on llvmpipe") { "paced to 1.0 fps at render scale 0.25" } else { "paced to 1.0 fps at render scale 0.50" };
+    assert!(pace.contains(start), "paused: the pacing holds its start ({start}): {pace}");
     // Bad limits are refused with the options named.
     let bad = tactus().args(["view", scene("haptic-probe.toml").to_str().unwrap(), "--max-fps", "5", "--min-fps", "20"]).output().unwrap();
     let err = String::from_utf8_lossy(&bad.stderr);

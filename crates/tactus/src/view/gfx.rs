@@ -22,6 +22,9 @@ pub(super) struct Gfx {
     pub(super) egui_state: egui_winit::State,
     pub(super) egui_renderer: egui_wgpu::Renderer,
     pub(super) adapter: String,
+    /// The adapter rasterizes on the CPU (lavapipe, llvmpipe, SwiftShader): its frames take CPU from
+    /// the simulation, so the pacing starts at its floor (`Pacer::start_at_floor`).
+    pub(super) software: bool,
 }
 
 impl Gfx {
@@ -109,6 +112,7 @@ impl Gfx {
             egui_state,
             egui_renderer,
             adapter: format!("{} ({:?})", info.name, info.backend),
+            software: info.device_type == wgpu::DeviceType::Cpu,
         })
     }
 }

@@ -103,6 +103,16 @@ impl Pacer {
         Pacer { limits, fps: limits.max_fps, scale: limits.max_scale, spare: 0, patience: PATIENCE.0, raised: false }
     }
 
+    /// Goes to the lowest frame rate and scale, from which the simulation's spare time raises them (for a
+    /// software renderer, whose frames take CPU from the simulation). True when the scale changed.
+    pub fn start_at_floor(&mut self) -> bool {
+        let scale = self.scale;
+        self.fps = self.limits.min_fps;
+        self.scale = self.limits.min_scale;
+        self.spare = 0;
+        self.scale != scale
+    }
+
     /// The frame rate aimed at, frames per second.
     pub fn fps(&self) -> f64 {
         self.fps
@@ -262,6 +272,24 @@ mod tests {
         assert_eq!((p.fps(), p.scale()), (60.0, 1.0), "back to the cap from {fps0} fps at {scale0}");
         assert_eq!(p.update(spare(), 1.0 / 60.0), Change::Held);
         assert_eq!(run(&mut p, spare(), None, 20), vec![Change::Held; 20], "never above the cap");
+    }
+
+    #[test]
+    fn a_software_renderer_starts_at_the_floors_and_earns_the_frames_back() {
+        let mut p = Pacer::new(LIMITS);
+        assert!(p.start_at_floor(), "the scale changed");
+        assert_eq!((p.fps(), p.scale()), (10.0, 0.25));
+        assert!(!p.clone().start_at_floor(), "already at the floor");
+        // Behind real time at the floors: nothing more to give.
+        assert_eq!(p.update(behind(0.8), 0.1), Change::Held);
+        // Busy without time to spare: it holds there.
+        let busy = SimLoad { real_time_factor: 1.0, busy: 0.9, running: true };
+        assert_eq!(run(&mut p, busy, None, 10), vec![Change::Held; 10]);
+        // Time to spare: the scale first, then the rate, back to the cap.
+        assert_eq!(run(&mut p, spare(), None, 2), vec![Change::Held, Change::Raised { scale: true }]);
+        assert!((p.scale() - 0.3).abs() < 1e-6 && p.fps() == 10.0, "{p:?}");
+        run(&mut p, spare(), None, 200);
+        assert_eq!((p.fps(), p.scale()), (60.0, 1.0));
     }
 
     #[test]

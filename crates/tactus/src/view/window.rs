@@ -455,7 +455,17 @@ impl ApplicationHandler for App {
             return;
         }
         match Gfx::create(el, &self.opts, &self.title, self.shared.as_ref(), self.pacer.scale()) {
-            Ok(g) => {
+            Ok(mut g) => {
+                // A software renderer starts at the pacing's floor and earns its frames back: started at
+                // the cap, it took 2 s to come down in rate and 7.5 s more in scale, with the simulation
+                // behind real time all along (docs/rendering.md, *Frame pacing*).
+                if g.software && self.pacer.start_at_floor() {
+                    let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
+                    let (w, h) = image_size(region, self.pacer.scale());
+                    if let Err(e) = g.renderer.resize(w, h) {
+                        return self.fail(el, format!("resizing: {e}"));
+                    }
+                }
                 g.window.request_redraw();
                 self.gfx = Some(g);
             }

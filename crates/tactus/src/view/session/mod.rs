@@ -27,7 +27,7 @@ pub use totals::SimTotals;
 use crate::driver::{make_backend_drawn, BackendChoice, Driver, DriverOptions, Status};
 use clock::Clock;
 use proxy::StepRecord;
-use totals::thread_cpu_seconds;
+use totals::threads_cpu_seconds;
 
 /// What the window asks of the simulation.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,6 +79,8 @@ impl Drop for SimHandle {
 
 /// Publish at most this often while running (the window draws no faster anyway).
 const PUBLISH_EVERY: Duration = Duration::from_millis(15);
+/// The simulation thread's name; its pool's threads are `tactus-sim-0`, `tactus-sim-1`, ...
+const SIM_THREAD: &str = "tactus-sim";
 
 /// Starts the simulation thread for `scene`, paused or running. The world is built (and the haptic
 /// session opened) before this returns, so a bad scene or device is reported here.
@@ -102,15 +104,23 @@ pub fn spawn_on(
     let snapshot = Arc::new(Mutex::new(Snapshot::default()));
     let shared = snapshot.clone();
     let (ready_tx, ready_rx) = channel::<Result<(), String>>();
-    // A real-time haptic thread gets a core of its own, as in `tactus run --device`.
+    // A device's real-time haptic thread gets a core of its own, as in `tactus run --device`. The mouse
+    // is no device in a hand: its loop only feeds the coupling, and the simulation takes every core. On 2
+    // cores a single simulation thread beside the window, lavapipe and the pointer's loop (together under
+    // half a core) kept surgery at 0.79 x real time, two at 0.89 x (docs/performance.md, *Surgery*).
+    let cores = rayon::current_num_threads();
     let threads = match driver {
-        ProxyDriver::None => rayon::current_num_threads(),
-        _ => rayon::current_num_threads().saturating_sub(1).max(1),
+        ProxyDriver::None | ProxyDriver::Pointer(_) => cores,
+        ProxyDriver::Device(_) => cores.saturating_sub(1).max(1),
     };
     let thread = std::thread::Builder::new()
-        .name("tactus-sim".into())
+        .name(SIM_THREAD.into())
         .spawn(move || {
-            let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+            let pool = match rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("{SIM_THREAD}-{i}"))
+                .build()
+            {
                 Ok(p) => p,
                 Err(e) => {
                     let _ = ready_tx.send(Err(format!("cannot start the simulation threads: {e}")));
@@ -228,7 +238,8 @@ impl Sim {
     }
 
     fn run(&mut self, rx: Receiver<Command>) -> SimTotals {
-        let cpu0 = thread_cpu_seconds();
+        let cpu0 = threads_cpu_seconds(SIM_THREAD);
+        self.totals.sim_threads = rayon::current_num_threads();
         loop {
             let turn = Instant::now();
             // Commands: block briefly while paused (nothing else to do), poll while running.
@@ -249,7 +260,7 @@ impl Sim {
                         self.close_haptics();
                         self.totals.steps += self.driver.state().step;
                         self.totals.simulated_s += self.driver.state().time;
-                        self.totals.sim_cpu_s = cpu0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
+                        self.totals.sim_cpu_s = cpu0.zip(threads_cpu_seconds(SIM_THREAD)).map(|(a, b)| b - a);
                         return self.totals;
                     }
                     Command::Pause(p) => {

@@ -13,10 +13,12 @@ pub struct SimTotals {
     pub running_s: f64,
     /// Wall seconds of those spent in the steps themselves (the rest: pacing sleeps, publishing).
     pub stepping_s: f64,
-    /// CPU seconds the simulation thread used (Linux, from /proc/thread-self/stat; `None` elsewhere). With
-    /// a pool of one thread (a device or the mouse on 2 cores) that is all of the steps' work, so
-    /// `simulated_s / sim_cpu_s` is the speed one free core would give, whatever else loads the machine.
+    /// CPU seconds the simulation's threads used (its pool, `tactus-sim-N`; Linux, from
+    /// /proc/self/task/*/stat; `None` elsewhere): all of the steps' work, so `simulated_s / sim_cpu_s` is
+    /// the speed one free core would give, whatever else loads the machine.
     pub sim_cpu_s: Option<f64>,
+    /// Threads in the simulation's pool (all cores with the mouse or no proxy, one fewer with a device).
+    pub sim_threads: usize,
 }
 
 impl SimTotals {
@@ -31,13 +33,23 @@ impl SimTotals {
     }
 }
 
-/// CPU time (user + system) of the calling thread, s: fields 14 and 15 of /proc/thread-self/stat, in
-/// USER_HZ (100 per second on Linux, whatever the kernel's tick).
-pub(super) fn thread_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    // The command name (field 2) is in parentheses and may hold spaces: count from the last ')'.
-    let rest = &stat[stat.rfind(')')? + 1..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let (utime, stime): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
-    Some((utime + stime) / 100.0)
+/// CPU time (user + system) of this process's threads whose name starts with `prefix`, s: fields 14
+/// and 15 of /proc/self/task/TID/stat, in USER_HZ (100 per second on Linux, whatever the kernel's tick).
+/// A thread that ended is no longer counted: call it while the threads live.
+pub(super) fn threads_cpu_seconds(prefix: &str) -> Option<f64> {
+    let mut total = 0.0;
+    for task in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
+        let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else { continue };
+        // The command name (field 2) is in parentheses and may hold spaces: count from the last ')'.
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        if !stat[open + 1..close].starts_with(prefix) {
+            continue;
+        }
+        let f: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+        let (Some(Ok(utime)), Some(Ok(stime))) = (f.get(11).map(|v| v.parse::<f64>()), f.get(12).map(|v| v.parse::<f64>())) else {
+            continue;
+        };
+        total += (utime + stime) / 100.0;
+    }
+    Some(total)
 }

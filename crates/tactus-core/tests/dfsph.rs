@@ -116,8 +116,10 @@ fn dfsph_box_floats_at_archimedes_depth() {
     let weight = model.rigids()[k].mass * 9.81;
     run(&model, &mut state, 1.5);
     // Average the last 0.5 s: the water line away from the box (the mean height of the top layer of
-    // fluid particles more than 3 spacings from the box, plus half a spacing) and the box's bottom (half
-    // a spacing below its lowest particles).
+    // fluid particles more than 3 spacings from the box, plus half a spacing) and the share of the box's
+    // volume below it, each particle a cube of one spacing: the displaced volume of Archimedes, whatever
+    // the tilt (a cube of half the water's density need not float face up; upright this is the depth of
+    // its bottom face below the line over its side).
     let far = 0.5 * side + 3.0 * s;
     let (mut submerged, mut force, mut n) = (0.0f64, 0.0f64, 0.0f64);
     for _ in 0..25 {
@@ -131,8 +133,9 @@ fn dfsph_box_floats_at_archimedes_depth() {
         let top = away.iter().cloned().fold(f32::MIN, f32::max);
         let layer: Vec<f32> = away.into_iter().filter(|&y| y > top - s).collect();
         let line = layer.iter().sum::<f32>() / layer.len() as f32 + 0.5 * s;
-        let bottom = model.bodies()[1].particles.clone().map(|i| state.position[i].y).fold(f32::MAX, f32::min) - 0.5 * s;
-        submerged += ((line - bottom) / side) as f64;
+        let wood_particles = model.bodies()[1].particles.clone();
+        let below: f32 = wood_particles.clone().map(|i| ((line - state.position[i].y) / s + 0.5).clamp(0.0, 1.0)).sum();
+        submerged += (below / wood_particles.len() as f32) as f64;
         force += state.body_force[1].y;
         n += 1.0;
     }

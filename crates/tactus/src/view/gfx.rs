@@ -28,6 +28,13 @@ pub(super) struct Gfx {
 }
 
 impl Gfx {
+    /// The scene's image resized to the scene's region of the window at render scale `scale`.
+    pub(super) fn fit_image(&mut self, scale: f32) -> Result<(), String> {
+        let region = scene_region(self.config.width, self.config.height, self.window.scale_factor() as f32);
+        let (w, h) = image_size(region, scale);
+        self.renderer.resize(w, h).map_err(|e| format!("resizing: {e}"))
+    }
+
     /// Opens the window (`opts.size`, `title`) and its surface, on the GPU backend's device when the
     /// simulation runs on one (`shared`), with the scene drawn at render scale `scale`.
     pub(super) fn create(el: &ActiveEventLoop, opts: &ViewOptions, title: &str, shared: Option<&SharedGpu>, scale: f32) -> Result<Gfx, String> {

@@ -19,7 +19,7 @@ use winit::keyboard::{Key, ModifiersState, NamedKey};
 use winit::window::WindowId;
 
 use super::gesture;
-use super::gfx::{image_size, save_png, scene_region, Gfx};
+use super::gfx::{save_png, scene_region, Gfx};
 use super::pacing::{Change, Pacer, SimLoad};
 use super::panel::{self, FrameInfo, Panel, PanelAction};
 use super::session::{self, Command, ProxyDriver, SimHandle, Snapshot};
@@ -244,9 +244,7 @@ impl App {
         let load = SimLoad { real_time_factor: s.real_time_factor, busy: s.busy, running: !s.paused && s.error.is_none() };
         if matches!(self.pacer.update(load, wall / drawn as f64), Change::Lowered { scale: true } | Change::Raised { scale: true }) {
             if let Some(g) = self.gfx.as_mut() {
-                let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
-                let (w, h) = image_size(region, self.pacer.scale());
-                g.renderer.resize(w, h).map_err(|e| format!("resizing: {e}"))?;
+                g.fit_image(self.pacer.scale())?;
             }
         }
         Ok(())
@@ -460,10 +458,8 @@ impl ApplicationHandler for App {
                 // the cap, it took 2 s to come down in rate and 7.5 s more in scale, with the simulation
                 // behind real time all along (docs/rendering.md, *Frame pacing*).
                 if g.software && self.pacer.start_at_floor() {
-                    let region = scene_region(g.config.width, g.config.height, g.window.scale_factor() as f32);
-                    let (w, h) = image_size(region, self.pacer.scale());
-                    if let Err(e) = g.renderer.resize(w, h) {
-                        return self.fail(el, format!("resizing: {e}"));
+                    if let Err(e) = g.fit_image(self.pacer.scale()) {
+                        return self.fail(el, e);
                     }
                 }
                 g.window.request_redraw();
@@ -497,9 +493,8 @@ impl ApplicationHandler for App {
                     g.config.width = size.width;
                     g.config.height = size.height;
                     g.surface.configure(&g.device, &g.config);
-                    let (w, h) = image_size(scene_region(size.width, size.height, g.window.scale_factor() as f32), self.pacer.scale());
-                    if let Err(e) = g.renderer.resize(w, h) {
-                        self.fail(el, format!("resizing: {e}"));
+                    if let Err(e) = g.fit_image(self.pacer.scale()) {
+                        self.fail(el, e);
                         return;
                     }
                     g.window.request_redraw();

@@ -452,7 +452,7 @@ fn bond_forces<const DAMPING: bool>(model: &Model, state: &State, i: usize) -> (
         for b in bonds {
             f -= mat_vec(&stress[b.j as usize], b.g_ji);
         }
-        (f, Vec3A::ZERO * mu)
+        (f, Vec3A::ZERO)
     }
 }
 

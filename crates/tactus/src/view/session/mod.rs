@@ -107,7 +107,8 @@ pub fn spawn_on(
     // A device's real-time haptic thread gets a core of its own, as in `tactus run --device`. The mouse
     // is no device in a hand: its loop only feeds the coupling, and the simulation takes every core. On 2
     // cores a single simulation thread beside the window, lavapipe and the pointer's loop (together under
-    // half a core) kept surgery at 0.79 x real time, two at 0.89 x (docs/performance.md, *Surgery*).
+    // half a core) kept surgery at 0.79 x real time, two at 0.96-0.97 x (docs/performance.md, *the merged
+    // main on a quiet machine*).
     let cores = rayon::current_num_threads();
     let threads = match driver {
         ProxyDriver::None | ProxyDriver::Pointer(_) => cores,

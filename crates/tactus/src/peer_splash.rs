@@ -276,7 +276,7 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
             bench::run_scene_case_with("fluid-wcsph", || wc_desc, 20, blocks, block_seconds, &mut |m, s| wc_error = average_density_error(m, s))
         })?;
         let wc_note = format!(
-            "c {c:.1} m/s, cfl {WCSPH_CFL}, no δ-SPH, settled {WCSPH_SETTLE} s: average density error {:.3}% (bound {:.3}%), largest {:.3}%",
+            "c {c:.1} m/s, cfl {WCSPH_CFL}, no δ-SPH, settled {WCSPH_SETTLE} s: at the end an average density error of {:.3}% (bound {:.3}%), largest {:.3}%",
             wc_error.0 * 100.0,
             max_density_error * 100.0,
             wc_error.1 * 100.0

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 use crate::desc::MatterState;
 use crate::solver::fluid::{first_lanes, for_lane_groups};
-use crate::solver::neighbors::NeighborGrid;
+use crate::solver::neighbors::{Listed, NeighborGrid};
 use crate::solver::kernel::Kernel;
 use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
@@ -114,9 +114,11 @@ fn particle_sum(model: &Model, grid: &NeighborGrid, pos: &[Vec3], i: usize, star
     let (xi, (nb, shared)) = (pos[i], grid.upper_neighbors(i));
     let mut sum = 0.0;
     if model.particle_state[i] == FLUID {
+        let listed = Listed::new(pos, grid);
         // Pairs shared with the block (W_ij = W_ji), then the others.
-        sum += kernel_sum(k, xi, pos, i, &nb[..shared], Some((start, delta)));
-        sum += kernel_sum(k, xi, pos, i, &nb[shared..], None);
+        // SAFETY: `nb` is of `grid`'s lists, `listed` checked against `grid`, and i is one of its particles.
+        sum += unsafe { kernel_sum(k, xi, listed, i, &nb[..shared], Some((start, delta))) };
+        sum += unsafe { kernel_sum(k, xi, listed, i, &nb[shared..], None) };
     } else {
         // A block of its own: nothing shared. Every listed pair counts: the lists leave out the pairs of
         // one pair group (two particles of one solid body, unless one was freed by tearing, which then
@@ -133,11 +135,16 @@ fn particle_sum(model: &Model, grid: &NeighborGrid, pos: &[Vec3], i: usize, star
 /// Σ_j W(|x_i − x_j|) over the neighbours `nb` of i, four at a time (lanes; the operations of
 /// `Kernel::w_r2`, so the same terms in another summation order). With `shared = (start, delta)`, each
 /// W_ij is also added to j's sum `delta[j − start]`.
+///
+/// # Safety
+/// `nb` is (a part of) a list of the grid `pos` was checked against, and i one of its particles
+/// ([`Listed::lanes`]).
 #[inline(always)]
-fn kernel_sum(k: &Kernel, xi: Vec3, pos: &[Vec3], i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
+unsafe fn kernel_sum(k: &Kernel, xi: Vec3, pos: Listed<Vec3>, i: usize, nb: &[u32], mut shared: Option<(usize, &mut [f32])>) -> f32 {
     let mut acc = Vec4::ZERO;
     for_lane_groups!(nb, i, |j, n| {
-        let x = j.map(|j| pos[j]);
+        // SAFETY: the contract above.
+        let x = unsafe { pos.lanes(j) }.map(|x| *x);
         let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
         let w = k.w4(sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
         let w = Vec4::select(first_lanes(n), w, Vec4::ZERO);

@@ -17,6 +17,7 @@ use crate::math::sqrt4;
 use crate::model::{Model, PAIR_BLOCK};
 use crate::solver::density_diffusion;
 use crate::solver::kernel::Kernel;
+use crate::solver::neighbors::Listed;
 use crate::state::State;
 
 /// What the force pass reads of a neighbour j, packed so that one pair costs three 16-byte loads and four
@@ -148,22 +149,27 @@ fn pair_lanes4(k: &Kernel, ti: &PairTerm, t: &Lanes, mu: Vec4, n: usize) -> ([Ve
 /// With `DIFF` (the step diffuses density), `gh` = ρ0 g/B of i's fluid: the same pairs' density diffusion
 /// sum Σ_j u_ij V_j is returned too (`density_diffusion.rs`), and with `SHARED` each j gets −u_ij V_i in
 /// `acc[j − start].w` (the pass without it is unchanged).
+///
+/// # Safety
+/// `nb` is (a part of) a list of the grid `terms` was checked against, and i one of its particles
+/// ([`Listed::lanes`]).
 #[inline(always)]
-pub(crate) fn pair_force_sum<const DIFF: bool, const SHARED: bool>(
+pub(crate) unsafe fn pair_force_sum<const DIFF: bool, const SHARED: bool>(
     k: &Kernel,
-    terms: &[PairTerm],
+    terms: Listed<PairTerm>,
     i: usize,
     nb: &[u32],
     start: usize,
     acc: &mut [Vec4],
     gh: Vec3,
 ) -> (Vec3, f32) {
-    let ti = &terms[i];
+    let ti = terms.get(i);
     let mui = Vec4::splat(ti.sm.z);
     let mut sum = [Vec4::ZERO; 3];
     let mut dsum = Vec4::ZERO;
     for_lane_groups!(nb, i, |j, n| {
-        let t = Lanes::of(j.map(|j| &terms[j]));
+        // SAFETY: the contract above.
+        let t = Lanes::of(unsafe { terms.lanes(j) });
         // The mean of the two viscosities; for a pair of one body that is μ_i itself.
         let mu = if SHARED { mui } else { Vec4::splat(0.5) * (mui + t.c.z_axis) };
         let (f, x, gs, real) = pair_lanes4(k, ti, &t, mu, n);

@@ -17,6 +17,7 @@ use crate::desc::MatterState;
 use crate::solver::density_diffusion;
 use crate::solver::elastic::elastic_force;
 use crate::solver::fluid::{pack_pair_terms, pair_force_sum};
+use crate::solver::neighbors::Listed;
 use crate::model::{Model, PAIR_BLOCK};
 use crate::state::State;
 
@@ -43,15 +44,18 @@ fn force_on(model: &Model, state: &State, i: usize, start: usize, acc: &mut [Vec
     // Pairs shared with the block (same body, i's viscosity), then the others (the mean of the two
     // viscosities; for a pair of one body, a particle freed by tearing, that is μ_i itself, exactly: a
     // body's particles share its viscosity, and ½ (μ + μ) = μ in floating point).
+    let listed = Listed::new(terms, &state.grid);
+    // SAFETY (each `pair_force_sum`): `nb` is of `state.grid`'s lists, `listed` checked against it, and i
+    // one of its particles.
     let (mut f, d) = match diffusion.then(|| density_diffusion::of_particle(model, &terms[i], i)).flatten() {
         Some(gh) => {
-            let (f, d0) = pair_force_sum::<true, true>(k, terms, i, &nb[..shared], start, acc, gh);
-            let (f1, d1) = pair_force_sum::<true, false>(k, terms, i, &nb[shared..], start, &mut [], gh);
+            let (f, d0) = unsafe { pair_force_sum::<true, true>(k, listed, i, &nb[..shared], start, acc, gh) };
+            let (f1, d1) = unsafe { pair_force_sum::<true, false>(k, listed, i, &nb[shared..], start, &mut [], gh) };
             (f + f1, d0 + d1)
         }
         None => {
-            let (f, _) = pair_force_sum::<false, true>(k, terms, i, &nb[..shared], start, acc, Vec3::ZERO);
-            (f + pair_force_sum::<false, false>(k, terms, i, &nb[shared..], start, &mut [], Vec3::ZERO).0, 0.0)
+            let (f, _) = unsafe { pair_force_sum::<false, true>(k, listed, i, &nb[..shared], start, acc, Vec3::ZERO) };
+            (f + unsafe { pair_force_sum::<false, false>(k, listed, i, &nb[shared..], start, &mut [], Vec3::ZERO) }.0, 0.0)
         }
     };
     // With elastic sub-steps the elastic force goes to its own array, its bond damping into `force`, after

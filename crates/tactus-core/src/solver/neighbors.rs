@@ -33,6 +33,39 @@ pub const NO_GROUP: u32 = u32::MAX;
 /// Marker of a cell whose particles are not all of one group.
 const MIXED: u32 = u32::MAX - 1;
 
+/// A per-particle array checked once to cover every particle of a neighbour grid's lists, so that a pair
+/// loop reads it at the listed indices without a bounds check and its branch per pair (at 4 pairs a lane
+/// group, 8 of the ~100 instructions of a group in the density pass: docs/performance.md).
+#[derive(Clone, Copy)]
+pub(crate) struct Listed<'a, T>(&'a [T]);
+
+impl<'a, T> Listed<'a, T> {
+    /// `x`, which must have an entry for each of the grid's particles.
+    #[inline(always)]
+    pub(crate) fn new(x: &'a [T], grid: &NeighborGrid) -> Self {
+        assert!(x.len() >= grid.particle_count(), "a per-particle array shorter than the neighbour lists' particles");
+        Listed(x)
+    }
+
+    /// x[i], checked.
+    #[inline(always)]
+    pub(crate) fn get(&self, i: usize) -> &'a T {
+        &self.0[i]
+    }
+
+    /// x[j] of four lanes.
+    ///
+    /// # Safety
+    /// Each j is an entry of the lists of the grid this was made with, or one of its particles (below
+    /// its particle count): the grid lists only indices of its particles, and `new` checked that `x` has
+    /// an entry for each.
+    #[inline(always)]
+    pub(crate) unsafe fn lanes(&self, j: [usize; 4]) -> [&'a T; 4] {
+        debug_assert!(j.iter().all(|&j| j < self.0.len()));
+        // SAFETY: the caller's contract above.
+        j.map(|j| unsafe { self.0.get_unchecked(j) })
+    }
+}
 /// Neighbour lists of every particle within the search radius (self excluded).
 #[derive(Clone, Debug, Default)]
 pub struct NeighborGrid {
@@ -421,6 +454,11 @@ impl NeighborGrid {
     pub fn upper_neighbors(&self, i: usize) -> (&[u32], usize) {
         let at = i * (self.capacity + 1);
         (&self.list[at..at + self.upper[i] as usize], self.shared[i] as usize)
+    }
+
+    /// The particles the lists are of: every index in them is below this.
+    pub fn particle_count(&self) -> usize {
+        self.counts.len()
     }
 
     /// Total number of (ordered) neighbour pairs.

@@ -240,7 +240,7 @@ impl Solver {
             increment: vec![0.0; n],
             residual: vec![0.0; n],
             boundary_density: vec![0.0; n],
-            pairs: PairList { gradient: Vec::new(), other: Vec::new(), start: vec![0; if n > 0 { n + 1 } else { 0 }], count: vec![0; n] },
+            pairs: PairList { gradient: Vec::new(), other: Vec::new(), start: vec![0; if n > 0 { n + 1 } else { 0 }], count: vec![0; n], particles: 0 },
             kappa_before: vec![0.0; n],
             scratch: vec![0.0; n],
         }

@@ -2,11 +2,14 @@
 //! (1/D_i), and the passes each iteration runs over it (the divergence Σ_j (v_i − v_j)·∇W_ij, the velocity
 //! change of a pressure increment) and the pressure forces.
 
-use glam::{Vec3, Vec3A};
+use glam::{BVec4A, Mat4, Vec3, Vec3A, Vec4};
 use rayon::prelude::*;
 
 use super::{factor_floor, Solver, FLUID, MIN_DIVERGENCE_NEIGHBORS, STATIC};
 use crate::desc::MatterState;
+use crate::math::sqrt4;
+use crate::solver::fluid::{first_lanes, for_lane_groups};
+use crate::solver::neighbors::Listed;
 use crate::model::Model;
 use crate::state::State;
 
@@ -26,14 +29,26 @@ pub(super) struct PairList {
     pub(super) other: Vec<u32>,
     pub(super) start: Vec<u32>,
     pub(super) count: Vec<u32>,
+    /// The particle count of the lists `factors` filled this from: every j is below it.
+    pub(super) particles: usize,
 }
 
 impl PairList {
-    /// Particle i's pairs: (∇W_ij, j).
+    /// Σ_j f(∇W_ij, x[j]) over particle i's pairs, for the solve's per-particle arrays `x` (one entry per
+    /// particle). Every j of the list is below the particle count the list was built for (`particles`,
+    /// from the neighbour lists of those particles), so once `x` is checked to be that long, x[j] needs no
+    /// bounds check per pair: the check and its branch were 2 of the 11 instructions a pair of the
+    /// divergence pass (docs/performance.md, "the solve's pair loops").
     #[inline(always)]
-    pub(super) fn of(&self, i: usize) -> impl Iterator<Item = (Vec3A, usize)> + '_ {
+    pub(super) fn sum<T: Copy, A: Copy + std::ops::Add<Output = A>>(&self, i: usize, x: &[T], zero: A, f: impl Fn(Vec3A, T) -> A) -> A {
+        assert!(x.len() >= self.particles, "a solve array shorter than the pair list's particles");
         let (at, n) = (self.start[i] as usize, self.count[i] as usize);
-        self.gradient[at..at + n].iter().zip(&self.other[at..at + n]).map(|(g, &j)| (*g, j as usize))
+        let mut acc = zero;
+        for (g, &j) in self.gradient[at..at + n].iter().zip(&self.other[at..at + n]) {
+            // SAFETY: j < self.particles <= x.len() (`factors` lists only neighbours of `particles` particles).
+            acc = acc + f(*g, unsafe { *x.get_unchecked(j as usize) });
+        }
+        acc
     }
 }
 
@@ -56,6 +71,8 @@ pub(super) fn factors(model: &Model, state: &State, sv: &mut Solver) {
     }
     sv.pairs.start[n] = total as u32;
     let room = (longest.max(1) * n).max(total);
+    assert!(grid.particle_count() == n, "the neighbour lists are of another particle count");
+    sv.pairs.particles = n;
     if sv.pairs.gradient.len() < room {
         sv.pairs.gradient.resize(room, Vec3A::ZERO);
         sv.pairs.other.resize(room, 0);
@@ -122,36 +139,52 @@ impl FactorPass<'_> {
             );
             return;
         }
-        let (k, kind, mass) = (self.k, self.kind, self.mass);
+        let (k, kind, mass, pos) = (self.k, Listed::new(self.kind, self.grid), Listed::new(self.mass, self.grid), Listed::new(self.pos, self.grid));
         let base = self.start[range.start] as usize;
         for (o, i) in range.enumerate() {
-            let fluid = kind[i] == FLUID;
-            let xi = self.pos[i];
+            let fluid = *kind.get(i) == FLUID;
+            let xi = *pos.get(i);
             let at = self.start[i] as usize - base;
             let (run_gradient, run_other) = (&mut out.gradient[at..], &mut out.other[at..]);
-            let (mut sum, mut squares, mut count, mut len) = (Vec3::ZERO, 0.0f32, 0u32, 0usize);
-            for &j in self.grid.neighbors(i) {
-                let j = j as usize;
-                let d = xi - self.pos[j];
-                let r = d.length();
-                if r >= k.h {
-                    continue;
+            let (mut sum, mut squares, mut count, mut len) = ([Vec4::ZERO; 3], Vec4::ZERO, 0u32, 0usize);
+            // Four neighbours at a time (lanes), with the operations of `Kernel::gradient`: each ∇W_ij is
+            // the scalar one bit for bit; the sums over the lanes are another summation order.
+            for_lane_groups!(self.grid.neighbors(i), i, |j, n| {
+                // SAFETY: j is of `self.grid`'s lists (or i), `pos` checked against it.
+                let x = unsafe { pos.lanes(j) }.map(|x| *x);
+                let d = [0, 1, 2].map(|c| Vec4::splat(xi[c]) - Vec4::new(x[0][c], x[1][c], x[2][c], x[3][c]));
+                let r = sqrt4(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+                let within = r.cmplt(Vec4::splat(k.h)) & first_lanes(n);
+                let gs = k.grad_scale4(r);
+                let g = d.map(|c| Vec4::select(within, c * gs, Vec4::ZERO));
+                for c in 0..3 {
+                    sum[c] += g[c];
                 }
-                let gw = d * k.grad_scale(r);
-                sum += gw;
-                count += 1;
-                let other_fluid = kind[j] == FLUID;
-                if other_fluid {
-                    squares += gw.length_squared() / mass[j];
+                let inside = within.bitmask();
+                count += inside.count_ones();
+                // SAFETY: as for `x`.
+                let jf = unsafe { kind.lanes(j) }.map(|s| *s == FLUID);
+                let other_fluid = BVec4A::new(jf[0], jf[1], jf[2], jf[3]);
+                let m = unsafe { mass.lanes(j) };
+                let m = Vec4::new(*m[0], *m[1], *m[2], *m[3]);
+                squares += Vec4::select(other_fluid & within, (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) / m, Vec4::ZERO);
+                // The pairs kept: within h, and for a solid particle only those with a fluid one. Each lane
+                // is written at the next free entry, which advances by its kept bit (no branch per lane).
+                let keep = if fluid { inside } else { inside & other_fluid.bitmask() };
+                if keep != 0 {
+                    let lanes = Mat4::from_cols(g[0], g[1], g[2], Vec4::ZERO).transpose();
+                    for (l, &jl) in j.iter().enumerate().take(n) {
+                        (run_gradient[len], run_other[len]) = (Vec3A::from_vec4(lanes.col(l)), jl as u32);
+                        len += ((keep >> l) & 1) as usize;
+                    }
                 }
-                if fluid || other_fluid {
-                    (run_gradient[len], run_other[len]) = (Vec3A::from(gw), j as u32);
-                    len += 1;
-                }
-            }
+            });
             out.count[o] = len as u32;
-            let den = if fluid { sum.length_squared() / mass[i] + squares } else { squares };
-            let f = if den * mass[i] > self.floor { 1.0 / den } else { 0.0 };
+            let sum = Vec3::new(sum[0].element_sum(), sum[1].element_sum(), sum[2].element_sum());
+            let squares = squares.element_sum();
+            let mi = *mass.get(i);
+            let den = if fluid { sum.length_squared() / mi + squares } else { squares };
+            let f = if den * mi > self.floor { 1.0 / den } else { 0.0 };
             out.factor[o] = f;
             let active = if fluid { count >= MIN_DIVERGENCE_NEIGHBORS } else { self.bd[i] >= self.d0 };
             out.divergence_factor[o] = if active { f } else { 0.0 };
@@ -165,11 +198,8 @@ impl FactorPass<'_> {
 pub(super) fn divergence(pairs: &PairList, v: &[Vec3A], out: &mut [f32]) {
     out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
         let vi = v[i];
-        let mut sum = 0.0f32;
-        for (g, j) in pairs.of(i) {
-            sum += (vi - v[j]).dot(g);
-        }
-        *o = sum;
+        // Per-component sums, added up once: a dot product per pair costs its horizontal adds each time.
+        *o = pairs.sum(i, v, Vec3A::ZERO, |g, vj| (vi - vj) * g).element_sum();
     });
 }
 
@@ -184,10 +214,7 @@ pub(super) fn apply_increment(model: &Model, pairs: &PairList, inc: &[f32], v: &
             return;
         }
         let ki = inc[i];
-        let mut acc = Vec3A::ZERO;
-        for (g, j) in pairs.of(i) {
-            acc += g * (ki + inc[j]);
-        }
+        let acc = pairs.sum(i, inc, Vec3A::ZERO, |g, kj| g * (ki + kj));
         *vi -= acc * (kick_dt / mass[i]);
     });
 }
@@ -203,11 +230,8 @@ pub(super) fn add_pressure_forces(model: &Model, state: &mut State, pairs: &Pair
             return;
         }
         let ki = kappa[i];
-        let mut acc = Vec3A::ZERO;
-        for (g, j) in pairs.of(i) {
-            // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
-            acc -= g * (ki + kappa[j]);
-        }
-        *f += Vec3::from(acc);
+        // ∇W_ji = −∇W_ij exactly (the same operations on the negated difference).
+        let acc = pairs.sum(i, kappa, Vec3A::ZERO, |g, kj| g * (ki + kj));
+        *f += Vec3::from(-acc);
     });
 }

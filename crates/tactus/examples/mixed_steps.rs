@@ -55,7 +55,9 @@ fn main() {
             std::thread::sleep(std::time::Duration::from_secs_f64(pause));
         }
         let before = driver.state().neighbor_rebuilds;
+        let t = std::time::Instant::now();
         timed_steps(&mut driver, steps);
+        let wall = t.elapsed().as_secs_f64();
         let state = driver.state();
         let mut h = 0xcbf29ce484222325u64;
         for v in state.position.iter().chain(&state.velocity) {
@@ -63,7 +65,7 @@ fn main() {
                 h = (h ^ c.to_bits() as u64).wrapping_mul(0x100000001b3);
             }
         }
-        println!("particles {} steps {} dt {:.4} ms rebuilds {} hash {h:016x}", state.particle_count(), steps, driver.model().solver().dt * 1e3, state.neighbor_rebuilds - before);
+        println!("particles {} steps {} dt {:.4} ms rebuilds {} wall {wall:.3} s hash {h:016x}", state.particle_count(), steps, driver.model().solver().dt * 1e3, state.neighbor_rebuilds - before);
     });
 }
 

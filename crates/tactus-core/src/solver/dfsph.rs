@@ -59,7 +59,7 @@
 //! boundary particles at rest density; a particle with D_i below [`MIN_FACTOR_FRACTION`] of a full
 //! neighbourhood's takes no part.
 //!
-//! Errors, averaged over all fluid particles with [`tree_sum`] (deterministic): density
+//! Errors, averaged over all fluid particles (summed in index order within fixed ranges of particles, the ranges in order: deterministic): density
 //! ⟨max(δ*_i − δ0, 0)⟩/δ0; divergence dt ⟨max(Dδ_i/Dt, 0)⟩/δ0 (the density change it would cause in one
 //! step). At least [`MIN_ITERATIONS`] and at most [`MAX_ITERATIONS`] iterations each; a solve stopped by the
 //! cap leaves its error above the bound and counts in [`Report::capped_solves`].
@@ -89,7 +89,6 @@ use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::desc::{MatterState, PressureSolver, SolverDesc};
-use crate::math::tree_sum;
 use crate::model::{Body, Model, TimeStepLimits};
 use crate::state::State;
 
@@ -101,6 +100,9 @@ const STATIC: MatterState = MatterState::Static;
 
 /// Full-step density solves whose counts' upper median can raise [`Report::density_floor`].
 pub const RECENT: usize = 8;
+
+/// Particles of one range of a solve iteration's pass (`iterate`), whose error is summed in index order.
+const ERROR_CHUNK: usize = crate::math::TREE_SUM_LEAF;
 
 /// Fewest iterations of each solve (Bender and Koschier 2017).
 pub const MIN_ITERATIONS: u32 = 2;
@@ -224,6 +226,8 @@ pub struct Solver {
     kappa_before: Vec<f32>,
     /// Scratch of `permute`.
     scratch: Vec<f32>,
+    /// Each [`ERROR_CHUNK`] particles' part of a solve's error (`iterate`).
+    error_partials: Vec<f64>,
 }
 
 impl Solver {
@@ -243,6 +247,7 @@ impl Solver {
             pairs: PairList { gradient: Vec::new(), other: Vec::new(), start: vec![0; if n > 0 { n + 1 } else { 0 }], count: vec![0; n], particles: 0 },
             kappa_before: vec![0.0; n],
             scratch: vec![0.0; n],
+            error_partials: vec![0.0; n.div_ceil(ERROR_CHUNK)],
         }
     }
 }
@@ -407,10 +412,10 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
         Constraint::Density => &sv.factor,
     };
     // Each particle's violation: predicted compression, or the density change of one step.
-    let violation = |i: usize, res: &[f32]| -> f32 {
+    let violation = |i: usize, res: f32| -> f32 {
         match constraint {
-            Constraint::Density => density(i) + dt * res[i] - d0,
-            Constraint::Divergence => dt * res[i],
+            Constraint::Density => density(i) + dt * res - d0,
+            Constraint::Divergence => dt * res,
         }
     };
     // Warm start (as Bender's implementation): part of the last step's κ = P V², where the constraint
@@ -419,43 +424,52 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     let res = &sv.residual;
     sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kp, inc))| {
         let v = 1.0 / delta[i];
-        *kp = if factor[i] > 0.0 && violation(i, res) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
+        *kp = if factor[i] > 0.0 && violation(i, res[i]) > 0.0 { WARM_START * warm[i] * (v * v) } else { 0.0 };
         *inc = *kp;
     });
     apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
     let weights = chebyshev_weights();
     let mut iterations = 0;
     let error = loop {
-        divergence(&sv.pairs, &sv.predicted, &mut sv.residual);
-        let res = &sv.residual;
-        let err = |i: usize| -> f64 {
-            if kind[i] != FLUID || factor[i] == 0.0 {
-                return 0.0;
+        // One pass per particle range: the residual Σ_j (v*_i − v*_j)·∇W_ij, its share of the error, and
+        // update k + 1 (1-based; the first ones, of weight 1, take no κ^{k−1}) written over κ^{k−1} in
+        // `kappa_before`, with its increment: if the error then stops the solve, κ^k in `kappa` is what it
+        // leaves, else the two swap. (Three passes before: the residual, the error's sum, the update.)
+        let om = weights[(iterations as usize + 1).min(MAX_ITERATIONS as usize)];
+        let (kappa, pairs, predicted) = (&sv.kappa, &sv.pairs, &sv.predicted);
+        let chunks = sv.kappa_before.par_chunks_mut(ERROR_CHUNK).zip(sv.increment.par_chunks_mut(ERROR_CHUNK));
+        chunks.zip(sv.error_partials.par_iter_mut()).enumerate().for_each(|(c, ((next, inc), part))| {
+            let base = c * ERROR_CHUNK;
+            let mut sum = 0.0f64;
+            for (m, (next, inc)) in next.iter_mut().zip(inc.iter_mut()).enumerate() {
+                let i = base + m;
+                let vi = predicted[i];
+                let res = pairs.sum(i, predicted, Vec3A::ZERO, |g, vj| (vi - vj) * g).element_sum();
+                let (f, kp, before) = (factor[i], kappa[i], *next);
+                if f == 0.0 {
+                    (*inc, *next) = (-kp, 0.0);
+                    continue;
+                }
+                let v = violation(i, res);
+                let fluid = kind[i] == FLUID;
+                if fluid {
+                    sum += v.max(0.0) as f64;
+                }
+                let w = if fluid { RELAXATION } else { BOUNDARY_RELAXATION };
+                let mut k1 = (kp + w * v * f / (dt * kick_dt)).max(0.0);
+                if om != 1.0 {
+                    k1 = (om * (k1 - before) + before).max(0.0);
+                }
+                (*inc, *next) = (k1 - kp, k1);
             }
-            violation(i, res).max(0.0) as f64
-        };
-        let error = tree_sum(0..state.particle_count(), 0.0f64, &err) / (d0 as f64 * fluid_count as f64);
+            *part = sum;
+        });
+        // The ranges' sums in order: the same error whatever the threads.
+        let error = sv.error_partials.iter().sum::<f64>() / (d0 as f64 * fluid_count as f64);
         if iterations >= MAX_ITERATIONS || (iterations >= least && error <= bound as f64) {
             break error;
         }
-        // Update k + 1 (1-based; the first ones, of weight 1, take no κ^{k−1}).
-        let om = weights[iterations as usize + 1];
-        let updates = sv.kappa.par_iter_mut().zip(sv.increment.par_iter_mut()).zip(sv.kappa_before.par_iter_mut());
-        updates.enumerate().with_min_len(1024).for_each(|(i, ((kp, inc), before))| {
-            let f = factor[i];
-            if f == 0.0 {
-                (*inc, *kp, *before) = (-*kp, 0.0, 0.0);
-                return;
-            }
-            let w = if kind[i] == FLUID { RELAXATION } else { BOUNDARY_RELAXATION };
-            let mut next = (*kp + w * violation(i, res) * f / (dt * kick_dt)).max(0.0);
-            if om != 1.0 {
-                next = (om * (next - *before) + *before).max(0.0);
-            }
-            *before = *kp;
-            *inc = next - *kp;
-            *kp = next;
-        });
+        std::mem::swap(&mut sv.kappa, &mut sv.kappa_before);
         apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
         iterations += 1;
     };

@@ -35,7 +35,7 @@ const MIXED: u32 = u32::MAX - 1;
 
 /// A per-particle array checked once to cover every particle of a neighbour grid's lists, so that a pair
 /// loop reads it at the listed indices without a bounds check and its branch per pair (at 4 pairs a lane
-/// group, 8 of the ~100 instructions of a group in the density pass: docs/performance.md).
+/// group, 8 of the ~100 instructions of a group in the density pass: docs/performance.md, "cheaper pair loops").
 #[derive(Clone, Copy)]
 pub(crate) struct Listed<'a, T>(&'a [T]);
 

@@ -38,7 +38,7 @@ impl PairList {
     /// particle). Every j of the list is below the particle count the list was built for (`particles`,
     /// from the neighbour lists of those particles), so once `x` is checked to be that long, x[j] needs no
     /// bounds check per pair: the check and its branch were 2 of the 11 instructions a pair of the
-    /// divergence pass (docs/performance.md, "the solve's pair loops").
+    /// divergence pass (docs/performance.md, "cheaper pair loops").
     #[inline(always)]
     pub(super) fn sum<T: Copy, A: Copy + std::ops::Add<Output = A>>(&self, i: usize, x: &[T], zero: A, f: impl Fn(Vec3A, T) -> A) -> A {
         assert!(x.len() >= self.particles, "a solve array shorter than the pair list's particles");

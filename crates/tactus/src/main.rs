@@ -151,6 +151,11 @@ enum Command {
         /// With `--peer splishsplash`: the `splash` executable (default `.venv/bin/splash`, else on PATH).
         #[arg(long)]
         splash: Option<PathBuf>,
+        /// With `--peer splishsplash`: rounds of the three runs (tactus WCSPH, tactus DFSPH,
+        /// SPlisHSPlasH) one after another; with more than one, the median ratios over the rounds are
+        /// printed too (the machine's speed drifts between runs).
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
         /// Time the renderer instead: 30,000 particles of all media at 1280x720 (software driver where
         /// there is no GPU).
         #[arg(long)]
@@ -326,8 +331,7 @@ fn bench(
     plot: Option<PathBuf>,
     (mixed, mixed_solver, mixed_dt): (Vec<usize>, String, f32),
     peer: Option<String>,
-    max_density_error: Option<f32>,
-    splash: Option<PathBuf>,
+    (max_density_error, splash, rounds): (Option<f32>, Option<PathBuf>, usize),
 ) -> Result<bool, String> {
     let pressure = tactus_core::PressureSolver::from_name(mixed_solver.trim())
         .ok_or_else(|| format!("--mixed-solver: unknown solver `{mixed_solver}`; allowed: wcsph, dfsph"))?;
@@ -341,11 +345,14 @@ fn bench(
         if !(error.is_finite() && error > 0.0 && error <= 0.1) {
             return Err(format!("--max-density-error: must be a fraction in (0, 0.1] (0.001 is 0.1%), got {error}"));
         }
-        tactus::peer_splash::compare(&particles, spacing, blocks, block_seconds, error, splash.as_deref())?;
+        if rounds == 0 {
+            return Err("--rounds: must be at least 1".into());
+        }
+        tactus::peer_splash::compare(&particles, spacing, blocks, block_seconds, error, splash.as_deref(), rounds)?;
         return Ok(true);
     }
-    if max_density_error.is_some() || splash.is_some() {
-        return Err("--max-density-error and --splash are options of `--peer splishsplash`".into());
+    if max_density_error.is_some() || splash.is_some() || rounds != 1 {
+        return Err("--max-density-error, --splash and --rounds are options of `--peer splishsplash`".into());
     }
     let peer = match peer.as_deref().map(str::trim) {
         None => false,
@@ -574,8 +581,8 @@ fn main() -> ExitCode {
             let style = tactus::render_cmd::RenderStyle { particles, walls, scale };
             tactus::render_cmd::render_command(&scene, &out, duration, fps, size, camera, &style).map(|()| true)
         }
-        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, mixed_solver, mixed_dt, peer, max_density_error, splash, render: false } => {
-            bench(particles, medium, spacing, blocks, block_seconds, json, plot, (mixed, mixed_solver, mixed_dt), peer, max_density_error, splash)
+        Command::Bench { particles, medium, spacing, blocks, block_seconds, json, plot, mixed, mixed_solver, mixed_dt, peer, max_density_error, splash, rounds, render: false } => {
+            bench(particles, medium, spacing, blocks, block_seconds, json, plot, (mixed, mixed_solver, mixed_dt), peer, (max_density_error, splash, rounds))
         }
         Command::View { scene, device, proxy, size, camera, paused, exit_after, screenshot, render_scale, min_render_scale, max_fps, min_fps, walls } => {
             let d = tactus::view::pacing::PacingLimits::default();

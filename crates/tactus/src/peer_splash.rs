@@ -262,12 +262,13 @@ fn parse_number_after(log: &str, key: &str) -> Option<f64> {
     log[at..].split_whitespace().next()?.trim_matches(|c: char| !c.is_ascii_digit() && c != '.').parse().ok()
 }
 
-/// `tactus bench --peer splishsplash`: for each count, tactus's fluid cuboid with the weakly
-/// compressible solver and with DFSPH (at its largest stable step), then SPlisHSPlasH's, and a table.
-pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64, max_density_error: f32, splash: Option<&Path>) -> Result<(), String> {
+/// `tactus bench --peer splishsplash`: for each count, `rounds` times in turn, tactus's fluid cuboid with
+/// the weakly compressible solver and with DFSPH (at its largest stable step), then SPlisHSPlasH's; a
+/// table, and with several rounds the median ratios.
+pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64, max_density_error: f32, splash: Option<&Path>, rounds: usize) -> Result<(), String> {
     let splash = find_splash(splash);
     let mut rows: Vec<(CaseResult, CaseResult, Option<SplashResult>, tactus_core::DfsphReport, String)> = Vec::new();
-    for &n in counts {
+    for n in counts.iter().flat_map(|&n| std::iter::repeat_n(n, rounds.max(1))) {
         let wc_desc = wcsph_scene(n, spacing, max_density_error);
         let c = wc_desc.world.solver.speed_of_sound.unwrap_or_default();
         eprintln!("bench: fluid {n} (wcsph, speed of sound {c:.1} m/s for {:.3}%, cfl {WCSPH_CFL}, no δ-SPH, settled {WCSPH_SETTLE} s)", max_density_error * 100.0);
@@ -324,7 +325,33 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
             println!("  real-time factor, tactus dfsph over SPlisHSPlasH: {:.2}, tactus wcsph over SPlisHSPlasH: {:.2}", df.real_time_factor / s.real_time_factor, wc.real_time_factor / s.real_time_factor);
         }
     }
+    if rounds > 1 {
+        for chunk in rows.chunks(rounds) {
+            let ratios = |f: fn(&CaseResult, &CaseResult) -> f64| -> Vec<f64> {
+                chunk.iter().filter_map(|(wc, df, sp, ..)| sp.as_ref().map(|s| f(wc, df) / s.real_time_factor)).collect()
+            };
+            let (df, wc) = (ratios(|_, df| df.real_time_factor), ratios(|wc, _| wc.real_time_factor));
+            if let (Some(d), Some(w)) = (median_and_range(&df), median_and_range(&wc)) {
+                println!(
+                    "  {} particles, {} rounds: median real-time factor over SPlisHSPlasH, tactus dfsph {:.2} ({:.2}-{:.2}), tactus wcsph {:.2} ({:.2}-{:.2})",
+                    chunk[0].0.particles, chunk.len(), d.0, d.1, d.2, w.0, w.1, w.2
+                );
+            }
+        }
+    }
     Ok(())
+}
+
+/// (median, least, largest) of `v` (the mean of the middle two for an even count); `None` when empty.
+pub fn median_and_range(v: &[f64]) -> Option<(f64, f64, f64)> {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return None;
+    }
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    let median = if s.len() % 2 == 1 { s[m] } else { 0.5 * (s[m - 1] + s[m]) };
+    Some((median, s[0], s[s.len() - 1]))
 }
 
 #[cfg(test)]
@@ -363,6 +390,14 @@ mod tests {
         // Not far below it either: the speed of sound is what E needs, not more (the estimate's
         // 1/1.1² = 0.83 of E, less the top layer's truncated kernel).
         assert!(worst >= 0.5 * e as f64, "average density error {:.4}%: the speed of sound is higher than E needs", worst * 100.0);
+    }
+
+    #[test]
+    fn median_of_the_rounds_ratios() {
+        assert_eq!(median_and_range(&[2.4, 3.46, 2.0]), Some((2.4, 2.0, 3.46)));
+        assert_eq!(median_and_range(&[2.0, 3.0, 2.5, 2.25]), Some((2.375, 2.0, 3.0)));
+        assert_eq!(median_and_range(&[f64::NAN, 1.5]), Some((1.5, 1.5, 1.5)), "a ratio that is not finite is left out");
+        assert_eq!(median_and_range(&[]), None);
     }
 
     #[test]

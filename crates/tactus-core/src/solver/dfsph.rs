@@ -429,6 +429,11 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
     });
     apply_increment(model, &sv.pairs, &sv.increment, &mut sv.predicted, kick_dt);
     let weights = chebyshev_weights();
+    // One error share per range (sized at build; a state whose particle count changed gets it here once).
+    let ranges = state.particle_count().div_ceil(ERROR_CHUNK);
+    if sv.error_partials.len() != ranges {
+        sv.error_partials.resize(ranges, 0.0);
+    }
     let mut iterations = 0;
     let error = loop {
         // One pass per particle range: the residual Σ_j (v*_i − v*_j)·∇W_ij, its share of the error, and

@@ -93,7 +93,7 @@ use crate::model::{Body, Model, TimeStepLimits};
 use crate::state::State;
 
 mod pairs;
-use pairs::{add_pressure_forces, apply_increment, divergence, factors, PairList};
+use pairs::{add_pressure_forces, apply_increment, divergence, divergence_of, factors, PairList};
 
 const FLUID: MatterState = MatterState::Fluid;
 const STATIC: MatterState = MatterState::Static;
@@ -448,8 +448,7 @@ fn iterate(model: &Model, state: &State, sv: &mut Solver, constraint: Constraint
             let mut sum = 0.0f64;
             for (m, (next, inc)) in next.iter_mut().zip(inc.iter_mut()).enumerate() {
                 let i = base + m;
-                let vi = predicted[i];
-                let res = pairs.sum(i, predicted, Vec3A::ZERO, |g, vj| (vi - vj) * g).element_sum();
+                let res = divergence_of(pairs, predicted, i);
                 let (f, kp, before) = (factor[i], kappa[i], *next);
                 if f == 0.0 {
                     (*inc, *next) = (-kp, 0.0);

@@ -192,15 +192,19 @@ impl FactorPass<'_> {
     }
 }
 
-/// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of every fluid particle over all its neighbours, and of every solid
-/// particle over its fluid neighbours (the part of its boundary density that moves): its pairs.
+/// Σ_j (v_i − v_j)·∇W_ij of every particle (see [`divergence_of`]).
 #[inline(never)]
 pub(super) fn divergence(pairs: &PairList, v: &[Vec3A], out: &mut [f32]) {
-    out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| {
-        let vi = v[i];
-        // Per-component sums, added up once: a dot product per pair costs its horizontal adds each time.
-        *o = pairs.sum(i, v, Vec3A::ZERO, |g, vj| (vi - vj) * g).element_sum();
-    });
+    out.par_iter_mut().enumerate().with_min_len(512).for_each(|(i, o)| *o = divergence_of(pairs, v, i));
+}
+
+/// Σ_j (v_i − v_j)·∇W_ij: Dδ_i/Dt of a fluid particle over all its neighbours, or of a solid particle
+/// over its fluid neighbours (the part of its boundary density that moves): its pairs.
+#[inline(always)]
+pub(super) fn divergence_of(pairs: &PairList, v: &[Vec3A], i: usize) -> f32 {
+    let vi = v[i];
+    // Per-component sums, added up once: a dot product per pair costs its horizontal adds each time.
+    pairs.sum(i, v, Vec3A::ZERO, |g, vj| (vi - vj) * g).element_sum()
 }
 
 /// v*_i −= kick_dt/m_i Σ_j (Δκ_i + Δκ_j) ∇W_ij for every fluid particle over all its neighbours (solid

@@ -342,15 +342,14 @@ pub fn compare(counts: &[usize], spacing: f32, blocks: usize, block_seconds: f64
     Ok(())
 }
 
-/// (median, least, largest) of `v` (the mean of the middle two for an even count); `None` when empty.
+/// (median, least, largest) of the finite values of `v`, the median as the bench's blocks take it
+/// ([`bench::median`]: the upper middle for an even count); `None` when there is none.
 pub fn median_and_range(v: &[f64]) -> Option<(f64, f64, f64)> {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if s.is_empty() {
         return None;
     }
-    s.sort_by(f64::total_cmp);
-    let m = s.len() / 2;
-    let median = if s.len() % 2 == 1 { s[m] } else { 0.5 * (s[m - 1] + s[m]) };
+    let median = bench::median(&mut s);
     Some((median, s[0], s[s.len() - 1]))
 }
 
@@ -395,7 +394,7 @@ mod tests {
     #[test]
     fn median_of_the_rounds_ratios() {
         assert_eq!(median_and_range(&[2.4, 3.46, 2.0]), Some((2.4, 2.0, 3.46)));
-        assert_eq!(median_and_range(&[2.0, 3.0, 2.5, 2.25]), Some((2.375, 2.0, 3.0)));
+        assert_eq!(median_and_range(&[2.0, 3.0, 2.5, 2.25]), Some((2.5, 2.0, 3.0)), "the upper middle, as bench::median");
         assert_eq!(median_and_range(&[f64::NAN, 1.5]), Some((1.5, 1.5, 1.5)), "a ratio that is not finite is left out");
         assert_eq!(median_and_range(&[]), None);
     }

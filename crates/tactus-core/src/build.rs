@@ -59,8 +59,28 @@ fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
             return Err(world_err("world.solver.speed_of_sound", format!("must be a positive speed in m/s, got {c}")));
         }
     }
-    if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= 1.0) {
-        return Err(world_err("world.solver.cfl", format!("must be in (0, 1], got {}", s.cfl)));
+    if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= crate::model::MAX_CFL) {
+        return Err(world_err("world.solver.cfl", format!("must be in (0, {}], got {}", crate::model::MAX_CFL, s.cfl)));
+    }
+    if s.cfl > crate::model::ANALYSED_CFL {
+        // Above 1 only the acoustic limit lengthens, up to a margin below its stability bound for this
+        // kernel (1.83 for the default support; at least 1.73, so cfl ≤ 1 always passes).
+        let kernel = Kernel::new(s.support_radius.unwrap_or(2.0 * w.spacing));
+        let bound = kernel.acoustic_cfl_limit(w.spacing);
+        if s.cfl > crate::model::ACOUSTIC_CFL_MARGIN * bound {
+            return Err(world_err(
+                "world.solver.cfl",
+                format!(
+                    "{} is above {:.3}, {} of the acoustic stability bound {bound:.3} of the support radius {} m at spacing {} m (docs/physics.md, Time step); use cfl ≤ {:.3}",
+                    s.cfl,
+                    crate::model::ACOUSTIC_CFL_MARGIN * bound,
+                    crate::model::ACOUSTIC_CFL_MARGIN,
+                    kernel.h,
+                    w.spacing,
+                    crate::model::ACOUSTIC_CFL_MARGIN * bound
+                ),
+            ));
+        }
     }
     if !(1..=crate::desc::MAX_ELASTIC_SUBSTEPS).contains(&s.elastic_substeps) {
         return Err(world_err(
@@ -339,7 +359,8 @@ fn solver_params(
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
-    let mut limits = TimeStepLimits { sound: sound_limit(cfl, s, c), flow: None, elastic: None, viscous: None };
+    let (fastest_c, sound_body) = crate::model::fastest_sound(c, rho_ref, bodies);
+    let mut limits = TimeStepLimits { sound: sound_limit(cfl, s, fastest_c), sound_body, flow: None, elastic: None, viscous: None };
     material_limits(&mut limits, bodies, h, s, cfl, w.solver.elastic_substeps);
     if w.solver.pressure == crate::desc::PressureSolver::Dfsph {
         crate::solver::dfsph::flow_limit(&mut limits, bodies, checks::scene_speed(g, height, (v0, fastest.map(|b| bodies[b].name.as_str()))), s, cfl);

@@ -26,7 +26,7 @@ pub use build::{build, build_with};
 pub use checks::Limits;
 pub use desc::*;
 pub use geometry::{Shape, TriMesh};
-pub use model::{elastic_limit, sound_limit, viscous_limit, Body, Bond, Bonds, Model, Particles, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
+pub use model::{elastic_limit, fastest_sound, sound_limit, viscous_limit, Body, ACOUSTIC_CFL_MARGIN, ANALYSED_CFL, MAX_CFL, Bond, Bonds, Model, Particles, RigidBody, SolverParams, TimeStepLimits, PAIR_BLOCK};
 pub use solver::density_diffusion::FULL_NEIGHBOURHOOD;
 pub use solver::dfsph::{Report as DfsphReport, Settings as DfsphSettings, Solver as DfsphSolver};
 /// DFSPH's iteration constants and factor floor, for other backends (the GPU's) to run the same solve.

@@ -66,6 +66,9 @@ pub struct TimeStepLimits {
     /// [`sound_limit`]: the speed of sound of the equation of state (all contacts use it; with DFSPH
     /// only contacts between solids, and infinite without a moving solid body).
     pub sound: f32,
+    /// The body whose medium is lighter than the equation of state's reference density and so carries
+    /// the fastest waves ([`fastest_sound`]), if the sound limit is set by one.
+    pub sound_body: Option<String>,
     /// DFSPH only: cfl · spacing / v, v the fastest speed the scene is expected to reach (the CFL
     /// condition on the flow), with what sets v (`solver/dfsph.rs` `flow_limit`).
     pub flow: Option<(f32, String)>,
@@ -76,15 +79,47 @@ pub struct TimeStepLimits {
     pub viscous: Option<(f32, String)>,
 }
 
-/// The acoustic CFL limit cfl · spacing / c.
+/// The largest Courant number `world.solver.cfl` may be. Above [`ANALYSED_CFL`] it applies to the acoustic
+/// limit only ([`sound_limit`]), whose stability bound is derived (`Kernel::acoustic_cfl_limit`: 1.83 for
+/// the default support of 2 spacings, measured 1.8 to 1.9 on the Figure 2 cuboid); a scene may also set
+/// no more than [`ACOUSTIC_CFL_MARGIN`] times that bound (a support near 1.8 spacings has the lowest, 1.73).
+pub const MAX_CFL: f32 = 1.5;
+
+/// The fraction of the acoustic stability bound (`Kernel::acoustic_cfl_limit`) a scene's cfl may reach:
+/// the bound is that of small waves on the rest lattice; a compressed or disordered neighbourhood has a
+/// few more neighbours and a somewhat higher top frequency.
+pub const ACOUSTIC_CFL_MARGIN: f32 = 0.85;
+
+/// The largest Courant number the elastic and flow limits take ([`elastic_limit`], DFSPH's flow limit):
+/// their stability is not analysed beyond it, so a cfl above it only lengthens the acoustic limit.
+pub const ANALYSED_CFL: f32 = 1.0;
+
+/// The acoustic CFL limit cfl · spacing / c, c the fastest speed of sound of the moving media
+/// ([`fastest_sound`]).
 pub fn sound_limit(cfl: f32, spacing: f32, c: f32) -> f32 {
     cfl * spacing / c
 }
 
+/// The fastest speed of sound among the moving fluid and deformable bodies, with the body that has it
+/// when that is not the equation of state's own c. All media share the stiffness B = ρ_ref c²
+/// (`SolverParams::stiffness`), so a medium of density ρ < ρ_ref carries its waves at c sqrt(ρ_ref / ρ): a
+/// particle of it is lighter under the same pressure. Rigid bodies are left out (their particles move as
+/// one body, far heavier than one particle) and so are static ones.
+pub fn fastest_sound(c: f32, rho_ref: f32, bodies: &[Body]) -> (f32, Option<String>) {
+    let lightest = bodies
+        .iter()
+        .filter(|b| matches!(b.state, MatterState::Fluid | MatterState::Deformable) && b.material.density < rho_ref)
+        .min_by(|a, b| a.material.density.total_cmp(&b.material.density));
+    match lightest {
+        Some(b) => (c * (rho_ref / b.material.density).sqrt(), Some(b.name.clone())),
+        None => (c, None),
+    }
+}
+
 /// The elastic CFL limit cfl · spacing / c_p of a deformable body with Lamé parameters (λ, μ) and density
-/// ρ, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed (≥ sqrt(E/ρ)).
+/// ρ, c_p = sqrt((λ + 2μ)/ρ) the P-wave speed (≥ sqrt(E/ρ)); cfl at most [`ANALYSED_CFL`].
 pub fn elastic_limit(cfl: f32, spacing: f32, (lambda, mu): (f32, f32), rho: f32) -> f32 {
-    cfl * spacing / ((lambda + 2.0 * mu) / rho).sqrt()
+    cfl.min(ANALYSED_CFL) * spacing / ((lambda + 2.0 * mu) / rho).sqrt()
 }
 
 /// The explicit diffusion limit h² ρ / (30 μ) of eq. 3 for a body of density ρ and viscosity μ. The same
@@ -126,7 +161,10 @@ impl TimeStepLimits {
                 return format!("the flow speed (CFL condition of DFSPH on {why})");
             }
         }
-        "the speed of sound".to_string()
+        match &self.sound_body {
+            Some(b) => format!("the speed of sound in body \"{b}\" (lighter than the densest fluid, whose stiffness it shares)"),
+            None => "the speed of sound".to_string(),
+        }
     }
 }
 
@@ -507,7 +545,7 @@ impl Model {
     pub fn max_stable_young_modulus(&self, body: usize, nu: f32) -> f32 {
         match self.bodies.get(body) {
             Some(b) if b.state == MatterState::Deformable && (0.0..0.5).contains(&nu) => {
-                let c = self.solver.cfl * self.solver.spacing * self.solver.elastic_substeps as f32 / self.solver.dt;
+                let c = self.solver.cfl.min(ANALYSED_CFL) * self.solver.spacing * self.solver.elastic_substeps as f32 / self.solver.dt;
                 b.material.density * c * c * (1.0 + nu) * (1.0 - 2.0 * nu) / (1.0 - nu)
             }
             _ => 0.0,

@@ -410,6 +410,7 @@ fn free_flight(model: &Model, state: &State, i: usize) -> bool {
 mod tests {
     use super::*;
     use crate::solver::neighbors::NO_GROUP;
+    use crate::solver::kernel::Kernel;
     use crate::{build, BodyDesc, MaterialDesc, SceneDesc, Shape, WorldDesc};
     use glam::Vec3;
 
@@ -448,5 +449,45 @@ mod tests {
             }
         }
         assert!(state.neighbor_rebuilds < steps, "{} rebuilds in {steps} steps", state.neighbor_rebuilds);
+    }
+
+    /// The leapfrog step keeps the weakly compressible fluid's acoustic waves bounded below the stability
+    /// bound `Kernel::acoustic_cfl_limit` derives (1.83 for the default support) and not above it: a water
+    /// column on the rest lattice in a tank, at c = 20 m/s, sinks into its compression at about 0.2 m/s at
+    /// cfl 1.5 (the most a scene may set) and 1.75; above the bound the waves grow (measured over 0.4 s:
+    /// 0.30 m/s at 1.85, 0.76 at 1.95, 3.6 at 2.1, diverged at 2.3 in 18 steps; the viscosity slows the
+    /// growth near the bound). The step is set past the build's bound directly (a scene cannot ask for it).
+    #[test]
+    fn leapfrog_keeps_acoustic_waves_bounded_below_the_derived_bound_only() {
+        let s = 0.02;
+        // The fastest water speed over 0.4 s at this cfl, or how the step failed.
+        let fastest = |cfl: f32| -> Result<f32, StepError> {
+            let mut world = WorldDesc { spacing: s, domain_min: Vec3::splat(-1.0), domain_max: Vec3::splat(1.0), ..Default::default() };
+            world.solver.speed_of_sound = Some(20.0);
+            world.solver.cfl = cfl.min(crate::model::MAX_CFL);
+            world.solver.density_diffusion = 0.0;
+            let tank = BodyDesc::open_tank(s, Vec3::new(0.24, 0.28, 0.24), 2);
+            let material = MaterialDesc { viscosity: 0.5, ..MaterialDesc::default() };
+            let water = BodyDesc::new("water", MatterState::Fluid, Shape::Box { half_extents: Vec3::new(0.12, 0.1, 0.12) }, Vec3::new(0.0, 0.1, 0.0), material);
+            let (mut model, mut state) = build(&SceneDesc { world, bodies: vec![tank, water] }).unwrap();
+            model.solver.dt = cfl * s / model.solver.speed_of_sound;
+            let water = model.bodies[1].particles.clone();
+            let mut fastest = 0.0f32;
+            for _ in 0..(0.4 / model.solver.dt).round() as usize {
+                step(&model, &mut state, &Inputs::default())?;
+                fastest = fastest.max(state.velocity[water.clone()].iter().map(|v| v.length()).fold(0.0, f32::max));
+            }
+            Ok(fastest)
+        };
+        let bound = Kernel::new(2.0 * s).acoustic_cfl_limit(s);
+        assert!(1.75 < bound && bound < 2.1, "the bound {bound} lies between the cases");
+        for cfl in [1.5f32, 1.75] {
+            let v = fastest(cfl).unwrap_or_else(|e| panic!("cfl {cfl}: {e}"));
+            assert!(v < 0.3, "cfl {cfl} below the bound {bound}: a particle reached {v} m/s");
+        }
+        match fastest(2.1) {
+            Ok(v) => assert!(v > 1.5, "cfl 2.1 above the bound {bound}: the waves should grow, fastest {v} m/s"),
+            Err(e) => assert!(matches!(e, StepError::Diverged { .. }), "{e}"),
+        }
     }
 }

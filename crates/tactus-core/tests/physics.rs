@@ -225,6 +225,48 @@ fn too_large_dt_is_refused_with_the_stable_limit() {
     assert!(build(&SceneDesc { world: w, bodies: vec![stiff] }).is_ok());
 }
 
+/// The Courant number's rules (docs/physics.md, *Time step*): above 1 it lengthens only the acoustic limit
+/// (the elastic one keeps cfl 1), up to 0.85 of the kernel's acoustic stability bound (a support of 1.8
+/// spacings has the lowest, 1.73: cfl 1.5 is refused there, with the largest it takes); a medium lighter
+/// than the densest fluid carries its waves at c sqrt(ρ_ref/ρ) and sets the sound limit.
+#[test]
+fn cfl_above_one_lengthens_the_acoustic_limit_only() {
+    let s = 0.02;
+    let c = 20.0f32;
+    let mut w = world(s);
+    w.solver.speed_of_sound = Some(c);
+    w.solver.cfl = 1.5;
+    let water = body("water", MatterState::Fluid, cuboid(Vec3::new(0.2, 0.1, 0.2)), Vec3::new(0.0, 0.1, 0.0));
+    let mut soft = jelly(2.0e4);
+    soft.position = Vec3::new(0.0, 0.4, 0.0);
+    let (model, _) = build(&SceneDesc { world: w.clone(), bodies: vec![water.clone(), soft.clone()] }).unwrap();
+    let limits = &model.solver().limits;
+    assert!((limits.sound - 1.5 * s / c).abs() < 1e-9, "sound limit {}", limits.sound);
+    let (l, m) = tactus_core::lame(2.0e4, 0.3);
+    assert_eq!(limits.elastic.as_ref().unwrap().0, 1.0 * s / ((l + 2.0 * m) / 1000.0f32).sqrt(), "the elastic limit keeps cfl 1");
+
+    // A support of 1.8 spacings: its bound is 1.73, so 1.5 > 0.85 · 1.73 is refused.
+    let mut short = w.clone();
+    short.solver.support_radius = Some(1.8 * s);
+    let err = build(&SceneDesc { world: short.clone(), bodies: vec![water.clone()] }).unwrap_err();
+    assert_eq!(err.field, "world.solver.cfl");
+    let most = tactus_core::ACOUSTIC_CFL_MARGIN * tactus_core::Kernel::new(1.8 * s).acoustic_cfl_limit(s);
+    assert!(err.message.contains(&format!("cfl ≤ {most:.3}")), "{}", err.message);
+    short.solver.cfl = most * 0.999;
+    assert!(build(&SceneDesc { world: short, bodies: vec![water.clone()] }).is_ok());
+    let mut over = w.clone();
+    over.solver.cfl = 1.6;
+    assert_eq!(build(&SceneDesc { world: over, bodies: vec![water.clone()] }).unwrap_err().field, "world.solver.cfl");
+
+    // A jelly of 640 kg/m³ beside water: its waves run at c / 0.8, and it sets the sound limit.
+    w.solver.cfl = 0.4;
+    soft.material.density = 640.0;
+    let (model, _) = build(&SceneDesc { world: w, bodies: vec![water, soft] }).unwrap();
+    let limits = &model.solver().limits;
+    assert!((limits.sound - 0.4 * s * 0.8 / c).abs() < 1e-9, "sound limit {}", limits.sound);
+    assert!(limits.limited_by().contains("speed of sound in body \"jelly\""), "{}", limits.limited_by());
+}
+
 /// Materials can be changed between steps (viewer sliders): the elastic force scales with E, and values
 /// the fixed time step cannot carry are refused without touching the model.
 #[test]

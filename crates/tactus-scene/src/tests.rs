@@ -322,8 +322,8 @@ fn wrong_values() {
         "on y max = 0 ≤ min = 0",
     );
     check(&BASE.replace("spacing = 0.02", "spacing = 0.02\ndomain = { min = [0, 0, 0] }"), 3, "world.domain.max", "missing key `max`");
-    check(&format!("{BASE}\n[world.solver]\ncfl = 0\n"), 21, "world.solver.cfl", "a number in (0, 1]");
-    check(&format!("{BASE}\n[world.solver]\ncfl = 1.5\n"), 21, "world.solver.cfl", "a number in (0, 1]");
+    check(&format!("{BASE}\n[world.solver]\ncfl = 0\n"), 21, "world.solver.cfl", "a number in (0, 1.5]");
+    check(&format!("{BASE}\n[world.solver]\ncfl = 1.6\n"), 21, "world.solver.cfl", "a number in (0, 1.5]");
     check(&format!("{BASE}\n[world.solver]\ndensity_diffusion = 1.5\n"), 21, "world.solver.density_diffusion", "a number in [0, 1]");
     check(&format!("{BASE}\n[world.solver]\npressure = \"iisph\"\n"), 21, "world.solver.pressure", "unknown pressure solver \"iisph\"; allowed: wcsph, dfsph");
     check(&format!("{BASE}\n[world.solver]\npressure = 1\n"), 21, "world.solver.pressure", "one of \"wcsph\", \"dfsph\"");

@@ -268,9 +268,10 @@ pub fn check_settings(s: &SolverDesc) -> Result<(), (&'static str, String)> {
 /// what sets it), and no speed-of-sound limit unless a rigid or deformable body can touch another solid.
 pub(crate) fn flow_limit(limits: &mut TimeStepLimits, bodies: &[Body], speed: (f32, String), spacing: f32, cfl: f32) {
     let (v, why) = speed;
-    limits.flow = Some((cfl * spacing / v.max(1e-6), format!("{v:.3} m/s, {why}")));
+    limits.flow = Some((cfl.min(crate::model::ANALYSED_CFL) * spacing / v.max(1e-6), format!("{v:.3} m/s, {why}")));
     if !bodies.iter().any(|b| matches!(b.state, MatterState::Rigid | MatterState::Deformable)) {
         limits.sound = f32::INFINITY;
+        limits.sound_body = None;
     }
 }
 

@@ -4,7 +4,7 @@
 //! ∇²W for viscosity (eq. 3): the Müller et al. (2003) viscosity kernel Laplacian 45/(π h⁶)(h − r),
 //! which is positive on the whole support so viscosity always damps relative motion.
 
-use glam::{Vec3, Vec4};
+use glam::{DVec3, Vec3, Vec4};
 use std::f32::consts::PI;
 
 /// Kernel constants precomputed for one support radius.
@@ -105,11 +105,98 @@ impl Kernel {
         }
         sum as f32
     }
+
+    /// The largest Courant number c dt / spacing at which the leapfrog step (stage 4: kick, drift, kick)
+    /// keeps the acoustic waves of the weakly compressible fluid bounded, on a cubic lattice of step
+    /// `spacing` at rest: 2 / (ω_max spacing / c).
+    ///
+    /// Linearised about the rest lattice, a displacement u e^{i k·x} changes the number density (eq. 1)
+    /// by i u·S(k), S(k) = Σ_j ∇W(x_j) sin(k·x_j) over the lattice offsets x_j, and the pressure force
+    /// −Σ_j (P_i V_i² + P_j V_j²) ∇W_ij (eq. 2, `fluid.rs`) with P = B (δ/δ0 − 1), B = ρ0 c², mass ρ0 V0,
+    /// V0 = 1/δ0, gives the acceleration −c² V0² (S·u) S: a longitudinal wave of frequency
+    /// ω(k) = c V0 |S(k)|. Leapfrog is stable for ω dt < 2. The largest ω lies on the lattice's symmetry
+    /// lines (the axis, face and body diagonals; test `acoustic_limit_is_the_maximum_over_all_wave_vectors`
+    /// checks it against a search over the whole Brillouin zone), searched here in 400 steps each. For
+    /// h = 2 spacings (the default) the limit is 1.83; it is lowest, 1.73, at h = 1.8 spacings, and grows
+    /// with h beyond (docs/physics.md, *Time step*).
+    pub fn acoustic_cfl_limit(&self, spacing: f32) -> f32 {
+        let n = (self.h / spacing).ceil() as i32;
+        let offsets: Vec<(DVec3, DVec3)> = (-n..=n)
+            .flat_map(|i| (-n..=n).flat_map(move |j| (-n..=n).map(move |k| DVec3::new(i as f64, j as f64, k as f64))))
+            .filter_map(|x| {
+                let g = self.gradient((x * spacing as f64).as_vec3()).as_dvec3();
+                (g != DVec3::ZERO).then_some((x * spacing as f64, g))
+            })
+            .collect();
+        let v0 = 1.0 / self.lattice_sum(spacing) as f64;
+        let mut omega_over_c = 0.0f64;
+        for dir in [DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::ONE] {
+            for step in 1..=400 {
+                let k = dir * (std::f64::consts::PI / spacing as f64 * step as f64 / 400.0);
+                let s: DVec3 = offsets.iter().map(|&(x, g)| g * k.dot(x).sin()).sum();
+                omega_over_c = omega_over_c.max(v0 * s.length());
+            }
+        }
+        if omega_over_c > 0.0 {
+            (2.0 / (omega_over_c * spacing as f64)) as f32
+        } else {
+            f32::INFINITY
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The leapfrog limit of the linearised acoustic waves (`Kernel::acoustic_cfl_limit`) for the default
+    /// support h = 2 spacings: 1.83, which the Figure 2 cuboid confirms (stable for 1,000 steps at cfl 1.8,
+    /// diverged at 1.9 within 41 steps; docs/physics.md). The limit does not depend on the spacing.
+    #[test]
+    fn acoustic_limit_of_the_default_kernel() {
+        for s in [0.01f32, 0.02, 0.05] {
+            let limit = Kernel::new(2.0 * s).acoustic_cfl_limit(s);
+            assert!((limit - 1.827).abs() < 0.005, "spacing {s}: {limit}");
+        }
+        // Its lowest over the allowed supports (h from 1 to 4 spacings), near h = 1.8 spacings, is what
+        // bounds the Courant number a scene may set (`model::MAX_CFL` with `ACOUSTIC_CFL_MARGIN`).
+        let lowest = (20..=80).map(|t| Kernel::new(0.05 * t as f32 * 0.02).acoustic_cfl_limit(0.02)).fold(f32::MAX, f32::min);
+        assert!((lowest - 1.73).abs() < 0.01, "lowest {lowest}");
+        assert!(crate::model::MAX_CFL <= crate::model::ACOUSTIC_CFL_MARGIN * Kernel::new(0.04).acoustic_cfl_limit(0.02));
+    }
+
+    /// The symmetry lines hold the largest frequency: a search over the whole zone 0 ≤ k_a ≤ π/s (a 25³
+    /// grid, with S(k) summed the same way) finds none above them, for short, default and long supports.
+    #[test]
+    fn acoustic_limit_is_the_maximum_over_all_wave_vectors() {
+        let s = 1.0f32;
+        for h in [1.5f32, 2.0, 3.0] {
+            let k = Kernel::new(h);
+            let n = h.ceil() as i32;
+            let v0 = 1.0 / k.lattice_sum(s) as f64;
+            let mut omega = 0.0f64;
+            for a in 0..=24 {
+                for b in 0..=24 {
+                    for c in 0..=24 {
+                        let kv = DVec3::new(a as f64, b as f64, c as f64) * (std::f64::consts::PI / 24.0);
+                        let mut sum = DVec3::ZERO;
+                        for i in -n..=n {
+                            for j in -n..=n {
+                                for l in -n..=n {
+                                    let x = DVec3::new(i as f64, j as f64, l as f64);
+                                    sum += k.gradient(x.as_vec3()).as_dvec3() * kv.dot(x).sin();
+                                }
+                            }
+                        }
+                        omega = omega.max(v0 * sum.length());
+                    }
+                }
+            }
+            let from_grid = 2.0 / omega;
+            let from_lines = k.acoustic_cfl_limit(s) as f64;
+            assert!(from_lines <= from_grid * 1.001 && from_lines >= from_grid * 0.99, "h {h}: lines {from_lines}, grid {from_grid}");
+        }
+    }
 
     #[test]
     fn lattice_sum_is_one_within_one_percent() {

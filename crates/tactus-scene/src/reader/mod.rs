@@ -446,7 +446,8 @@ impl Cx<'_> {
             s.speed_of_sound = self.positive(v, "world.solver.speed_of_sound", "m/s");
         }
         if let Some(v) = self.get(&t, "cfl") {
-            if let Some(c) = self.real(v, "world.solver.cfl", "a number in (0, 1]", |x| x > 0.0 && x <= 1.0) {
+            // (0, MAX_CFL]; the build also holds it to the margin below the kernel's acoustic bound.
+            if let Some(c) = self.real(v, "world.solver.cfl", "a number in (0, 1.5]", |x| x > 0.0 && x <= tactus_core::MAX_CFL as f64) {
                 s.cfl = c;
             }
         }

@@ -64,10 +64,11 @@ pub fn find_splash(explicit: Option<&Path>) -> Option<PathBuf> {
 pub const WCSPH_SOUND_MARGIN: f32 = 1.1;
 
 /// The weakly compressible case's Courant number on the speed of sound (`world.solver.cfl`; the default is
-/// 0.4): the largest the build allows, measured stable for the cuboid at 15, 19.5, 22 and 62 m/s over
-/// SPlisHSPlasH's simulated second with its error unchanged (2.69% at 15 m/s with cfl 0.4, 0.6, 0.8 and 1.0),
-/// and for the dam break over its 2 s (docs/physics.md).
-pub const WCSPH_CFL: f32 = 1.0;
+/// 0.4): the largest a scene may set (`tactus_core::MAX_CFL`), 82% of the leapfrog's acoustic stability bound
+/// 1.83 (`Kernel::acoustic_cfl_limit`; the cuboid steps 1,000 steps at 1.8 and diverges at 1.9). Measured
+/// with the error unchanged over SPlisHSPlasH's simulated second: 0.919% at 1% (0.922% with cfl 1.0),
+/// 0.0858% at 0.1% (0.0859%), and the dam break runs its 2 s (docs/physics.md, *Time step*).
+pub const WCSPH_CFL: f32 = tactus_core::MAX_CFL;
 
 /// The weakly compressible case's settled start (`world.settle`, s): without it the column, sampled at
 /// rest density, falls into its compression and swings to twice it (2.69% against 1.4% at 15 m/s).

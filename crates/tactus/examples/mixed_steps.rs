@@ -15,13 +15,23 @@
 
 use tactus::bench::MixedSolver;
 use tactus::driver::{make_backend, BackendChoice, Driver, DriverOptions};
-use tactus_core::{build, MatterState, PressureSolver};
+use tactus_core::{build, MatterState, PressureSolver, Stage};
 
+/// `n` steps; the wall seconds of each stage summed over them (`Stage::ALL`'s order; what the
+/// `Instant::now` calls cost is a few hundred instructions a step).
 #[inline(never)]
-fn timed_steps(driver: &mut Driver, n: u64) {
+fn timed_steps(driver: &mut Driver, n: u64) -> [f64; Stage::ALL.len()] {
+    let mut acc = [0.0f64; Stage::ALL.len()];
     for _ in 0..n {
-        driver.advance(&mut []).expect("the mixed scene steps");
+        let mut last = std::time::Instant::now();
+        let mut observe = |s: Stage| {
+            let now = std::time::Instant::now();
+            acc[s as usize] += (now - last).as_secs_f64();
+            last = now;
+        };
+        driver.advance_observed(&mut [], &mut observe).expect("the mixed scene steps");
     }
+    acc
 }
 
 fn main() {
@@ -56,7 +66,7 @@ fn main() {
         }
         let before = driver.state().neighbor_rebuilds;
         let t = std::time::Instant::now();
-        timed_steps(&mut driver, steps);
+        let stages = timed_steps(&mut driver, steps);
         let wall = t.elapsed().as_secs_f64();
         let state = driver.state();
         let mut h = 0xcbf29ce484222325u64;
@@ -66,6 +76,10 @@ fn main() {
             }
         }
         println!("particles {} steps {} dt {:.4} ms rebuilds {} wall {wall:.3} s hash {h:016x}", state.particle_count(), steps, driver.model().solver().dt * 1e3, state.neighbor_rebuilds - before);
+        let (avg, big) = tactus::peer_splash::average_density_error(driver.model(), driver.state());
+        println!("density error avg {:.4}% largest {:.4}%", avg * 100.0, big * 100.0);
+        let per_step: Vec<String> = Stage::ALL.iter().zip(stages).map(|(s, t)| format!("{} {:.3}", s.name(), t * 1e3 / steps.max(1) as f64)).collect();
+        println!("ms a step: {}", per_step.join(", "));
     });
 }
 

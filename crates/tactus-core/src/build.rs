@@ -359,8 +359,17 @@ fn solver_params(
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
-    let (fastest_c, sound_body) = crate::model::fastest_sound(c, rho_ref, bodies);
-    let mut limits = TimeStepLimits { sound: sound_limit(cfl, s, fastest_c), sound_body, flow: None, elastic: None, viscous: None };
+    // cfl · s / c, and never past the margin below the acoustic stability bound for the fastest medium's
+    // sound (a medium lighter than the densest fluid; only a cfl above 1 or such a medium can reach it).
+    let (mut sound, mut sound_body) = (sound_limit(cfl, s, c), None);
+    let (fastest_c, light) = crate::model::fastest_sound(c, rho_ref, bodies);
+    if cfl > crate::model::ANALYSED_CFL || light.is_some() {
+        let stable = sound_limit(crate::model::ACOUSTIC_CFL_MARGIN * kernel.acoustic_cfl_limit(s), s, fastest_c);
+        if stable < sound {
+            (sound, sound_body) = (stable, light);
+        }
+    }
+    let mut limits = TimeStepLimits { sound, sound_body, flow: None, elastic: None, viscous: None };
     material_limits(&mut limits, bodies, h, s, cfl, w.solver.elastic_substeps);
     if w.solver.pressure == crate::desc::PressureSolver::Dfsph {
         crate::solver::dfsph::flow_limit(&mut limits, bodies, checks::scene_speed(g, height, (v0, fastest.map(|b| bodies[b].name.as_str()))), s, cfl);

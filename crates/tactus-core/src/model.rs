@@ -67,7 +67,8 @@ pub struct TimeStepLimits {
     /// only contacts between solids, and infinite without a moving solid body).
     pub sound: f32,
     /// The body whose medium is lighter than the equation of state's reference density and so carries
-    /// the fastest waves ([`fastest_sound`]), if the sound limit is set by one.
+    /// the fastest waves ([`fastest_sound`]), if their stability bound sets the sound limit (below
+    /// cfl · spacing / c).
     pub sound_body: Option<String>,
     /// DFSPH only: cfl · spacing / v, v the fastest speed the scene is expected to reach (the CFL
     /// condition on the flow), with what sets v (`solver/dfsph.rs` `flow_limit`).
@@ -94,8 +95,8 @@ pub const ACOUSTIC_CFL_MARGIN: f32 = 0.85;
 /// their stability is not analysed beyond it, so a cfl above it only lengthens the acoustic limit.
 pub const ANALYSED_CFL: f32 = 1.0;
 
-/// The acoustic CFL limit cfl · spacing / c, c the fastest speed of sound of the moving media
-/// ([`fastest_sound`]).
+/// The acoustic CFL limit cfl · spacing / c. The build also holds it within [`ACOUSTIC_CFL_MARGIN`] of the
+/// kernel's stability bound for the fastest speed of sound of the moving media ([`fastest_sound`]).
 pub fn sound_limit(cfl: f32, spacing: f32, c: f32) -> f32 {
     cfl * spacing / c
 }

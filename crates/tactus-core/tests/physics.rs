@@ -228,7 +228,8 @@ fn too_large_dt_is_refused_with_the_stable_limit() {
 /// The Courant number's rules (docs/physics.md, *Time step*): above 1 it lengthens only the acoustic limit
 /// (the elastic one keeps cfl 1), up to 0.85 of the kernel's acoustic stability bound (a support of 1.8
 /// spacings has the lowest, 1.73: cfl 1.5 is refused there, with the largest it takes); a medium lighter
-/// than the densest fluid carries its waves at c sqrt(ρ_ref/ρ) and sets the sound limit.
+/// than the densest fluid carries its waves at c sqrt(ρ_ref/ρ), and the bound for that speed caps the
+/// sound limit.
 #[test]
 fn cfl_above_one_lengthens_the_acoustic_limit_only() {
     let s = 0.02;
@@ -258,13 +259,19 @@ fn cfl_above_one_lengthens_the_acoustic_limit_only() {
     over.solver.cfl = 1.6;
     assert_eq!(build(&SceneDesc { world: over, bodies: vec![water.clone()] }).unwrap_err().field, "world.solver.cfl");
 
-    // A jelly of 640 kg/m³ beside water: its waves run at c / 0.8, and it sets the sound limit.
-    w.solver.cfl = 0.4;
+    // A jelly of 640 kg/m³ beside water: its waves run at c / 0.8, so at cfl 1.5 it would step at 1.5 / 0.8
+    // = 1.88 of its own sound speed, past the bound 1.83: its bound sets the limit instead.
     soft.material.density = 640.0;
-    let (model, _) = build(&SceneDesc { world: w, bodies: vec![water, soft] }).unwrap();
+    let bound = tactus_core::ACOUSTIC_CFL_MARGIN * tactus_core::Kernel::new(2.0 * s).acoustic_cfl_limit(s);
+    let (model, _) = build(&SceneDesc { world: w.clone(), bodies: vec![water.clone(), soft.clone()] }).unwrap();
     let limits = &model.solver().limits;
-    assert!((limits.sound - 0.4 * s * 0.8 / c).abs() < 1e-9, "sound limit {}", limits.sound);
+    assert!((limits.sound - bound * s * 0.8 / c).abs() < 1e-9, "sound limit {}", limits.sound);
     assert!(limits.limited_by().contains("speed of sound in body \"jelly\""), "{}", limits.limited_by());
+    // At the default cfl 0.4 it is far inside the bound (0.5 of its sound speed): cfl · s / c as before.
+    w.solver.cfl = 0.4;
+    let (model, _) = build(&SceneDesc { world: w, bodies: vec![water, soft] }).unwrap();
+    assert_eq!(model.solver().limits.sound, 0.4 * s / c);
+    assert_eq!(model.solver().limits.limited_by(), "the speed of sound");
 }
 
 /// Materials can be changed between steps (viewer sliders): the elastic force scales with E, and values

@@ -62,26 +62,6 @@ fn check_world(w: &WorldDesc) -> Result<(), BuildError> {
     if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= crate::model::MAX_CFL) {
         return Err(world_err("world.solver.cfl", format!("must be in (0, {}], got {}", crate::model::MAX_CFL, s.cfl)));
     }
-    if s.cfl > crate::model::ANALYSED_CFL {
-        // Above 1 only the acoustic limit lengthens, up to a margin below its stability bound for this
-        // kernel (1.83 for the default support; at least 1.73, so cfl ≤ 1 always passes).
-        let kernel = Kernel::new(s.support_radius.unwrap_or(2.0 * w.spacing));
-        let bound = kernel.acoustic_cfl_limit(w.spacing);
-        if s.cfl > crate::model::ACOUSTIC_CFL_MARGIN * bound {
-            return Err(world_err(
-                "world.solver.cfl",
-                format!(
-                    "{} is above {:.3}, {} of the acoustic stability bound {bound:.3} of the support radius {} m at spacing {} m (docs/physics.md, Time step); use cfl ≤ {:.3}",
-                    s.cfl,
-                    crate::model::ACOUSTIC_CFL_MARGIN * bound,
-                    crate::model::ACOUSTIC_CFL_MARGIN,
-                    kernel.h,
-                    w.spacing,
-                    crate::model::ACOUSTIC_CFL_MARGIN * bound
-                ),
-            ));
-        }
-    }
     if !(1..=crate::desc::MAX_ELASTIC_SUBSTEPS).contains(&s.elastic_substeps) {
         return Err(world_err(
             "world.solver.elastic_substeps",
@@ -359,12 +339,26 @@ fn solver_params(
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.max(d))))
         .unwrap_or(1000.0);
     let cfl = w.solver.cfl;
-    // cfl · s / c, and never past the margin below the acoustic stability bound for the fastest medium's
-    // sound (a medium lighter than the densest fluid; only a cfl above 1 or such a medium can reach it).
-    let (mut sound, mut sound_body) = (sound_limit(cfl, s, c), None);
+    // The largest Courant number the kernel's acoustic stability bound allows, where something can come
+    // near it: a cfl above 1 (the bound is at least 1.73) or a medium lighter than the densest fluid.
     let (fastest_c, light) = crate::model::fastest_sound(c, rho_ref, bodies);
-    if cfl > crate::model::ANALYSED_CFL || light.is_some() {
-        let stable = sound_limit(crate::model::ACOUSTIC_CFL_MARGIN * kernel.acoustic_cfl_limit(s), s, fastest_c);
+    let most = (cfl > crate::model::ANALYSED_CFL || light.is_some()).then(|| {
+        let bound = kernel.acoustic_cfl_limit(s);
+        (bound, crate::model::ACOUSTIC_CFL_MARGIN * bound)
+    });
+    if let Some((bound, most)) = most.filter(|&(_, most)| cfl > most) {
+        return Err(world_err(
+            "world.solver.cfl",
+            format!(
+                "{cfl} is above {most:.3}, {} of the acoustic stability bound {bound:.3} of the support radius {h} m at spacing {s} m (docs/physics.md, Time step); use cfl ≤ {most:.3}",
+                crate::model::ACOUSTIC_CFL_MARGIN
+            ),
+        ));
+    }
+    // cfl · s / c, and never past that margin for the fastest medium's sound.
+    let (mut sound, mut sound_body) = (sound_limit(cfl, s, c), None);
+    if let Some((_, most)) = most {
+        let stable = sound_limit(most, s, fastest_c);
         if stable < sound {
             (sound, sound_body) = (stable, light);
         }

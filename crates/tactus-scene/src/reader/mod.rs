@@ -447,7 +447,8 @@ impl Cx<'_> {
         }
         if let Some(v) = self.get(&t, "cfl") {
             // (0, MAX_CFL]; the build also holds it to the margin below the kernel's acoustic bound.
-            if let Some(c) = self.real(v, "world.solver.cfl", "a number in (0, 1.5]", |x| x > 0.0 && x <= tactus_core::MAX_CFL as f64) {
+            let want = format!("a number in (0, {}]", tactus_core::MAX_CFL);
+            if let Some(c) = self.real(v, "world.solver.cfl", &want, |x| x > 0.0 && x <= tactus_core::MAX_CFL as f64) {
                 s.cfl = c;
             }
         }

@@ -21,17 +21,12 @@ use tactus_core::{build, MatterState, PressureSolver, Stage};
 /// `Instant::now` calls cost is a few hundred instructions a step).
 #[inline(never)]
 fn timed_steps(driver: &mut Driver, n: u64) -> [f64; Stage::ALL.len()] {
-    let mut acc = [0.0f64; Stage::ALL.len()];
+    let mut clock = tactus::bench::StageClock::new();
     for _ in 0..n {
-        let mut last = std::time::Instant::now();
-        let mut observe = |s: Stage| {
-            let now = std::time::Instant::now();
-            acc[s as usize] += (now - last).as_secs_f64();
-            last = now;
-        };
-        driver.advance_observed(&mut [], &mut observe).expect("the mixed scene steps");
+        clock.start();
+        driver.advance_observed(&mut [], &mut |s| clock.done(s)).expect("the mixed scene steps");
     }
-    acc
+    clock.seconds
 }
 
 fn main() {

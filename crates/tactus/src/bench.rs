@@ -159,6 +159,37 @@ pub fn scene(medium: MatterState, particles: usize, spacing: f32) -> SceneDesc {
     }
 }
 
+/// Wall seconds per stage over the steps it observes (`Stage::ALL`'s order): [`StageClock::start`] before a
+/// step, [`StageClock::done`] as the step's observer; each stage gets the time since the one before it ended.
+pub struct StageClock {
+    last: Instant,
+    pub seconds: [f64; Stage::ALL.len()],
+}
+
+impl StageClock {
+    pub fn new() -> Self {
+        Self { last: Instant::now(), seconds: [0.0; Stage::ALL.len()] }
+    }
+
+    /// A step starts now.
+    pub fn start(&mut self) {
+        self.last = Instant::now();
+    }
+
+    /// Stage `s` of the step has just ended.
+    pub fn done(&mut self, s: Stage) {
+        let now = Instant::now();
+        self.seconds[s as usize] += (now - self.last).as_secs_f64();
+        self.last = now;
+    }
+}
+
+impl Default for StageClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Settling time of the mixed case (`world.settle`): the pool starts level on the lattice, and settles
 /// into a resting pool before t = 0 (until 2026-12-22 it started as a cuboid on half the tank's floor,
 /// and the timed steps measured its collapse: a dam break at 1.5-2.6 m/s, a rebuild every second step).
@@ -402,20 +433,15 @@ fn run_driver_case(
     for _ in 0..blocks {
         let start = Instant::now();
         let mut n = 0u64;
-        let mut acc = [0.0f64; 8];
+        let mut clock = StageClock::new();
         while n == 0 || start.elapsed().as_secs_f64() < block_seconds {
-            let mut last = Instant::now();
-            let mut observe = |s: Stage| {
-                let now = Instant::now();
-                acc[s as usize] += (now - last).as_secs_f64();
-                last = now;
-            };
-            driver.advance_observed(&mut [], &mut observe).map_err(|e| e.to_string())?;
+            clock.start();
+            driver.advance_observed(&mut [], &mut |s| clock.done(s)).map_err(|e| e.to_string())?;
             n += 1;
         }
         let wall = start.elapsed().as_secs_f64();
         block_rates.push(n as f64 / wall);
-        for (k, a) in acc.iter().enumerate() {
+        for (k, a) in clock.seconds.iter().enumerate() {
             stage_ms[k].push(a * 1e3 / n as f64);
         }
         timed_steps += n;
